@@ -1,0 +1,3 @@
+add_library(socnav_base json_util.cc)
+target_include_directories(socnav_base PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(socnav_base PUBLIC nlohmann_json::nlohmann_json)
