@@ -1,0 +1,77 @@
+// NavEnv: one environment of the navigation POMDP. See env.h for the observation, action and config.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "core/env/env.h"
+
+namespace socnav::env {
+
+class Scene;  // per-layout precomputation shared by environments (scene.h)
+
+// Compiles what every environment of one layout shares: ORCA obstacles, pedestrian route fields, the
+// planner's clearance map. Fails with a message naming the layout when it cannot host episodes.
+Result<std::shared_ptr<const Scene>> BuildScene(std::shared_ptr<const layout::Layout> layout,
+                                                const EnvConfig& config);
+const layout::Layout& SceneLayout(const Scene& scene);
+
+class NavEnv {
+ public:
+  // `config` must Validate(). Not thread-safe; distinct NavEnvs may step on distinct threads.
+  NavEnv(std::shared_ptr<const Scene> scene, const EnvConfig& config);
+  ~NavEnv();
+  NavEnv(const NavEnv&) = delete;
+  NavEnv& operator=(const NavEnv&) = delete;
+
+  // Starts an episode: samples robot start and goal (with a planned path) and pedestrians from the layout's
+  // areas. `pedestrians` < 0 takes the config's or the layout's count. Fails only when no valid episode can
+  // be sampled (the message says why: e.g. "no path from any sampled start to goal").
+  Status Reset(uint64_t seed, int pedestrians = -1);
+
+  // Advances one action step (dt). Must not be called after the episode ended (Done()).
+  StepResult Step(const Action& action);
+
+  bool Done() const;
+  const float* Observation() const;          // kObsDim floats
+  const EpisodeMetrics& Metrics() const;     // of the current episode (final once Done())
+
+  // Read-only state, for baselines, recording and tests. World frame unless stated.
+  geom::Vec2 RobotPosition() const;
+  double RobotHeading() const;               // rad
+  double RobotV() const;                     // m/s, actual (after the controller)
+  double RobotW() const;                     // rad/s, actual
+  const std::vector<geom::Vec2>& PedestrianPositions() const;
+  const std::vector<geom::Vec2>& PedestrianVelocities() const;
+  const std::vector<float>& LidarRanges() const;   // metres, robot frame
+  geom::Vec2 Goal() const;
+  const std::vector<geom::Vec2>& Path() const;     // global path resampled at waypoint_spacing
+  int NextWaypoint() const;                        // index into Path() of the window's first waypoint
+  const layout::Layout& Layout() const;
+  const EnvConfig& Config() const;
+  uint64_t EpisodeSeed() const;
+
+  // The episode so far in the socnav-episode/1 format (docs/api.md); frames only when config.record.
+  nlohmann::json Recording() const;
+
+  // Time spent in each phase since construction, for benchmarks (seconds).
+  struct Profile { double pedestrians = 0, robot = 0, physics = 0, lidar = 0, rest = 0; long steps = 0; };
+  const Profile& GetProfile() const;
+  void EnableProfile(bool on);
+
+  // For tests: places the robot and the pedestrians (positions, velocities zero) and recomputes the
+  // observation; the episode continues from there.
+  void PlaceForTest(const geom::Vec2& robot, double heading, const std::vector<geom::Vec2>& pedestrians);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// PSO term of one step: sum over pedestrians of the robot's overlap into the pedestrian's personal space,
+//   overlap_j = clamp(r_robot + r_ped + s - |p_robot - p_j|, 0, s),  s = personal_space,
+// in metres; the episode's PSO (cm) is 100 * mean over steps of this sum.
+double PsoOverlap(const geom::Vec2& robot, double robot_radius, const std::vector<geom::Vec2>& pedestrians,
+                  double pedestrian_radius, double personal_space);
+
+}  // namespace socnav::env
