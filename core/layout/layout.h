@@ -1,0 +1,88 @@
+// Layout: the static world of an episode, compiled once from a layout file and shared read-only.
+//
+// A layout file (JSON, layouts/*.json; format in docs/layouts.md) gives walls as boxes or polygons in a
+// world of given size, the robot's routes (start area -> goal area), the pedestrians' start and end areas and
+// a default pedestrian count. Compilation adds the world's border, orients every polygon counter-clockwise,
+// lists the wall edges (for lidar and ORCA) and rasterises an occupancy grid with a clearance map (for
+// sampling, planning and pedestrian routing). Loader errors name the file, the field and the reason.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/status.h"
+#include "core/geom/geom.h"
+
+namespace socnav::layout {
+
+using geom::Vec2;
+
+struct Area {
+  Vec2 centre = Vec2::Zero();  // m
+  double radius = 0.0;         // m, > 0
+};
+
+struct Route {
+  Area start, goal;
+};
+
+// Occupancy grid with a clearance map. Cell (ix, iy) covers [origin + (ix, iy) * resolution, + resolution).
+struct Grid {
+  double resolution = 0.05;  // m per cell
+  Vec2 origin = Vec2::Zero();
+  int width = 0, height = 0;
+  std::vector<uint8_t> occupied;  // 1 where the cell centre is inside an obstacle or outside the world
+  std::vector<float> clearance;   // m from the cell centre to the nearest occupied cell (0 when occupied)
+
+  bool InBounds(int ix, int iy) const { return ix >= 0 && iy >= 0 && ix < width && iy < height; }
+  int Index(int ix, int iy) const { return iy * width + ix; }
+  int CellX(double x) const;
+  int CellY(double y) const;
+  Vec2 CellCentre(int ix, int iy) const;
+  // Clearance at the cell holding p (0 outside the grid).
+  double ClearanceAt(const Vec2& p) const;
+};
+
+struct Layout {
+  std::string name;         // e.g. "WALLS-H"
+  std::string description;
+  std::string source;       // the file it was loaded from
+  bool test = false;        // a test layout (never trained on in the paper)
+  Vec2 world_min = Vec2::Zero(), world_max = Vec2::Zero();
+  std::vector<geom::Polygon> obstacles;  // counter-clockwise, the world border included
+  std::vector<geom::Segment> segments;   // every obstacle edge
+  std::vector<Route> robot_routes;
+  bool routes_reversible = true;         // a route may be driven goal -> start too
+  std::vector<Area> pedestrian_starts, pedestrian_ends;
+  int default_pedestrians = 0;
+  int max_pedestrians = 0;
+  Grid grid;
+
+  // Exact distance from p to the nearest wall edge; negative when p is inside an obstacle.
+  double Clearance(const Vec2& p) const;
+};
+
+// Parses and compiles a layout document. `source` names it in errors ("layouts/WALLS-A.json").
+// `base_dir` resolves relative paths (map files).
+Result<std::shared_ptr<const Layout>> ParseLayout(const nlohmann::json& doc, const std::string& source,
+                                                  const std::string& base_dir = ".");
+Result<std::shared_ptr<const Layout>> LoadLayoutFile(const std::string& path);
+
+// The folder of shipped layouts: $SOCNAV_LAYOUTS, else $SOCNAV_ROOT/layouts, else the source tree's.
+std::string LayoutDir();
+// Names of the shipped layouts (files LayoutDir()/NAME.json), sorted.
+std::vector<std::string> LayoutNames();
+// A shipped layout by name; compiled once per process and shared (thread-safe).
+Result<std::shared_ptr<const Layout>> LoadNamed(const std::string& name);
+
+// Training sets of the paper: T1 = WALLS-A+B+F, T2 = A+B+D, T3 = A+D+F, T4 = A+D+E. Empty for other names.
+std::vector<std::string> TrainingSet(const std::string& name);
+
+// Geometry for drawing (GET /v1/layouts/{name}, docs/api.md).
+nlohmann::json ToDrawingJson(const Layout& layout);
+
+}  // namespace socnav::layout

@@ -1,0 +1,3 @@
+add_library(socnav_ped_orca orca.cc)
+target_link_libraries(socnav_ped_orca PUBLIC socnav_geom socnav_base)
+socnav_test(orca_test SOURCES orca_test.cc LIBS socnav_ped_orca)

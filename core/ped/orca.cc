@@ -1,0 +1,474 @@
+#include "core/ped/orca.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <limits>
+#include <string>
+
+namespace socnav::ped {
+
+using geom::Cross;
+using geom::Vec2;
+
+Status OrcaParams::Validate() const {
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  auto error = [](const char* field, const char* range, double value) {
+    return Status::Error(std::string(field) + " must be " + range + ", got " + std::to_string(value));
+  };
+  if (!positive(neighbor_dist)) return error("neighbor_dist", "> 0", neighbor_dist);
+  if (max_neighbors <= 0) return error("max_neighbors", "> 0", max_neighbors);
+  if (!positive(time_horizon)) return error("time_horizon", "> 0", time_horizon);
+  if (!positive(time_horizon_obst)) return error("time_horizon_obst", "> 0", time_horizon_obst);
+  if (!(unsteered_responsibility >= 0.5 && unsteered_responsibility <= 1.0)) {
+    return error("unsteered_responsibility", "in [0.5, 1]", unsteered_responsibility);
+  }
+  return Status::Ok();
+}
+
+OrcaObstacles::OrcaObstacles(const std::vector<geom::Polygon>& polygons) {
+  constexpr double kMergeDist = 1e-9;  // m: vertices closer than this are one vertex
+  geom::Polygon loop;
+  for (const geom::Polygon& poly : polygons) {
+    loop.clear();
+    for (const Vec2& p : poly) {
+      if (!p.allFinite()) continue;
+      if (loop.empty() || (p - loop.back()).norm() > kMergeDist) loop.push_back(p);
+    }
+    while (loop.size() > 1 && (loop.back() - loop.front()).norm() <= kMergeDist) loop.pop_back();
+    if (loop.size() < 2) {
+      ++num_dropped_;
+      continue;
+    }
+    if (loop.size() > 2 && geom::SignedArea(loop) < 0.0) std::reverse(loop.begin(), loop.end());
+
+    const int first = static_cast<int>(vertices_.size());
+    const int n = static_cast<int>(loop.size());
+    for (int k = 0; k < n; ++k) {
+      const Vec2& here = loop[k];
+      const Vec2& after = loop[(k + 1) % n];
+      const Vec2& before = loop[(k + n - 1) % n];
+      Vertex v;
+      v.point = here;
+      v.length = (after - here).norm();
+      v.unit_dir = (after - here) / v.length;
+      v.next = first + (k + 1) % n;
+      v.prev = first + (k + n - 1) % n;
+      // A thin wall's two ends are both convex: the wall can be passed round either end.
+      v.convex = n == 2 || Cross(here - before, after - here) >= 0.0;
+      vertices_.push_back(v);
+    }
+  }
+}
+
+namespace {
+
+constexpr double kEps = 1e-9;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// A directed line; the permitted half-plane is on its left (Cross(dir, v - point) >= 0).
+struct Line {
+  Vec2 point;
+  Vec2 dir;  // unit
+};
+
+struct AgentNeighbor {
+  double dist_sq;
+  int index;
+};
+
+struct EdgeNeighbor {
+  double dist_sq;
+  int vertex;
+};
+
+struct Scratch {
+  std::vector<Line> lines;
+  std::vector<Line> projected;
+  std::vector<AgentNeighbor> agents;
+  std::vector<EdgeNeighbor> edges;
+};
+
+Scratch& ThreadScratch() {
+  thread_local Scratch scratch;
+  return scratch;
+}
+
+// v / |v|, or `fallback` when v is too short to have a direction.
+Vec2 UnitOr(const Vec2& v, const Vec2& fallback) {
+  const double n = v.norm();
+  return n > 1e-12 ? Vec2(v / n) : fallback;
+}
+
+// Unit direction of the tangent from the origin to the circle of radius r at `rel` (|rel|^2 = dist_sq > r^2,
+// leg = sqrt(dist_sq - r^2)), passing the circle on its left (counter-clockwise of rel) or its right.
+Vec2 LeftTangent(const Vec2& rel, double r, double leg, double dist_sq) {
+  return Vec2(rel.x() * leg - rel.y() * r, rel.x() * r + rel.y() * leg) / dist_sq;
+}
+Vec2 RightTangent(const Vec2& rel, double r, double leg, double dist_sq) {
+  return Vec2(rel.x() * leg + rel.y() * r, -rel.x() * r + rel.y() * leg) / dist_sq;
+}
+
+// Left normal (the permitted side) of a unit direction.
+Vec2 LeftNormal(const Vec2& d) { return Vec2(-d.y(), d.x()); }
+
+// Whether `a` comes before `b` in a steered agent's neighbour list: nearer first, ties broken by the agents'
+// own state so that the list does not depend on the order of the input.
+bool NeighborBefore(const AgentNeighbor& a, const AgentNeighbor& b, const std::vector<OrcaAgent>& agents) {
+  if (a.dist_sq != b.dist_sq) return a.dist_sq < b.dist_sq;
+  const OrcaAgent& p = agents[a.index];
+  const OrcaAgent& q = agents[b.index];
+  const double pk[] = {p.position.x(), p.position.y(), p.velocity.x(), p.velocity.y(), p.radius};
+  const double qk[] = {q.position.x(), q.position.y(), q.velocity.x(), q.velocity.y(), q.radius};
+  for (int k = 0; k < 5; ++k) {
+    if (pk[k] != qk[k]) return pk[k] < qk[k];
+  }
+  return false;  // identical agents give identical half-planes: their order does not matter
+}
+
+// Up to max_neighbors other agents strictly within neighbor_dist of agents[self], nearest first.
+void FindAgentNeighbors(const std::vector<OrcaAgent>& agents, int self, const OrcaParams& params,
+                        std::vector<AgentNeighbor>* out) {
+  out->clear();
+  const size_t cap = static_cast<size_t>(params.max_neighbors);
+  const double range_sq = params.neighbor_dist * params.neighbor_dist;
+  const Vec2& pos = agents[self].position;
+  for (int j = 0; j < static_cast<int>(agents.size()); ++j) {
+    if (j == self) continue;
+    const AgentNeighbor cand{(agents[j].position - pos).squaredNorm(), j};
+    if (!(cand.dist_sq < range_sq)) continue;
+    if (out->size() == cap && !NeighborBefore(cand, out->back(), agents)) continue;
+    if (out->size() == cap) out->pop_back();
+    auto at = out->end();
+    while (at != out->begin() && NeighborBefore(cand, *(at - 1), agents)) --at;
+    out->insert(at, cand);
+  }
+}
+
+// The obstacle edges within `range` of pos whose outer (right) side faces pos, nearest first (ties by index).
+void FindEdgeNeighbors(const OrcaObstacles& obstacles, const Vec2& pos, double range,
+                       std::vector<EdgeNeighbor>* out) {
+  out->clear();
+  const double range_sq = range * range;
+  const auto& verts = obstacles.vertices();
+  for (int i = 0; i < static_cast<int>(verts.size()); ++i) {
+    const OrcaObstacles::Vertex& v = verts[i];
+    const Vec2 rel = pos - v.point;
+    const double side = Cross(v.unit_dir, rel);  // signed distance to the edge's line, > 0 inside
+    if (side >= 0.0 || side * side >= range_sq) continue;
+    const double along = std::clamp(rel.dot(v.unit_dir), 0.0, v.length);
+    const double dist_sq = (rel - along * v.unit_dir).squaredNorm();
+    if (dist_sq >= range_sq) continue;
+    const EdgeNeighbor cand{dist_sq, i};
+    auto at = out->end();
+    while (at != out->begin() && (at - 1)->dist_sq > dist_sq) --at;
+    out->insert(at, cand);
+  }
+}
+
+// Half-planes of the velocities that keep agent `a` clear of the given edges for time_horizon_obst.
+void AddObstacleLines(const OrcaAgent& a, const OrcaObstacles& obstacles,
+                      const std::vector<EdgeNeighbor>& edges, double time_horizon_obst,
+                      std::vector<Line>* lines) {
+  using Vertex = OrcaObstacles::Vertex;
+  const auto& verts = obstacles.vertices();
+  const double inv_tau = 1.0 / time_horizon_obst;
+  const double r = a.radius;
+  const double r_sq = r * r;
+  const Vec2& vel = a.velocity;
+
+  for (const EdgeNeighbor& en : edges) {
+    const Vertex* v1 = &verts[en.vertex];
+    const Vertex* v2 = &verts[v1->next];
+    const Vec2 rel1 = v1->point - a.position;
+    const Vec2 rel2 = v2->point - a.position;
+
+    // Skip the edge when both its end discs already lie beyond a half-plane of a nearer edge: its velocity
+    // obstacle is then already excluded.
+    bool covered = false;
+    for (const Line& line : *lines) {
+      if (Cross(inv_tau * rel1 - line.point, line.dir) - inv_tau * r >= -kEps &&
+          Cross(inv_tau * rel2 - line.point, line.dir) - inv_tau * r >= -kEps) {
+        covered = true;
+        break;
+      }
+    }
+    if (covered) continue;
+
+    const double d1_sq = rel1.squaredNorm();
+    const double d2_sq = rel2.squaredNorm();
+    const Vec2 edge = v2->point - v1->point;
+    const double s = -rel1.dot(edge) / edge.squaredNorm();  // closest point of the edge's line, 0 at v1
+    const double line_d_sq = (-rel1 - s * edge).squaredNorm();
+
+    // Already touching: forbid any velocity towards the touched vertex or edge.
+    if (s < 0.0 && d1_sq <= r_sq) {
+      if (v1->convex) lines->push_back({Vec2::Zero(), UnitOr(LeftNormal(rel1), -v1->unit_dir)});
+      continue;
+    }
+    if (s > 1.0 && d2_sq <= r_sq) {
+      // A concave v2, or one the agent is behind, is handled by the next edge.
+      if (v2->convex && Cross(rel2, v2->unit_dir) >= 0.0) {
+        lines->push_back({Vec2::Zero(), UnitOr(LeftNormal(rel2), -v1->unit_dir)});
+      }
+      continue;
+    }
+    if (s >= 0.0 && s <= 1.0 && line_d_sq <= r_sq) {
+      lines->push_back({Vec2::Zero(), -v1->unit_dir});
+      continue;
+    }
+
+    // Not touching: the velocity obstacle is bounded by two legs (tangents from the agent) and, nearer, the
+    // edge scaled by 1/tau with its end discs. Seen end-on, only one vertex matters.
+    Vec2 left_leg, right_leg;
+    if (s < 0.0 && line_d_sq <= r_sq) {
+      if (!v1->convex) continue;  // the neighbouring edge takes care of it
+      v2 = v1;
+      const double leg = std::sqrt(d1_sq - r_sq);
+      left_leg = LeftTangent(rel1, r, leg, d1_sq);
+      right_leg = RightTangent(rel1, r, leg, d1_sq);
+    } else if (s > 1.0 && line_d_sq <= r_sq) {
+      if (!v2->convex) continue;
+      v1 = v2;
+      const double leg = std::sqrt(d2_sq - r_sq);
+      left_leg = LeftTangent(rel2, r, leg, d2_sq);
+      right_leg = RightTangent(rel2, r, leg, d2_sq);
+    } else {
+      if (v1->convex) {
+        left_leg = LeftTangent(rel1, r, std::sqrt(d1_sq - r_sq), d1_sq);
+      } else {
+        left_leg = -v1->unit_dir;  // a concave corner: the leg runs along the previous edge
+      }
+      if (v2->convex) {
+        right_leg = RightTangent(rel2, r, std::sqrt(d2_sq - r_sq), d2_sq);
+      } else {
+        right_leg = v1->unit_dir;
+      }
+    }
+
+    // A leg that points into the neighbouring edge of a convex corner is replaced by that edge, and marked
+    // foreign: the neighbouring edge contributes that boundary itself.
+    const Vertex& left_nbr = verts[v1->prev];
+    bool left_foreign = false;
+    bool right_foreign = false;
+    if (v1->convex && Cross(left_leg, -left_nbr.unit_dir) >= 0.0) {
+      left_leg = -left_nbr.unit_dir;
+      left_foreign = true;
+    }
+    if (v2->convex && Cross(right_leg, v2->unit_dir) <= 0.0) {
+      right_leg = v2->unit_dir;
+      right_foreign = true;
+    }
+
+    const Vec2 left_cut = inv_tau * (v1->point - a.position);
+    const Vec2 right_cut = inv_tau * (v2->point - a.position);
+    const Vec2 cut = right_cut - left_cut;
+    const bool single = v1 == v2;
+    const double t = single ? 0.5 : (vel - left_cut).dot(cut) / cut.squaredNorm();
+    const double t_left = (vel - left_cut).dot(left_leg);
+    const double t_right = (vel - right_cut).dot(right_leg);
+
+    // The boundary point nearest the current velocity decides the half-plane: an end disc of the cut-off,
+    // the cut-off segment, or a leg.
+    if ((t < 0.0 && t_left < 0.0) || (single && t_left < 0.0 && t_right < 0.0)) {
+      const Vec2 w = UnitOr(vel - left_cut, -LeftNormal(v1->unit_dir));
+      lines->push_back({left_cut + r * inv_tau * w, Vec2(w.y(), -w.x())});
+      continue;
+    }
+    if (t > 1.0 && t_right < 0.0) {
+      const Vec2 w = UnitOr(vel - right_cut, -LeftNormal(v1->unit_dir));
+      lines->push_back({right_cut + r * inv_tau * w, Vec2(w.y(), -w.x())});
+      continue;
+    }
+    const double dsq_cut = (t < 0.0 || t > 1.0 || single) ? kInf : (vel - (left_cut + t * cut)).squaredNorm();
+    const double dsq_left = t_left < 0.0 ? kInf : (vel - (left_cut + t_left * left_leg)).squaredNorm();
+    const double dsq_right = t_right < 0.0 ? kInf : (vel - (right_cut + t_right * right_leg)).squaredNorm();
+    if (dsq_cut <= dsq_left && dsq_cut <= dsq_right) {
+      const Vec2 dir = -v1->unit_dir;
+      lines->push_back({left_cut + r * inv_tau * LeftNormal(dir), dir});
+    } else if (dsq_left <= dsq_right) {
+      if (left_foreign) continue;
+      lines->push_back({left_cut + r * inv_tau * LeftNormal(left_leg), left_leg});
+    } else {
+      if (right_foreign) continue;
+      const Vec2 dir = -right_leg;
+      lines->push_back({right_cut + r * inv_tau * LeftNormal(dir), dir});
+    }
+  }
+}
+
+// Half-planes of the velocities that keep agent `a` clear of its neighbours for time_horizon, each taking
+// its share of the avoidance (all of it within dt when they already overlap).
+void AddAgentLines(const OrcaAgent& a, const std::vector<OrcaAgent>& agents,
+                   const std::vector<AgentNeighbor>& neighbors, const OrcaParams& params, double dt,
+                   std::vector<Line>* lines) {
+  const double inv_tau = 1.0 / params.time_horizon;
+  for (const AgentNeighbor& nb : neighbors) {
+    const OrcaAgent& b = agents[nb.index];
+    const Vec2 rel_pos = b.position - a.position;
+    const Vec2 rel_vel = a.velocity - b.velocity;
+    const double dist_sq = nb.dist_sq;
+    const double rr = a.radius + b.radius;
+    const double rr_sq = rr * rr;
+
+    Line line;
+    Vec2 u;  // smallest change of relative velocity that leaves the velocity obstacle
+    if (dist_sq > rr_sq) {
+      const Vec2 w = rel_vel - inv_tau * rel_pos;  // from the cut-off disc's centre
+      const double w_len_sq = w.squaredNorm();
+      const double dot = w.dot(rel_pos);
+      if (dot < 0.0 && dot * dot > rr_sq * w_len_sq) {
+        // Nearest boundary point is on the cut-off disc.
+        const double w_len = std::sqrt(w_len_sq);
+        const Vec2 unit_w = w / w_len;
+        line.dir = Vec2(unit_w.y(), -unit_w.x());
+        u = (rr * inv_tau - w_len) * unit_w;
+      } else {
+        // Nearest boundary point is on a leg.
+        const double leg = std::sqrt(dist_sq - rr_sq);
+        if (Cross(rel_pos, w) > 0.0) {
+          line.dir = LeftTangent(rel_pos, rr, leg, dist_sq);
+        } else {
+          line.dir = -RightTangent(rel_pos, rr, leg, dist_sq);
+        }
+        u = rel_vel.dot(line.dir) * line.dir - rel_vel;
+      }
+    } else {
+      // Overlapping: leave the disc of relative positions within one step.
+      const double inv_dt = 1.0 / dt;
+      const Vec2 w = rel_vel - inv_dt * rel_pos;
+      const double w_len = w.norm();
+      // Coincident agents with equal velocities have no direction to separate in; pick a fixed one.
+      const Vec2 unit_w = w_len > 1e-12 ? Vec2(w / w_len) : Vec2(1.0, 0.0);
+      line.dir = Vec2(unit_w.y(), -unit_w.x());
+      u = (rr * inv_dt - w_len) * unit_w;
+    }
+    const double share = b.steered ? 0.5 : params.unsteered_responsibility;
+    line.point = a.velocity + share * u;
+    lines->push_back(line);
+  }
+}
+
+// Optimises along lines[k] within the disc of `radius` and the half-planes lines[0..k). Returns false when
+// that is infeasible (result untouched).
+bool SolveOnLine(const std::vector<Line>& lines, size_t k, double radius, const Vec2& opt, bool direction_opt,
+                 Vec2* result) {
+  const Line& line = lines[k];
+  const double dot = line.point.dot(line.dir);
+  const double disc = dot * dot + radius * radius - line.point.squaredNorm();
+  if (disc < 0.0) return false;  // the line misses the speed disc
+  const double root = std::sqrt(disc);
+  double t_lo = -dot - root;
+  double t_hi = -dot + root;
+  for (size_t i = 0; i < k; ++i) {
+    const double denom = Cross(line.dir, lines[i].dir);
+    const double numer = Cross(lines[i].dir, line.point - lines[i].point);
+    if (std::abs(denom) <= kEps) {
+      if (numer < 0.0) return false;  // parallel and entirely outside lines[i]
+      continue;
+    }
+    const double t = numer / denom;
+    if (denom >= 0.0) {
+      t_hi = std::min(t_hi, t);
+    } else {
+      t_lo = std::max(t_lo, t);
+    }
+    if (t_lo > t_hi) return false;
+  }
+  double t;
+  if (direction_opt) {
+    t = opt.dot(line.dir) > 0.0 ? t_hi : t_lo;
+  } else {
+    t = std::clamp(line.dir.dot(opt - line.point), t_lo, t_hi);
+  }
+  *result = line.point + t * line.dir;
+  return true;
+}
+
+// The velocity closest to `opt` (or, with direction_opt, furthest along the unit vector `opt`) within the
+// disc of `radius` and all half-planes. Returns lines.size() on success, else the index of the first line
+// that could not be satisfied (result then holds the optimum of the lines before it).
+size_t SolvePlanes(const std::vector<Line>& lines, double radius, const Vec2& opt, bool direction_opt,
+                   Vec2* result) {
+  if (direction_opt) {
+    *result = opt * radius;
+  } else if (opt.squaredNorm() > radius * radius) {
+    *result = opt.normalized() * radius;
+  } else {
+    *result = opt;
+  }
+  for (size_t i = 0; i < lines.size(); ++i) {
+    if (Cross(lines[i].dir, lines[i].point - *result) > 0.0) {
+      const Vec2 kept = *result;
+      if (!SolveOnLine(lines, i, radius, opt, direction_opt, result)) {
+        *result = kept;
+        return i;
+      }
+    }
+  }
+  return lines.size();
+}
+
+// Infeasible case: keeps lines[0..num_hard) satisfied and minimises the largest violation of the others,
+// starting from the first failed line `begin`.
+void SolveLeastPenetration(const std::vector<Line>& lines, size_t num_hard, size_t begin, double radius,
+                           std::vector<Line>* projected, Vec2* result) {
+  double penetration = 0.0;
+  for (size_t i = begin; i < lines.size(); ++i) {
+    if (Cross(lines[i].dir, lines[i].point - *result) <= penetration) continue;
+    // Constrain the other soft lines to where they are violated no more than lines[i] is.
+    projected->assign(lines.begin(), lines.begin() + static_cast<std::ptrdiff_t>(num_hard));
+    for (size_t j = num_hard; j < i; ++j) {
+      Line mid;
+      const double det = Cross(lines[i].dir, lines[j].dir);
+      if (std::abs(det) <= kEps) {
+        if (lines[i].dir.dot(lines[j].dir) > 0.0) continue;  // same direction: lines[i] alone decides
+        mid.point = 0.5 * (lines[i].point + lines[j].point);
+      } else {
+        const double t = Cross(lines[j].dir, lines[i].point - lines[j].point) / det;
+        mid.point = lines[i].point + t * lines[i].dir;
+      }
+      mid.dir = UnitOr(lines[j].dir - lines[i].dir, lines[i].dir);
+      projected->push_back(mid);
+    }
+    const Vec2 kept = *result;
+    if (SolvePlanes(*projected, radius, LeftNormal(lines[i].dir), true, result) < projected->size()) {
+      // Only rounding can make this fail: the previous result satisfied these constraints.
+      *result = kept;
+    }
+    penetration = Cross(lines[i].dir, lines[i].point - *result);
+  }
+}
+
+}  // namespace
+
+void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObstacles& obstacles,
+                           const OrcaParams& params, double dt, std::vector<Vec2>* new_velocities) {
+  assert(params.Validate().ok());
+  assert(dt > 0.0);
+  Scratch& scratch = ThreadScratch();
+  new_velocities->resize(agents.size());
+  for (int i = 0; i < static_cast<int>(agents.size()); ++i) {
+    const OrcaAgent& a = agents[i];
+    if (!a.steered) {
+      (*new_velocities)[i] = a.velocity;
+      continue;
+    }
+    scratch.lines.clear();
+    const double obstacle_range = params.time_horizon_obst * a.max_speed + a.radius;
+    FindEdgeNeighbors(obstacles, a.position, obstacle_range, &scratch.edges);
+    AddObstacleLines(a, obstacles, scratch.edges, params.time_horizon_obst, &scratch.lines);
+    const size_t num_obstacle_lines = scratch.lines.size();
+    FindAgentNeighbors(agents, i, params, &scratch.agents);
+    AddAgentLines(a, agents, scratch.agents, params, dt, &scratch.lines);
+
+    Vec2 v;
+    const size_t failed = SolvePlanes(scratch.lines, a.max_speed, a.pref_velocity, false, &v);
+    if (failed < scratch.lines.size()) {
+      SolveLeastPenetration(scratch.lines, num_obstacle_lines, failed, a.max_speed, &scratch.projected, &v);
+    }
+    (*new_velocities)[i] = v;
+  }
+}
+
+}  // namespace socnav::ped

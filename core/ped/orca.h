@@ -1,0 +1,85 @@
+// ORCA: optimal reciprocal collision avoidance for pedestrians among each other and static polygon obstacles
+// (van den Berg, Guy, Lin, Manocha, "Reciprocal n-body collision avoidance", 2011), obstacles handled as in
+// the RVO2 library. Our own implementation.
+//
+// Each steered agent gets one half-plane of permitted velocities per neighbouring agent (it takes half of the
+// avoidance, trusting the other to take the other half) and one per nearby obstacle edge (it takes all of
+// it), then picks the velocity closest to its preferred one inside its speed disc and all half-planes. When
+// they admit no common velocity, obstacle half-planes stay hard and the largest violation of an agent
+// half-plane is minimised.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/geom/geom.h"
+
+namespace socnav::ped {
+
+// Defaults are CrowdNav's.
+struct OrcaParams {
+  double neighbor_dist = 10.0;     // m, > 0: agents whose centres are farther than this are ignored
+  int max_neighbors = 10;          // > 0: at most this many closest agents are avoided
+  double time_horizon = 5.0;       // s, > 0: agent-agent collisions within this time are avoided
+  double time_horizon_obst = 5.0;  // s, > 0: agent-obstacle collisions within this time are avoided
+  // Share, in [0.5, 1], of the avoidance a steered agent takes towards an unsteered one (which will not
+  // reciprocate). 0.5 is plain ORCA, as CrowdNav runs it with the robot visible to the pedestrians.
+  double unsteered_responsibility = 0.5;
+
+  // OK, or an error naming the first field out of range.
+  Status Validate() const;
+};
+
+struct OrcaAgent {
+  geom::Vec2 position = geom::Vec2::Zero();       // m
+  geom::Vec2 velocity = geom::Vec2::Zero();       // m/s, the current one
+  geom::Vec2 pref_velocity = geom::Vec2::Zero();  // m/s, where the agent would like to go
+  double radius = 0.3;                            // m, > 0
+  double max_speed = 2.0;                         // m/s, >= 0
+  // false: the agent is seen by the others (e.g. the robot, whose velocity is its own) but not computed.
+  bool steered = true;
+};
+
+// Static obstacles, built once from polygons. Each polygon is a closed loop (its last vertex joins the
+// first); a solid polygon runs counter-clockwise, one given clockwise is reversed; a 2-vertex polygon is a
+// thin wall that blocks from both sides. Consecutive repeated vertices are merged; a polygon left with fewer
+// than two vertices is dropped (counted by num_dropped()). Agents are expected to be outside every polygon.
+// Immutable after construction: safe to share read-only between threads.
+class OrcaObstacles {
+ public:
+  // One polygon vertex together with the edge from it to the next vertex of its polygon. The solid side of
+  // the edge is its left.
+  struct Vertex {
+    geom::Vec2 point = geom::Vec2::Zero();     // m
+    geom::Vec2 unit_dir = geom::Vec2::UnitX();  // unit vector from point towards vertices()[next].point
+    double length = 0.0;                        // m, > 0: of the edge to the next vertex
+    int next = -1;                              // index in vertices() of the next vertex of the polygon
+    int prev = -1;                              // index in vertices() of the previous vertex
+    bool convex = true;  // the boundary turns left (or goes straight) here; always true on a thin wall
+  };
+
+  OrcaObstacles() = default;  // no obstacles
+  explicit OrcaObstacles(const std::vector<geom::Polygon>& polygons);
+
+  const std::vector<Vertex>& vertices() const { return vertices_; }
+  size_t num_edges() const { return vertices_.size(); }
+  size_t num_dropped() const { return num_dropped_; }
+
+ private:
+  std::vector<Vertex> vertices_;
+  size_t num_dropped_ = 0;
+};
+
+// Computes every steered agent's new velocity for a step of dt seconds (> 0: overlapping agents are pushed
+// apart within it) from the current state of all agents: all velocities are computed before any is applied,
+// and the result does not depend on the order of `agents` (permuting it permutes the output bitwise).
+// (*new_velocities)[i] == agents[i].velocity for agents with steered == false; the vector is resized to
+// agents.size(). An agent considers the obstacle edges within time_horizon_obst * max_speed + radius of its
+// centre, and the max_neighbors closest other agents within neighbor_dist. `params` must be valid.
+// Deterministic; thread-safe for distinct outputs (scratch space is thread-local, so calls allocate nothing
+// once a thread has seen its largest problem).
+void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObstacles& obstacles,
+                           const OrcaParams& params, double dt, std::vector<geom::Vec2>* new_velocities);
+
+}  // namespace socnav::ped

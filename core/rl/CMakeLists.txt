@@ -1,0 +1,27 @@
+find_package(Torch REQUIRED)
+
+# socnav_rl_core: torch-free parts (configs, replay buffer).
+add_library(socnav_rl_core train_config.cc replay_buffer.cc)
+target_include_directories(socnav_rl_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(socnav_rl_core PUBLIC socnav_base)
+socnav_test(replay_buffer_test SOURCES replay_buffer_test.cc LIBS socnav_rl_core)
+
+# socnav_rl_torch: the SAC agent, the only code that sees torch headers (sac.h is torch-free: pimpl).
+# Each torch translation unit costs ~15-30 s and ~1 GB to compile; a precompiled header shares that.
+add_library(socnav_rl_torch sac.cc)
+target_include_directories(socnav_rl_torch PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(socnav_rl_torch PUBLIC socnav_rl_core PRIVATE ${TORCH_LIBRARIES})
+target_precompile_headers(socnav_rl_torch PRIVATE <torch/torch.h>)
+socnav_test(sac_test SOURCES sac_test.cc LIBS socnav_rl_torch ${TORCH_LIBRARIES})
+target_precompile_headers(sac_test REUSE_FROM socnav_rl_torch)
+
+# socnav_rl: the trainer and the job entry points (need the environment).
+if(TARGET socnav_env)
+  add_library(socnav_rl trainer.cc train_job.cc)
+  target_include_directories(socnav_rl PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(socnav_rl PUBLIC socnav_base socnav_env socnav_rl_core PRIVATE socnav_rl_torch)
+  if(TARGET socnav_layout)
+    target_link_libraries(socnav_rl PUBLIC socnav_layout)
+  endif()
+  socnav_test(trainer_test SOURCES trainer_test.cc LIBS socnav_rl)
+endif()

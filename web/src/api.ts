@@ -1,0 +1,212 @@
+// Client for the socnav REST API (docs/api.md). The dashboard talks to nothing else.
+// Every call is relative to the page origin; errors are RFC 9457 problem+json and surface as ApiError.
+
+export type ExperimentStatus = "queued" | "running" | "succeeded" | "failed" | "cancelled";
+export type JobState = "pending" | "queued" | "running" | "succeeded" | "failed" | "cancelled";
+
+export interface Job {
+  id: string;
+  kind: "train" | "eval" | string;
+  policy: string;
+  seed?: number | null;
+  layout?: string | null;
+  pedestrians?: number | null;
+  state: JobState;
+  attempts: number;
+  progress: number;
+  depends_on?: string[];
+}
+
+export interface JobDetail extends Job {
+  spec?: unknown;
+  started_at?: string | null;
+  finished_at?: string | null;
+  error?: string | null;
+  artifacts?: { name: string; url: string; bytes: number }[];
+}
+
+export interface Experiment {
+  id: string;
+  name: string;
+  status: ExperimentStatus;
+  created_at: string;
+  progress: number;
+  eta_seconds?: number | null;
+  spec?: unknown;
+  jobs?: Job[];
+}
+
+export interface ExperimentPage {
+  items: Experiment[];
+  next_cursor: string | null;
+}
+
+export interface ResultRow {
+  policy: string;
+  layout: string;
+  pedestrians: number;
+  runs: number;
+  episodes: number;
+  seeds?: number[];
+  S: number;
+  C: number;
+  PC: number;
+  OC: number;
+  TO: number;
+  PSO: number;
+  S_ci?: [number, number];
+  path_length?: number;
+  time_to_goal?: number;
+  episodes_recorded?: string[];
+  [key: string]: unknown;
+}
+
+export interface Results {
+  experiment: string;
+  rows: ResultRow[];
+}
+
+/** One point: [env_step, value, wall_time]. */
+export type CurvePoint = [number, number, number];
+
+export interface CurveSeries {
+  policy: string;
+  seed: number;
+  job: string;
+  name: string;
+  points: CurvePoint[];
+}
+
+export interface Curves {
+  experiment: string;
+  series: CurveSeries[];
+}
+
+export interface LayoutSummary {
+  name: string;
+  description?: string;
+  default_pedestrians?: number;
+  max_pedestrians?: number;
+  test?: boolean;
+}
+
+export interface Area {
+  centre: [number, number];
+  radius: number;
+}
+
+export interface Layout {
+  name: string;
+  description?: string;
+  world: { min: [number, number]; max: [number, number] };
+  obstacles: [number, number][][];
+  robot_routes: { start: Area; goal: Area }[];
+  pedestrian_starts: Area[];
+  pedestrian_ends: Area[];
+  default_pedestrians?: number;
+  max_pedestrians?: number;
+}
+
+export interface EpisodeFrame {
+  t: number;
+  robot: [number, number, number];
+  v: number;
+  w: number;
+  pedestrians: [number, number][];
+  lidar: number[];
+  waypoints: [number, number][];
+  reward: number;
+}
+
+export interface Episode {
+  format: string;
+  layout: string;
+  seed: number;
+  dt: number;
+  robot_radius: number;
+  pedestrian_radius: number;
+  personal_space: number;
+  lidar: { beams: number; fov: number; range: number };
+  goal: [number, number];
+  path: [number, number][];
+  outcome: "success" | "pedestrian_collision" | "obstacle_collision" | "timeout" | string;
+  steps: number;
+  pso: number;
+  frames: EpisodeFrame[];
+}
+
+export class ApiError extends Error {
+  constructor(
+    public status: number,
+    public title: string,
+    public detail: string,
+  ) {
+    super(`${status} ${title}${detail ? ": " + detail : ""}`);
+  }
+}
+
+async function failure(res: Response): Promise<ApiError> {
+  let title = res.statusText || "error";
+  let detail = "";
+  try {
+    const text = await res.text();
+    try {
+      const p = JSON.parse(text);
+      title = p.title ?? title;
+      detail = p.detail ?? "";
+      if (Array.isArray(p.errors) && p.errors.length) {
+        detail += " " + p.errors.map((e: { field: string; message: string }) => `${e.field}: ${e.message}`).join("; ");
+      }
+    } catch {
+      detail = text.slice(0, 300);
+    }
+  } catch {
+    /* body unreadable: keep the status line */
+  }
+  return new ApiError(res.status, title, detail.trim());
+}
+
+export async function getJson<T>(path: string, signal?: AbortSignal): Promise<T> {
+  const res = await fetch(path, { headers: { Accept: "application/json" }, signal });
+  if (!res.ok) throw await failure(res);
+  return (await res.json()) as T;
+}
+
+export async function getText(path: string, accept = "text/plain", signal?: AbortSignal): Promise<string> {
+  const res = await fetch(path, { headers: { Accept: accept }, signal });
+  if (!res.ok) throw await failure(res);
+  return res.text();
+}
+
+/** Mutating calls carry the bearer token the user saved (if any); reads stay open. */
+export async function post<T>(path: string, body?: unknown): Promise<T | null> {
+  const headers: Record<string, string> = { Accept: "application/json" };
+  const token = localStorage.getItem("socnav.token");
+  if (token) headers.Authorization = `Bearer ${token}`;
+  if (body !== undefined) headers["Content-Type"] = "application/json";
+  const res = await fetch(path, {
+    method: "POST",
+    headers,
+    body: body === undefined ? undefined : JSON.stringify(body),
+  });
+  if (!res.ok) throw await failure(res);
+  const text = await res.text();
+  return text ? (JSON.parse(text) as T) : null;
+}
+
+const enc = encodeURIComponent;
+
+export const api = {
+  experiments: (cursor?: string | null, limit = 50) =>
+    getJson<ExperimentPage>(`/v1/experiments?limit=${limit}${cursor ? `&cursor=${enc(cursor)}` : ""}`),
+  experiment: (id: string) => getJson<Experiment>(`/v1/experiments/${enc(id)}`),
+  results: (id: string) => getJson<Results>(`/v1/experiments/${enc(id)}/results`),
+  resultsCsv: (id: string) => getText(`/v1/experiments/${enc(id)}/results`, "text/csv"),
+  curves: (id: string, points = 500) => getJson<Curves>(`/v1/experiments/${enc(id)}/curves?points=${points}`),
+  cancel: (id: string) => post<Experiment>(`/v1/experiments/${enc(id)}/cancel`),
+  job: (id: string) => getJson<JobDetail>(`/v1/jobs/${enc(id)}`),
+  jobLog: (id: string) => getText(`/v1/jobs/${enc(id)}/log`),
+  layouts: () => getJson<{ items: LayoutSummary[] }>(`/v1/layouts`),
+  layout: (name: string) => getJson<Layout>(`/v1/layouts/${enc(name)}`),
+  episode: (id: string) => getJson<Episode>(`/v1/episodes/${enc(id)}`),
+};
