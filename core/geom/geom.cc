@@ -89,7 +89,9 @@ std::vector<Vec2> ResamplePolyline(const std::vector<Vec2>& points, double spaci
     }
     carried = len - (at - spacing);
   }
-  if ((out.back() - points.back()).norm() > 1e-9) {
+  if ((out.back() - points.back()).norm() <= 1e-9) {
+    out.back() = points.back();
+  } else {
     // A last point closer than a third of the spacing replaces the previous one rather than crowding it.
     if (out.size() > 1 && (out.back() - points.back()).norm() < spacing / 3.0) out.back() = points.back();
     else out.push_back(points.back());

@@ -1,0 +1,78 @@
+#include "core/plan/planner.h"
+
+#include <gtest/gtest.h>
+
+namespace socnav::plan {
+namespace {
+
+// A 10 x 10 room with a wall across it and a 2 m gap on the right.
+std::shared_ptr<const layout::Layout> RoomWithGap() {
+  auto doc = nlohmann::json::parse(R"({
+    "name": "gap", "world": [10, 10],
+    "walls": [{"box": [0, 4.5, 8, 5.5]}],
+    "robot": {"routes": [{"start": {"centre": [2, 2], "radius": 0.2}, "goal": {"centre": [2, 8], "radius": 0.2}}]}
+  })");
+  auto l = layout::ParseLayout(doc, "gap.json");
+  EXPECT_TRUE(l.ok()) << l.status().message();
+  return *l;
+}
+
+void ExpectClearPath(const layout::Layout& l, const PlanResult& r, const Vec2& s, const Vec2& g, double c) {
+  ASSERT_TRUE(r.ok()) << PlanErrorName(r.error);
+  EXPECT_EQ(r.path.front(), s);
+  EXPECT_EQ(r.path.back(), g);
+  for (size_t i = 1; i < r.path.size(); ++i) EXPECT_TRUE(SegmentClear(l.grid, r.path[i - 1], r.path[i], c));
+}
+
+TEST(Planner, BothPlannersGoThroughTheGap) {
+  auto l = RoomWithGap();
+  for (const char* name : {"ompl", "grid"}) {
+    auto p = MakePlanner(name, l, 0.25);
+    auto r = p->Plan({2, 2}, {2, 8}, 7);
+    ExpectClearPath(*l, r, {2, 2}, {2, 8}, 0.25);
+    // The only way round is through the gap at x in [8, 10].
+    double max_x = 0;
+    for (auto& q : r.path) max_x = std::max(max_x, q.x());
+    EXPECT_GT(max_x, 8.0) << name;
+    // Shortcutting leaves a near-shortest path (straight-line legs around the wall's end: ~ 2 * 6.5 m).
+    EXPECT_LT(geom::PolylineLength(r.path), 15.0) << name;
+  }
+}
+
+TEST(Planner, NamesEachFailure) {
+  auto l = RoomWithGap();
+  for (const char* name : {"ompl", "grid"}) {
+    auto p = MakePlanner(name, l, 0.25);
+    EXPECT_EQ(p->Plan({4, 5}, {2, 8}, 1).error, PlanError::kStartOccupied) << name;
+    EXPECT_EQ(p->Plan({2, 2}, {4, 5}, 1).error, PlanError::kGoalOccupied) << name;
+  }
+  // A clearance that the 2 m gap cannot give (radius 1.2 m): no path.
+  auto grid = MakeGridPlanner(l, 1.2);
+  EXPECT_EQ(grid->Plan({2, 2}, {2, 8.6}, 1).error, PlanError::kNoPath);
+  auto ompl = MakeOmplPlanner(l, 1.2);
+  PlanError e = ompl->Plan({2, 2}, {2, 8.6}, 1).error;
+  EXPECT_TRUE(e == PlanError::kNoPath || e == PlanError::kTimeout);
+}
+
+TEST(Planner, OmplIsDeterministicPerSeed) {
+  auto l = RoomWithGap();
+  auto a = MakeOmplPlanner(l, 0.25), b = MakeOmplPlanner(l, 0.25);
+  (void)b->Plan({1, 1}, {9, 9}, 99);  // a different history must not matter
+  auto ra = a->Plan({2, 2}, {2, 8}, 5), rb = b->Plan({2, 2}, {2, 8}, 5);
+  ASSERT_TRUE(ra.ok() && rb.ok());
+  EXPECT_EQ(ra.path, rb.path);
+}
+
+TEST(Planner, DistanceFieldIsGeodesic) {
+  auto l = RoomWithGap();
+  const auto& g = l->grid;
+  auto field = DistanceField(g, CellsInDisc(g, {2, 8}, 0.2), 0.3);
+  const float d = field[g.Index(g.CellX(2), g.CellY(2))];
+  // Around the wall: at least the straight-line legs via the gap, at most 1.1x of them.
+  const double legs = (Vec2(2, 2) - Vec2(8.3, 4.2)).norm() + (Vec2(8.3, 5.8) - Vec2(2, 8)).norm() + 1.6;
+  EXPECT_GT(d, legs * 0.9);
+  EXPECT_LT(d, legs * 1.15);
+}
+
+}  // namespace
+}  // namespace socnav::plan

@@ -1,0 +1,59 @@
+// Global planners behind one interface, and grid search utilities shared with pedestrians and baselines.
+//
+// A planner finds a collision-free path for a disc of given clearance through a Layout's free space. The path
+// is planned once per episode, shortened by line-of-sight shortcuts, and resampled into waypoints.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/geom/geom.h"
+#include "core/layout/layout.h"
+
+namespace socnav::plan {
+
+using geom::Vec2;
+
+// Every way planning can fail has its own name (Nav2-style).
+enum class PlanError { kNone, kStartOccupied, kGoalOccupied, kNoPath, kTimeout };
+const char* PlanErrorName(PlanError e);  // "start_occupied", ...
+
+struct PlanResult {
+  PlanError error = PlanError::kNone;
+  std::vector<Vec2> path;  // start first, goal last; empty on failure
+  bool ok() const { return error == PlanError::kNone; }
+};
+
+class GlobalPlanner {
+ public:
+  virtual ~GlobalPlanner() = default;
+  // Plans from start to goal keeping at least the planner's clearance from walls. `seed` drives any randomness:
+  // same inputs and seed -> same path. Not thread-safe; use one planner per environment.
+  virtual PlanResult Plan(const Vec2& start, const Vec2& goal, uint64_t seed) = 0;
+};
+
+// OMPL RRT-Connect over the plane (states valid where the clearance grid allows `clearance`), with our own
+// seeded sampler and an iteration budget instead of a wall-clock one, so that it is deterministic.
+std::unique_ptr<GlobalPlanner> MakeOmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance);
+// A* on the clearance grid (8-connected), optimal on the grid.
+std::unique_ptr<GlobalPlanner> MakeGridPlanner(std::shared_ptr<const layout::Layout> layout, double clearance);
+// "ompl" or "grid"; nullptr for other names.
+std::unique_ptr<GlobalPlanner> MakePlanner(const std::string& name, std::shared_ptr<const layout::Layout> layout,
+                                           double clearance);
+
+// Whether the straight segment a-b keeps `clearance` everywhere (sampled at half the grid resolution).
+bool SegmentClear(const layout::Grid& grid, const Vec2& a, const Vec2& b, double clearance);
+
+// Greedy line-of-sight shortcutting: from each kept point, jump to the farthest later point in sight.
+std::vector<Vec2> Shortcut(const layout::Grid& grid, const std::vector<Vec2>& path, double clearance);
+
+// Geodesic distance (m) from every cell to the nearest seed cell, through cells with clearance >= `clearance`
+// (8-connected Dijkstra). Unreachable cells hold +infinity.
+std::vector<float> DistanceField(const layout::Grid& grid, const std::vector<int>& seed_cells, double clearance);
+
+// Cells whose centre lies inside the disc.
+std::vector<int> CellsInDisc(const layout::Grid& grid, const Vec2& centre, double radius);
+
+}  // namespace socnav::plan
