@@ -1,5 +1,9 @@
-add_library(socnav_layout layout.cc grid.cc)
+add_library(socnav_layout layout.cc grid.cc svg.cc)
 target_include_directories(socnav_layout PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(socnav_layout PUBLIC socnav_base socnav_geom nlohmann_json::nlohmann_json)
 target_compile_definitions(socnav_layout PRIVATE SOCNAV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 socnav_test(layout_test SOURCES layout_test.cc LIBS socnav_layout)
+
+# socnav-layouts check | svg OUTDIR: loads, summarises and draws the shipped layouts.
+add_executable(socnav-layouts layouts_main.cc)
+target_link_libraries(socnav-layouts PRIVATE socnav_layout)
