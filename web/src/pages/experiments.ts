@@ -1,0 +1,114 @@
+// The experiments list: status, progress and ETA of each experiment, refreshed while any is live.
+import { api, Experiment } from "../api";
+import { PageContext, clear, errorBox, fmtDate, fmtDuration, h, pollInterval, progressBar, statusBadge } from "../util";
+
+const kLive = new Set(["queued", "running"]);
+
+export async function renderExperiments(root: HTMLElement, ctx: PageContext): Promise<void> {
+  const status = h("p", { class: "muted" }, "Loading…");
+  const tbody = h("tbody");
+  const more = h("button", { class: "more", hidden: true }, "Load more");
+  const table = h(
+    "table",
+    { class: "list", id: "experiments" },
+    h(
+      "thead",
+      null,
+      h("tr", null, h("th", null, "Name"), h("th", null, "ID"), h("th", null, "Status"),
+        h("th", { class: "w-progress" }, "Progress"), h("th", null, "ETA"), h("th", null, "Jobs"), h("th", null, "Created")),
+    ),
+    tbody,
+  );
+  root.append(
+    h("div", { class: "page-head" }, h("h1", null, "Experiments"), status),
+    table,
+    more,
+    h("p", { class: "hint" }, "Submit an experiment with ",
+      h("code", null, "curl -X POST -H 'Content-Type: application/json' -d @configs/paper/table2.json http://HOST/v1/experiments"),
+      "; it appears here and updates live."),
+  );
+
+  // The first page is re-polled; pages loaded with "Load more" stay as loaded, after it.
+  let first: Experiment[] = [];
+  let older: Experiment[] = [];
+  let items: Experiment[] = [];
+  let cursor: string | null = null;
+  let cursorKnown = false;
+
+  const merge = () => {
+    const seen = new Set(first.map((e) => e.id));
+    items = [...first, ...older.filter((e) => !seen.has(e.id))];
+  };
+
+  const draw = () => {
+    clear(tbody);
+    if (!items.length) {
+      tbody.append(h("tr", null, h("td", { colspan: 7, class: "muted" }, "No experiments yet.")));
+    }
+    for (const e of items) {
+      const jobs = e.jobs ?? [];
+      const done = jobs.filter((j) => j.state === "succeeded").length;
+      const failed = jobs.filter((j) => j.state === "failed").length;
+      tbody.append(
+        h(
+          "tr",
+          { "data-id": e.id, "data-status": e.status },
+          h("td", null, h("a", { href: `#/experiments/${encodeURIComponent(e.id)}` }, e.name || e.id)),
+          h("td", { class: "mono" }, e.id),
+          h("td", null, statusBadge(e.status)),
+          h("td", null, progressBar(e.progress, e.status)),
+          h("td", { class: "eta" }, kLive.has(e.status) ? fmtDuration(e.eta_seconds) : "—"),
+          h("td", null, jobs.length ? `${done}/${jobs.length}${failed ? `, ${failed} failed` : ""}` : ""),
+          h("td", { class: "mono" }, fmtDate(e.created_at)),
+        ),
+      );
+    }
+    const live = items.filter((e) => kLive.has(e.status)).length;
+    status.textContent = `${items.length} experiment${items.length === 1 ? "" : "s"}` +
+      (live ? ` · ${live} live, refreshing` : "");
+  };
+
+  const loadFirst = async () => {
+    const page = await api.experiments();
+    first = page.items;
+    if (!cursorKnown) {
+      cursor = page.next_cursor;
+      cursorKnown = true;
+    }
+    more.hidden = cursor === null;
+    merge();
+    draw();
+  };
+
+  more.addEventListener("click", async () => {
+    if (!cursor) return;
+    more.disabled = true;
+    try {
+      const page = await api.experiments(cursor);
+      older.push(...page.items);
+      cursor = page.next_cursor;
+      merge();
+      more.hidden = cursor === null;
+      draw();
+    } catch (e) {
+      root.append(errorBox(e));
+    } finally {
+      more.disabled = false;
+    }
+  });
+
+  try {
+    await loadFirst();
+  } catch (e) {
+    status.replaceWith(errorBox(e));
+    return;
+  }
+  const fast = pollInterval();
+  let idleTicks = 0;
+  ctx.every(fast, async () => {
+    // Live experiments refresh every tick; an idle list still checks now and then for new submissions.
+    const live = items.some((e) => kLive.has(e.status));
+    if (!live && ++idleTicks % 5 !== 0) return;
+    await loadFirst();
+  });
+}

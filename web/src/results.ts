@@ -1,0 +1,175 @@
+// The paper-style result table (rows: test layout x pedestrians; column groups: policies; S C PC OC TO PSO),
+// the paper's number beside ours where a cell matches, and the pedestrian sweep chart.
+import uPlot from "uplot";
+import type { ResultRow } from "./api";
+import { PolicyColours } from "./curves";
+import { kMetrics, layoutKey, paperMatches, PaperRow, paperRows } from "./paper";
+import { probe } from "./probe";
+import { h } from "./util";
+
+const kLowSuccess = 90; // the paper highlights S below 90 %
+
+function fmt(metric: string, v: number | undefined | null): string {
+  if (v === undefined || v === null || !isFinite(v)) return "—";
+  return metric === "PSO" ? v.toFixed(2) : v.toFixed(1);
+}
+
+function uniq<T>(xs: T[]): T[] {
+  return [...new Set(xs)];
+}
+
+/** Policies in order of first appearance; cells keyed by layout/pedestrians. */
+export function resultTable(rows: ResultRow[], experiment: string): HTMLElement {
+  if (!rows.length) return h("p", { class: "muted" }, "No results yet: evaluation jobs have not finished.");
+  const policies = uniq(rows.map((r) => r.policy));
+  const cells = uniq(rows.map((r) => `${r.layout}\u0000${r.pedestrians}`)).map((k) => {
+    const [layout, peds] = k.split("\u0000");
+    return { layout, pedestrians: Number(peds) };
+  });
+  const find = (p: string, layout: string, n: number) =>
+    rows.find((r) => r.policy === p && r.layout === layout && r.pedestrians === n);
+
+  const head1 = h("tr", null, h("th", { rowspan: 2 }, "Test"), h("th", { rowspan: 2 }, "# ped."),
+    ...policies.map((p) => h("th", { colspan: kMetrics.length, class: "group" }, p)));
+  const head2 = h("tr", null, ...policies.flatMap(() => kMetrics.map((m) => h("th", { class: "metric" }, m))));
+  const body = h("tbody");
+  let anyPaper = false;
+  for (const c of cells) {
+    const tr = h("tr", { "data-layout": c.layout, "data-pedestrians": c.pedestrians },
+      h("th", { class: "rowhead" }, c.layout), h("td", { class: "peds" }, c.pedestrians));
+    for (const p of policies) {
+      const r = find(p, c.layout, c.pedestrians);
+      const paper: PaperRow[] = r ? paperMatches(p, c.layout, c.pedestrians) : [];
+      if (paper.length) anyPaper = true;
+      for (const m of kMetrics) {
+        const ours = r ? (r[m] as number) : undefined;
+        const td = h("td", {
+          class: `num ${m === "PSO" ? "group-end" : ""}`,
+          "data-policy": p, "data-layout": c.layout, "data-pedestrians": c.pedestrians, "data-metric": m,
+          "data-value": ours ?? "",
+        });
+        if (m === "S" && ours !== undefined && ours < kLowSuccess) td.classList.add("low");
+        const ci = r ? (r[`${m}_ci`] as [number, number] | undefined) : undefined;
+        td.append(h("span", { class: "ours", title: ci ? `95% CI ${fmt(m, ci[0])}–${fmt(m, ci[1])}` : null }, fmt(m, ours)));
+        // Distinct paper values only (T1 on WALLS-H/6 is in Tables II and III with the same numbers).
+        const seen = new Map<string, string[]>();
+        for (const pr of paper) {
+          const v = pr.values[m];
+          if (v === undefined) continue;
+          const s = fmt(m, v);
+          seen.set(s, [...(seen.get(s) ?? []), pr.table]);
+        }
+        for (const [s, tables] of seen) {
+          const v = Number(s);
+          const span = h("span", {
+            class: `paper ${m === "S" && v < kLowSuccess ? "low" : ""}`,
+            title: `paper, Table ${tables.join(" & ")}`,
+          }, s);
+          td.append(span);
+          td.dataset.paper = (td.dataset.paper ? td.dataset.paper + " " : "") + s;
+        }
+        tr.append(td);
+      }
+    }
+    body.append(tr);
+  }
+  const table = h("table", { class: "results", id: "results-table" }, h("thead", null, head1, head2), body);
+  const note = h("p", { class: "hint" },
+    "S, C, PC, OC, TO in % of episodes, PSO in cm; ours pooled over runs and seeds. ",
+    h("span", { class: "low-key" }, "orange"), ": S below 90 %, as in the paper. ",
+    anyPaper ? h("span", null, h("span", { class: "paper-key" }, "grey"), ": the paper's number for the same policy, layout and pedestrian count.") : "No cell matches a row of the paper's tables.");
+  return h("div", null, h("div", { class: "scroll-x" }, table), note, episodesList(rows, experiment));
+}
+
+function episodesList(rows: ResultRow[], experiment: string): HTMLElement {
+  const withEp = rows.filter((r) => r.episodes_recorded && r.episodes_recorded.length);
+  if (!withEp.length) return h("div");
+  return h("div", { class: "episodes" }, h("h3", null, "Recorded episodes"),
+    h("ul", null, ...withEp.map((r) => h("li", null,
+      h("span", { class: "muted" }, `${r.policy} · ${r.layout} · ${r.pedestrians} ped.: `),
+      ...r.episodes_recorded!.flatMap((id, i) => [i ? ", " : "", h("a", { href: `#/episodes/${encodeURIComponent(id)}?exp=${encodeURIComponent(experiment)}`, class: "mono" }, id)])))));
+}
+
+/** Client-side CSV of the table (used when the daemon's text/csv answer is unavailable). */
+export function resultsCsv(rows: ResultRow[]): string {
+  const cols = ["policy", "layout", "pedestrians", "runs", "episodes", ...kMetrics,
+    ...kMetrics.flatMap((m) => [`${m}_lo`, `${m}_hi`]), "paper_S"];
+  const lines = [cols.join(",")];
+  for (const r of rows) {
+    const paper = paperMatches(r.policy, r.layout, r.pedestrians).map((p) => p.values.S).filter((v) => v !== undefined);
+    const vals: (string | number)[] = [JSON.stringify(r.policy), r.layout, r.pedestrians, r.runs, r.episodes,
+      ...kMetrics.map((m) => r[m] as number),
+      ...kMetrics.flatMap((m): (string | number)[] => {
+        const ci = r[`${m}_ci`] as [number, number] | undefined;
+        return ci ? [ci[0], ci[1]] : ["", ""];
+      }),
+      paper.join(" ")];
+    lines.push(vals.join(","));
+  }
+  return lines.join("\n") + "\n";
+}
+
+/** Layouts evaluated at more than one pedestrian count. */
+export function sweepLayouts(rows: ResultRow[]): string[] {
+  const counts = new Map<string, Set<number>>();
+  for (const r of rows) {
+    if (!counts.has(r.layout)) counts.set(r.layout, new Set());
+    counts.get(r.layout)!.add(r.pedestrians);
+  }
+  return [...counts].filter(([, s]) => s.size > 1).map(([l]) => l);
+}
+
+/** S against pedestrian count, a line per policy, the paper's matching rows dashed. */
+export function sweepChart(rows: ResultRow[], layout: string, colours: PolicyColours): HTMLElement {
+  const mine = rows.filter((r) => r.layout === layout);
+  const policies = uniq(mine.map((r) => r.policy));
+  const paper = new Map<string, PaperRow[]>();
+  for (const p of policies) {
+    // One paper table per policy: the one with the most pedestrian counts on this layout (Table IV's sweep).
+    const all = [...new Set(mine.filter((r) => r.policy === p).map((r) => r.pedestrians))].flatMap((n) => paperMatches(p, layout, n));
+    const byTable = new Map<string, PaperRow[]>();
+    for (const pr of all) byTable.set(pr.table, [...(byTable.get(pr.table) ?? []), pr]);
+    const best = [...byTable.values()].sort((a, b) => b.length - a.length)[0];
+    if (best && best.length > 1) {
+      // The whole sweep of that table for this policy, not only the counts we ran.
+      const { table, policy } = best[0];
+      paper.set(p, paperRows.filter((r) => r.table === table && r.policy === policy && layoutKey(r.test) === layoutKey(layout)));
+    }
+  }
+  const xs = uniq([...mine.map((r) => r.pedestrians), ...[...paper.values()].flat().map((r) => r.pedestrians)]).sort((a, b) => a - b);
+  const data: (number | null)[][] = [xs];
+  const series: uPlot.Series[] = [{ label: "pedestrians" }];
+  const probeSeries: { label: string; policy: string; seed: null; kind: "mean" | "paper"; y: (number | null)[] }[] = [];
+  for (const p of policies) {
+    const c = colours.get(p);
+    const y = xs.map((n) => mine.find((r) => r.policy === p && r.pedestrians === n)?.S ?? null);
+    data.push(y);
+    series.push({ label: p, stroke: c, width: 2.5, spanGaps: true, points: { show: true, size: 7, fill: c } });
+    probeSeries.push({ label: p, policy: p, seed: null, kind: "mean", y });
+    const pr = paper.get(p);
+    if (pr) {
+      const py = xs.map((n) => pr.find((r) => r.pedestrians === n)?.values.S ?? null);
+      data.push(py);
+      series.push({ label: `${p} (paper, Table ${pr[0].table})`, stroke: c, width: 1.5, dash: [6, 4], spanGaps: true, points: { show: true, size: 5, stroke: c, fill: "#fff" } });
+      probeSeries.push({ label: `${p} (paper)`, policy: p, seed: null, kind: "paper", y: py });
+    }
+  }
+  const el = h("div", { class: "chart sweep", "data-layout": layout }, h("h3", null, `Success rate vs pedestrians on ${layout}`));
+  const plot = h("div", { class: "plot" });
+  el.append(plot);
+  const opts: uPlot.Options = {
+    width: 560, height: 280,
+    legend: { show: true, live: false },
+    scales: { x: { time: false, range: (_u, mn, mx) => [mn - 1, mx + 1] }, y: { range: [0, 100] } },
+    axes: [{ label: "pedestrians", labelSize: 20, values: (_u, v) => v.map((x) => (Number.isInteger(x) ? String(x) : "")) },
+      { label: "S (%)", labelSize: 20, size: 50 }],
+    series,
+  };
+  // uPlot needs the element in the document to measure: draw on the next frame.
+  requestAnimationFrame(() => {
+    opts.width = Math.max(360, Math.min(640, el.clientWidth - 8));
+    new uPlot(opts, data as uPlot.AlignedData, plot);
+  });
+  probe.charts[`sweep/${layout}`] = { x: xs, series: probeSeries };
+  return el;
+}
