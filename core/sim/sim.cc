@@ -1,0 +1,219 @@
+#include "core/sim/sim.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <box2d/box2d.h>
+
+namespace socnav::sim {
+
+// ---------------------------------------------------------------------------------------------------------
+double StepDiffDrive(DiffDriveState* s, double v_cmd, double w_cmd, const DiffDriveLimits& lim, double dt,
+                     int substeps) {
+  v_cmd = std::clamp(v_cmd, lim.v_min, lim.v_max);
+  w_cmd = std::clamp(w_cmd, -lim.w_max, lim.w_max);
+  const double h = dt / substeps;
+  double travelled = 0.0;
+  for (int k = 0; k < substeps; ++k) {
+    s->v += std::clamp(v_cmd - s->v, -lim.accel_v * h, lim.accel_v * h);
+    s->w += std::clamp(w_cmd - s->w, -lim.accel_w * h, lim.accel_w * h);
+    const double th = s->heading;
+    if (std::abs(s->w) > 1e-9) {
+      const double r = s->v / s->w;
+      s->position += Vec2(r * (std::sin(th + s->w * h) - std::sin(th)), -r * (std::cos(th + s->w * h) - std::cos(th)));
+    } else {
+      s->position += Vec2(s->v * h * std::cos(th), s->v * h * std::sin(th));
+    }
+    s->heading = geom::WrapAngle(th + s->w * h);
+    travelled += std::abs(s->v) * h;
+  }
+  return travelled;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+namespace {
+constexpr uint16 kWallBits = 0x1, kRobotBits = 0x2, kPedBits = 0x4;
+constexpr uintptr_t kWallTag = 1, kPedTag = 2;
+const b2Vec2 kParked(-1.0e4f, -1.0e4f);
+}  // namespace
+
+struct ContactWorld::Impl {
+  b2World world{b2Vec2(0.0f, 0.0f)};
+  b2Body* robot = nullptr;
+  std::vector<b2Body*> pedestrians;
+  std::vector<bool> parked;
+};
+
+ContactWorld::ContactWorld(const layout::Layout& layout, double robot_radius, double pedestrian_radius,
+                           int max_pedestrians)
+    : impl_(std::make_unique<Impl>()) {
+  b2World& world = impl_->world;
+  b2BodyDef wall_def;
+  b2Body* walls = world.CreateBody(&wall_def);
+  for (const auto& poly : layout.obstacles) {
+    std::vector<b2Vec2> v;
+    for (const auto& p : poly) {
+      b2Vec2 q(static_cast<float>(p.x()), static_cast<float>(p.y()));
+      // Box2D rejects vertices closer than its linear slop; the outline loses nothing visible.
+      if (v.empty() || b2Distance(v.back(), q) > 0.01f) v.push_back(q);
+    }
+    while (v.size() > 2 && b2Distance(v.back(), v.front()) <= 0.01f) v.pop_back();
+    if (v.size() < 3) continue;
+    b2ChainShape chain;
+    chain.CreateLoop(v.data(), static_cast<int32>(v.size()));
+    b2FixtureDef fd;
+    fd.shape = &chain;
+    fd.filter.categoryBits = kWallBits;
+    fd.filter.maskBits = kRobotBits;
+    fd.userData.pointer = kWallTag;
+    walls->CreateFixture(&fd);
+  }
+  b2BodyDef robot_def;
+  robot_def.type = b2_dynamicBody;
+  robot_def.fixedRotation = true;
+  robot_def.allowSleep = false;
+  impl_->robot = world.CreateBody(&robot_def);
+  b2CircleShape robot_shape;
+  robot_shape.m_radius = static_cast<float>(robot_radius);
+  b2FixtureDef rd;
+  rd.shape = &robot_shape;
+  rd.density = 1.0f;
+  rd.filter.categoryBits = kRobotBits;
+  rd.filter.maskBits = kWallBits | kPedBits;
+  impl_->robot->CreateFixture(&rd);
+  b2CircleShape ped_shape;
+  ped_shape.m_radius = static_cast<float>(pedestrian_radius);
+  for (int i = 0; i < max_pedestrians; ++i) {
+    b2BodyDef pd;
+    pd.type = b2_kinematicBody;
+    pd.position = kParked;
+    b2Body* body = world.CreateBody(&pd);
+    b2FixtureDef fd;
+    fd.shape = &ped_shape;
+    fd.filter.categoryBits = kPedBits;
+    fd.filter.maskBits = kRobotBits;
+    fd.userData.pointer = kPedTag;
+    body->CreateFixture(&fd);
+    impl_->pedestrians.push_back(body);
+    impl_->parked.push_back(true);
+  }
+}
+
+ContactWorld::~ContactWorld() = default;
+
+void ContactWorld::SetPoses(const Vec2& robot, double heading, const Vec2* peds, int count) {
+  impl_->robot->SetTransform(b2Vec2(static_cast<float>(robot.x()), static_cast<float>(robot.y())),
+                             static_cast<float>(heading));
+  impl_->robot->SetLinearVelocity(b2Vec2(0.0f, 0.0f));
+  for (int i = 0; i < static_cast<int>(impl_->pedestrians.size()); ++i) {
+    if (i < count) {
+      impl_->pedestrians[i]->SetTransform(b2Vec2(static_cast<float>(peds[i].x()), static_cast<float>(peds[i].y())), 0.0f);
+      impl_->parked[i] = false;
+    } else if (!impl_->parked[i]) {
+      impl_->pedestrians[i]->SetTransform(kParked, 0.0f);
+      impl_->parked[i] = true;
+    }
+  }
+}
+
+Contact ContactWorld::Update() {
+  // A tiny step: the solver's response does not matter, since poses are set from outside before each update.
+  impl_->world.Step(1e-4f, 1, 1);
+  Contact found = Contact::kNone;
+  for (b2ContactEdge* e = impl_->robot->GetContactList(); e; e = e->next) {
+    if (!e->contact->IsTouching()) continue;
+    b2Fixture* other = e->contact->GetFixtureA()->GetBody() == impl_->robot ? e->contact->GetFixtureB()
+                                                                                  : e->contact->GetFixtureA();
+    if (other->GetUserData().pointer == kPedTag) return Contact::kPedestrian;
+    if (other->GetUserData().pointer == kWallTag) found = Contact::kObstacle;
+  }
+  return found;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+Lidar::Lidar(const layout::Layout& layout, int beams, double fov, double range)
+    : beams_(beams), fov_(fov), range_(range), step_(fov / (beams - 1)) {
+  for (const auto& s : layout.segments) {
+    Edge e;
+    e.a = s.a;
+    e.b = s.b;
+    const Vec2 d = s.b - s.a;
+    e.normal = Vec2(d.y(), -d.x()).normalized();
+    e.lo = s.a.cwiseMin(s.b);
+    e.hi = s.a.cwiseMax(s.b);
+    edges_.push_back(e);
+  }
+  for (int i = 0; i < beams; ++i) {
+    beam_angle_.push_back(-0.5 * fov + i * step_);
+    beam_cos_.push_back(std::cos(beam_angle_.back()));
+    beam_sin_.push_back(std::sin(beam_angle_.back()));
+  }
+}
+
+void Lidar::Scan(const Vec2& p, double heading, const Vec2* discs, int disc_count, double disc_radius,
+                 float* out) const {
+  std::fill(out, out + beams_, static_cast<float>(range_));
+  // World-frame beam directions.
+  Vec2 dirs[512];
+  const double c = std::cos(heading), s = std::sin(heading);
+  for (int i = 0; i < beams_; ++i) {
+    const double ca = beam_cos_[i], sa = beam_sin_[i];
+    dirs[i] = Vec2(c * ca - s * sa, s * ca + c * sa);
+  }
+  const double half = 0.5 * fov_;
+  // Calls fn(i) for beams whose angle (relative to heading) lies in [lo, lo + span], span in [0, pi], widened by
+  // one beam each side (the exact hit test decides).
+  auto for_beams = [&](double lo, double span, auto&& fn) {
+    auto run = [&](double a, double b) {
+      if (b < -half - step_ || a > half + step_) return;
+      const int i0 = std::max(0, static_cast<int>(std::floor((a + half) / step_)) - 1);
+      const int i1 = std::min(beams_ - 1, static_cast<int>(std::ceil((b + half) / step_)) + 1);
+      for (int i = i0; i <= i1; ++i) fn(i);
+    };
+    const double hi = lo + span;
+    if (hi > M_PI) {
+      run(lo, M_PI);
+      run(-M_PI, hi - 2.0 * M_PI);
+    } else {
+      run(lo, hi);
+    }
+  };
+  for (const Edge& e : edges_) {
+    if (e.lo.x() > p.x() + range_ || e.hi.x() < p.x() - range_ || e.lo.y() > p.y() + range_ ||
+        e.hi.y() < p.y() - range_) continue;
+    const Vec2 da = e.a - p, db = e.b - p;
+    if (-da.dot(e.normal) <= 0.0) continue;  // facing away (or edge-on)
+    const double fa = geom::WrapAngle(std::atan2(da.y(), da.x()) - heading);
+    const double span = geom::WrapAngle(std::atan2(db.y(), db.x()) - heading - fa);
+    const double lo = span >= 0.0 ? fa : geom::WrapAngle(fa + span);
+    const Vec2 ed = e.b - e.a;
+    for_beams(lo, std::abs(span), [&](int i) {
+      const double denom = geom::Cross(dirs[i], ed);
+      if (std::abs(denom) < 1e-12) return;
+      const double t = geom::Cross(da, ed) / denom;
+      const double u = geom::Cross(da, dirs[i]) / denom;
+      if (t >= 0.0 && u >= 0.0 && u <= 1.0 && t < out[i]) out[i] = static_cast<float>(t);
+    });
+  }
+  for (int k = 0; k < disc_count; ++k) {
+    const Vec2 d = discs[k] - p;
+    const double dist = d.norm();
+    if (dist - disc_radius > range_) continue;
+    if (dist <= disc_radius) {
+      std::fill(out, out + beams_, 0.0f);
+      return;
+    }
+    const double hw = std::asin(disc_radius / dist);
+    const double centre = geom::WrapAngle(std::atan2(d.y(), d.x()) - heading);
+    for_beams(geom::WrapAngle(centre - hw), 2.0 * hw, [&](int i) {
+      const double b = -d.dot(dirs[i]);
+      if (b >= 0.0) return;
+      const double disc2 = b * b - (dist * dist - disc_radius * disc_radius);
+      if (disc2 < 0.0) return;
+      const double t = -b - std::sqrt(disc2);
+      if (t < out[i]) out[i] = static_cast<float>(t);
+    });
+  }
+}
+
+}  // namespace socnav::sim
