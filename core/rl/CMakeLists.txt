@@ -11,7 +11,7 @@ socnav_test(replay_buffer_test SOURCES replay_buffer_test.cc LIBS socnav_rl_core
 add_library(socnav_rl_torch sac.cc)
 target_include_directories(socnav_rl_torch PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(socnav_rl_torch PUBLIC socnav_rl_core PRIVATE ${TORCH_LIBRARIES})
-target_precompile_headers(socnav_rl_torch PRIVATE <torch/torch.h>)
+target_precompile_headers(socnav_rl_torch PRIVATE <torch/torch.h> <torch/script.h>)
 socnav_test(sac_test SOURCES sac_test.cc LIBS socnav_rl_torch ${TORCH_LIBRARIES})
 target_precompile_headers(sac_test REUSE_FROM socnav_rl_torch)
 

@@ -1,0 +1,125 @@
+#include "core/rl/replay_buffer.h"
+
+#include <cassert>
+#include <cstring>
+#include <istream>
+#include <ostream>
+
+namespace socnav::rl {
+namespace {
+
+constexpr uint64_t kMagic = 0x31667562766e6373ULL;  // "scnvbuf1"
+
+template <typename T>
+void WritePod(std::ostream& os, const T& v) { os.write(reinterpret_cast<const char*>(&v), sizeof(T)); }
+template <typename T>
+bool ReadPod(std::istream& is, T* v) { return static_cast<bool>(is.read(reinterpret_cast<char*>(v), sizeof(T))); }
+
+void WriteFloats(std::ostream& os, const std::vector<float>& v, size_t count) {
+  os.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(count * sizeof(float)));
+}
+bool ReadFloats(std::istream& is, std::vector<float>* v, size_t count) {
+  return static_cast<bool>(is.read(reinterpret_cast<char*>(v->data()), static_cast<std::streamsize>(count * sizeof(float))));
+}
+
+}  // namespace
+
+ReplayBuffer::ReplayBuffer(long capacity, int obs_dim, int act_dim)
+    : capacity_(capacity), obs_dim_(obs_dim), act_dim_(act_dim) {
+  assert(capacity > 0 && obs_dim > 0 && act_dim > 0);
+  obs_.resize(static_cast<size_t>(capacity) * obs_dim);
+  next_obs_.resize(static_cast<size_t>(capacity) * obs_dim);
+  action_.resize(static_cast<size_t>(capacity) * act_dim);
+  reward_.resize(capacity);
+  terminated_.resize(capacity);
+}
+
+void ReplayBuffer::Add(const float* obs, const float* action, float reward, const float* next_obs,
+                       bool terminated) {
+  const size_t i = static_cast<size_t>(next_);
+  std::memcpy(&obs_[i * obs_dim_], obs, sizeof(float) * obs_dim_);
+  std::memcpy(&next_obs_[i * obs_dim_], next_obs, sizeof(float) * obs_dim_);
+  std::memcpy(&action_[i * act_dim_], action, sizeof(float) * act_dim_);
+  reward_[i] = reward;
+  terminated_[i] = terminated ? 1.0f : 0.0f;
+  next_ = (next_ + 1) % capacity_;
+  if (size_ < capacity_) ++size_;
+  ++added_;
+}
+
+void ReplayBuffer::CopyRow(long slot, int row, Batch* out) const {
+  const size_t s = static_cast<size_t>(slot), r = static_cast<size_t>(row);
+  std::memcpy(&out->obs[r * obs_dim_], &obs_[s * obs_dim_], sizeof(float) * obs_dim_);
+  std::memcpy(&out->next_obs[r * obs_dim_], &next_obs_[s * obs_dim_], sizeof(float) * obs_dim_);
+  std::memcpy(&out->action[r * act_dim_], &action_[s * act_dim_], sizeof(float) * act_dim_);
+  out->reward[r] = reward_[s];
+  out->terminated[r] = terminated_[s];
+}
+
+static void Resize(Batch* out, int n, int obs_dim, int act_dim) {
+  out->size = n;
+  out->obs.resize(static_cast<size_t>(n) * obs_dim);
+  out->next_obs.resize(static_cast<size_t>(n) * obs_dim);
+  out->action.resize(static_cast<size_t>(n) * act_dim);
+  out->reward.resize(n);
+  out->terminated.resize(n);
+}
+
+void ReplayBuffer::Sample(int batch_size, Rng& rng, Batch* out) const {
+  assert(size_ > 0 && batch_size > 0);
+  Resize(out, batch_size, obs_dim_, act_dim_);
+  for (int b = 0; b < batch_size; ++b) CopyRow(static_cast<long>(rng.Index(static_cast<uint64_t>(size_))), b, out);
+}
+
+void ReplayBuffer::Get(long slot, Batch* out) const {
+  assert(slot >= 0 && slot < size_);
+  Resize(out, 1, obs_dim_, act_dim_);
+  CopyRow(slot, 0, out);
+}
+
+Status ReplayBuffer::Save(std::ostream& os) const {
+  WritePod(os, kMagic);
+  WritePod(os, static_cast<int64_t>(capacity_));
+  WritePod(os, static_cast<int32_t>(obs_dim_));
+  WritePod(os, static_cast<int32_t>(act_dim_));
+  WritePod(os, static_cast<int64_t>(next_));
+  WritePod(os, static_cast<int64_t>(size_));
+  WritePod(os, static_cast<int64_t>(added_));
+  const size_t n = static_cast<size_t>(size_);
+  WriteFloats(os, obs_, n * obs_dim_);
+  WriteFloats(os, next_obs_, n * obs_dim_);
+  WriteFloats(os, action_, n * act_dim_);
+  WriteFloats(os, reward_, n);
+  WriteFloats(os, terminated_, n);
+  return os ? Status::Ok() : Status::Error("replay buffer: write failed");
+}
+
+Status ReplayBuffer::Load(std::istream& is) {
+  uint64_t magic = 0;
+  int64_t capacity = 0, next = 0, size = 0, added = 0;
+  int32_t obs_dim = 0, act_dim = 0;
+  if (!ReadPod(is, &magic) || magic != kMagic) return Status::Error("replay buffer: not a replay buffer");
+  if (!ReadPod(is, &capacity) || !ReadPod(is, &obs_dim) || !ReadPod(is, &act_dim) || !ReadPod(is, &next) ||
+      !ReadPod(is, &size) || !ReadPod(is, &added)) {
+    return Status::Error("replay buffer: truncated header");
+  }
+  if (capacity != capacity_ || obs_dim != obs_dim_ || act_dim != act_dim_) {
+    return Status::Error("replay buffer: saved with capacity " + std::to_string(capacity) + ", dims " +
+                         std::to_string(obs_dim) + "/" + std::to_string(act_dim) + "; this one has " +
+                         std::to_string(capacity_) + ", " + std::to_string(obs_dim_) + "/" + std::to_string(act_dim_));
+  }
+  if (size < 0 || size > capacity || next < 0 || next >= capacity || added < size) {
+    return Status::Error("replay buffer: inconsistent counters");
+  }
+  const size_t n = static_cast<size_t>(size);
+  if (!ReadFloats(is, &obs_, n * obs_dim_) || !ReadFloats(is, &next_obs_, n * obs_dim_) ||
+      !ReadFloats(is, &action_, n * act_dim_) || !ReadFloats(is, &reward_, n) || !ReadFloats(is, &terminated_, n)) {
+    return Status::Error("replay buffer: truncated data");
+  }
+  next_ = next;
+  size_ = size;
+  added_ = added;
+  return Status::Ok();
+}
+
+}  // namespace socnav::rl

@@ -1,0 +1,247 @@
+#include "core/rl/sac.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace socnav::rl {
+namespace {
+
+// A tiny SAC: obs_dim 3 (lidar slice [1, 2)), one hidden layer of 2, MLP head.
+SacConfig TinyConfig() {
+  SacConfig c;
+  c.hidden = 2;
+  c.hidden_layers = 1;
+  c.batch_size = 3;
+  c.buffer_size = 10;
+  c.gamma = 0.9;
+  c.tau = 0.5;
+  c.target_entropy = -2.0;
+  c.init_alpha = 0.5;
+  c.log_std_min = -2.0;
+  c.log_std_max = 1.0;
+  return c;
+}
+
+NetSpec TinySpec() {
+  NetSpec s;
+  s.obs_dim = 3;
+  s.lidar_offset = 1;
+  s.lidar_beams = 1;
+  s.action_low = {-0.2, -0.5};
+  s.action_high = {1.0, 0.5};
+  return s;
+}
+
+// Reference math in double, written from the formulas in sac.h, independent of torch.
+struct Dense {
+  int in, out;
+  std::vector<double> w, b;
+  std::vector<double> operator()(const std::vector<double>& x, bool relu) const {
+    std::vector<double> y(out);
+    for (int o = 0; o < out; ++o) {
+      double acc = b[o];
+      for (int i = 0; i < in; ++i) acc += w[o * in + i] * x[i];
+      y[o] = relu ? std::max(acc, 0.0) : acc;
+    }
+    return y;
+  }
+};
+
+// Deterministic "hand-picked" weights: small, of both signs, no two alike.
+std::vector<float> Pattern(int n, int salt) {
+  std::vector<float> v(n);
+  for (int i = 0; i < n; ++i) v[i] = 0.1f * static_cast<float>(((i + 1) * 7 + salt * 3) % 11 - 5);
+  return v;
+}
+
+Dense ToDense(const std::vector<float>& w, const std::vector<float>& b) {
+  Dense d{static_cast<int>(w.size() / b.size()), static_cast<int>(b.size()), {}, {}};
+  d.w.assign(w.begin(), w.end());
+  d.b.assign(b.begin(), b.end());
+  return d;
+}
+
+struct RefActor {
+  Dense trunk, mean, log_std;
+  double lo, hi;
+  // Returns (a, logp) for eps.
+  std::pair<std::vector<double>, double> Sample(const std::vector<double>& o, const std::vector<double>& eps) const {
+    auto h = trunk(o, true);
+    auto m = mean(h, false);
+    auto l = log_std(h, false);
+    std::vector<double> a(2);
+    double logp = 0;
+    for (int i = 0; i < 2; ++i) {
+      const double ls = lo + 0.5 * (hi - lo) * (std::tanh(l[i]) + 1.0);
+      const double u = m[i] + std::exp(ls) * eps[i];
+      a[i] = std::tanh(u);
+      logp += -0.5 * eps[i] * eps[i] - ls - 0.5 * std::log(2 * M_PI) - std::log(1.0 - a[i] * a[i]);
+    }
+    return {a, logp};
+  }
+};
+
+struct RefCritic {
+  Dense trunk, out;
+  double operator()(const std::vector<double>& o, const std::vector<double>& a) const {
+    std::vector<double> x = o;
+    x.insert(x.end(), a.begin(), a.end());
+    return out(trunk(x, true), false)[0];
+  }
+};
+
+class SacLossTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    agent = std::make_unique<SacAgent>(TinyConfig(), TinySpec(), 1);
+    // Registration order: actor trunk.0 (w, b), mean (w, b), log_std (w, b); critic trunk.0 (w, b), out (w, b).
+    std::vector<std::vector<float>> actor = {Pattern(6, 1), Pattern(2, 2), Pattern(4, 3), Pattern(2, 4),
+                                             Pattern(4, 5), Pattern(2, 6)};
+    agent->SetParameters("actor", actor);
+    ref_actor = {ToDense(actor[0], actor[1]), ToDense(actor[2], actor[3]), ToDense(actor[4], actor[5]), -2.0, 1.0};
+    int salt = 10;
+    for (const char* name : {"q1", "q2", "q1_target", "q2_target"}) {
+      std::vector<std::vector<float>> q = {Pattern(10, salt), Pattern(2, salt + 1), Pattern(2, salt + 2),
+                                           Pattern(1, salt + 3)};
+      agent->SetParameters(name, q);
+      critics.push_back({ToDense(q[0], q[1]), ToDense(q[2], q[3])});
+      salt += 5;
+    }
+    batch.size = 3;
+    batch.obs = {0.5f, 0.2f, -0.3f, 1.0f, 0.9f, 0.1f, -0.4f, 0.6f, 0.8f};
+    batch.next_obs = {0.4f, 0.3f, -0.2f, 0.9f, 0.8f, 0.3f, -0.5f, 0.7f, 0.6f};
+    batch.action = {0.1f, -0.2f, -0.7f, 0.4f, 0.9f, 0.0f};
+    batch.reward = {0.05f, -1.0f, 0.3f};
+    batch.terminated = {0.0f, 1.0f, 0.0f};
+    eps_next = {0.3f, -1.1f, 0.0f, 0.5f, -0.4f, 1.2f};
+    eps_pi = {-0.6f, 0.2f, 1.4f, -0.3f, 0.1f, 0.7f};
+  }
+
+  std::vector<double> Row(const std::vector<float>& v, int r, int cols) const {
+    return std::vector<double>(v.begin() + r * cols, v.begin() + (r + 1) * cols);
+  }
+
+  std::unique_ptr<SacAgent> agent;
+  RefActor ref_actor;
+  std::vector<RefCritic> critics;  // q1, q2, q1_target, q2_target
+  Batch batch;
+  std::vector<float> eps_next, eps_pi;
+};
+
+TEST_F(SacLossTest, LossesMatchTheFormulas) {
+  const double alpha = 0.5, gamma = 0.9, target_entropy = -2.0;
+  double critic = 0, actor = 0, alpha_loss = 0;
+  for (int r = 0; r < 3; ++r) {
+    auto o = Row(batch.obs, r, 3), o2 = Row(batch.next_obs, r, 3), a = Row(batch.action, r, 2);
+    auto [a2, logp2] = ref_actor.Sample(o2, Row(eps_next, r, 2));
+    const double q_next = std::min(critics[2](o2, a2), critics[3](o2, a2));
+    const double y = batch.reward[r] + gamma * (1.0 - batch.terminated[r]) * (q_next - alpha * logp2);
+    critic += std::pow(critics[0](o, a) - y, 2) / 3 + std::pow(critics[1](o, a) - y, 2) / 3;
+    auto [api, logp] = ref_actor.Sample(o, Row(eps_pi, r, 2));
+    actor += (alpha * logp - std::min(critics[0](o, api), critics[1](o, api))) / 3;
+    alpha_loss += -std::log(alpha) * (logp + target_entropy) / 3;
+  }
+  Losses l = agent->ComputeLosses(batch, eps_next, eps_pi);
+  EXPECT_NEAR(l.critic, critic, 1e-5);
+  EXPECT_NEAR(l.actor, actor, 1e-5);
+  EXPECT_NEAR(l.alpha, alpha_loss, 1e-5);
+}
+
+TEST_F(SacLossTest, TerminationStopsBootstrappingButTruncationDoesNot) {
+  // With terminated = 0 everywhere (a truncated episode is stored so), the loss changes only through row 1.
+  Losses with_term = agent->ComputeLosses(batch, eps_next, eps_pi);
+  batch.terminated = {0.0f, 0.0f, 0.0f};
+  Losses without = agent->ComputeLosses(batch, eps_next, eps_pi);
+  EXPECT_NE(with_term.critic, without.critic);
+  EXPECT_DOUBLE_EQ(with_term.actor, without.actor);
+}
+
+TEST_F(SacLossTest, UpdateMovesEveryPartAndPolyakAveragesTargets) {
+  auto q1_before = agent->Parameters("q1");
+  auto target_before = agent->Parameters("q1_target");
+  auto actor_before = agent->Parameters("actor");
+  const double alpha_before = agent->alpha();
+  Rng rng(3);
+  UpdateStats st = agent->Update(batch, rng);
+  EXPECT_EQ(agent->updates(), 1);
+  auto q1_after = agent->Parameters("q1");
+  auto target_after = agent->Parameters("q1_target");
+  EXPECT_NE(q1_after[0], q1_before[0]);
+  EXPECT_NE(agent->Parameters("actor")[0], actor_before[0]);
+  // tau = 0.5: target' = 0.5 q1' + 0.5 target.
+  for (size_t i = 0; i < target_after[0].size(); ++i) {
+    EXPECT_NEAR(target_after[0][i], 0.5 * q1_after[0][i] + 0.5 * target_before[0][i], 1e-6);
+  }
+  // Adam's first step moves log_alpha by lr against the sign of its gradient, -(logp + target_entropy):
+  // alpha falls when the entropy (-logp) exceeds the target.
+  EXPECT_NEAR(std::abs(std::log(st.alpha) - std::log(alpha_before)), 3e-4, 1e-6);
+  EXPECT_EQ(st.alpha < alpha_before, st.entropy > -2.0);
+}
+
+TEST(SacAgent, SameSeedSameUpdatesSameWeightsAndSaveLoadIsExact) {
+  SacConfig c;
+  c.hidden = 16;
+  c.batch_size = 8;
+  c.buffer_size = 64;
+  for (const char* head : {"mlp", "conv"}) {
+    c.lidar_head = head;
+    NetSpec s;
+    s.obs_dim = 24;
+    s.lidar_offset = 3;
+    s.lidar_beams = 16;
+    ReplayBuffer buf(64, s.obs_dim, 2);
+    Rng data(5);
+    for (int k = 0; k < 40; ++k) {
+      std::vector<float> o(24), o2(24);
+      for (auto& x : o) x = static_cast<float>(data.Uniform());
+      for (auto& x : o2) x = static_cast<float>(data.Uniform());
+      float a[2] = {static_cast<float>(data.Uniform(-1, 1)), static_cast<float>(data.Uniform(-1, 1))};
+      buf.Add(o.data(), a, static_cast<float>(data.Uniform()), o2.data(), k % 7 == 0);
+    }
+    SacAgent x(c, s, 11), y(c, s, 11);
+    Rng rx(1), ry(1);
+    Batch b;
+    for (int i = 0; i < 5; ++i) {
+      buf.Sample(8, rx, &b);
+      x.Update(b, rx);
+      buf.Sample(8, ry, &b);
+      y.Update(b, ry);
+    }
+    EXPECT_EQ(x.Parameters("actor"), y.Parameters("actor")) << head;
+    // Save x, run x on; load into a fresh agent z, run z on identically: same weights (Adam moments too).
+    std::stringstream ss;
+    ASSERT_TRUE(x.Save(ss).ok());
+    SacAgent z(c, s, 99);
+    ASSERT_TRUE(z.Load(ss).ok());
+    Rng rz = rx;
+    for (int i = 0; i < 3; ++i) {
+      buf.Sample(8, rx, &b);
+      x.Update(b, rx);
+      buf.Sample(8, rz, &b);
+      z.Update(b, rz);
+    }
+    EXPECT_EQ(x.Parameters("actor"), z.Parameters("actor")) << head;
+    EXPECT_EQ(x.Parameters("q2_target"), z.Parameters("q2_target")) << head;
+    EXPECT_EQ(x.Parameters("log_alpha"), z.Parameters("log_alpha")) << head;
+    EXPECT_EQ(z.updates(), 8);
+
+    // TorchScript export runs and agrees with the module's deterministic action.
+    const std::string path = ::testing::TempDir() + "/sac_test_policy_" + head + ".pt";
+    ASSERT_TRUE(x.ExportTorchScript(path).ok());
+    std::vector<float> o(24, 0.3f);
+    float na[2];
+    x.ActDeterministic(o.data(), 1, na);
+    auto env_a = x.ToEnvAction(na);
+    auto ts = RunTorchScriptActor(path, o);
+    ASSERT_TRUE(ts.ok()) << ts.status().message();
+    EXPECT_NEAR((*ts)[0], env_a[0], 1e-5);
+    EXPECT_NEAR((*ts)[1], env_a[1], 1e-5);
+    std::remove(path.c_str());
+  }
+}
+
+}  // namespace
+}  // namespace socnav::rl

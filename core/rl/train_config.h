@@ -1,0 +1,67 @@
+// The training job's configuration, read from a train spec (docs/jobs.md). Torch-free.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/status.h"
+
+namespace socnav::rl {
+
+// Soft Actor-Critic hyper-parameters. Paper values where the paper gives them (Adam, gamma, learning rates,
+// buffer); the rest are our documented choices.
+struct SacConfig {
+  int batch_size = 256;             // transitions per gradient update, [1, 65536]
+  int hidden = 256;                 // width of every hidden layer of actor and critics, [1, 4096]
+  int hidden_layers = 2;            // hidden layers after the features, [1, 8]
+  // Lidar featurising head (each network has its own): "mlp" (the 128 ranges go with goal and waypoints
+  // straight into the MLP) or "conv" (two 1D convolutions over the ranges, then a linear layer to
+  // conv_features, joined with goal and waypoints). See docs in sac.h for the measurements behind the default.
+  std::string lidar_head = "mlp";
+  int conv_channels = 16;           // channels of both 1D convolutions, [1, 256]
+  int conv_features = 64;           // output of the lidar head's linear layer, [1, 1024]
+  double gamma = 0.99;              // discount, [0, 1)
+  double tau = 0.005;               // Polyak factor of the target critics, (0, 1]
+  double actor_lr = 3e-4;           // Adam learning rates, (0, 1]
+  double critic_lr = 3e-4;
+  double alpha_lr = 3e-4;
+  double init_alpha = 0.1;          // initial entropy temperature, > 0 (choice: 1.0 wastes many updates)
+  double target_entropy = -2.0;     // nats, = -|A|
+  double updates_per_step = 0.25;   // gradient updates per environment step (UTD), (0, 16]; 0.25 = one per
+                                    // vector step of 4 environments
+  long warmup_steps = 5000;         // environment steps of uniform random actions before learning, >= 0
+  long buffer_size = 150000;        // transitions, >= batch_size
+  int threads = 1;                  // torch intra-op threads, [1, 64] (1: exact resume; 2 is faster on an
+                                    // idle 2-core machine, much slower on a busy one)
+  double log_std_min = -5.0;        // actor log standard deviation range (squashed by tanh into it)
+  double log_std_max = 1.0;
+
+  Status Validate() const;
+};
+
+struct TrainConfig {
+  std::string name = "train";
+  uint64_t seed = 1;
+  std::vector<std::string> layouts;     // layout names; an episode draws one uniformly
+  int pedestrians_min = -1;             // per training episode; -1 = each layout's default count
+  int pedestrians_max = -1;
+  long env_steps = 200000;              // environment steps in total (summed over environments)
+  int num_envs = 4;                     // [1, 256]
+  int env_threads = 1;                  // threads stepping the environments, [1, 64]
+  long eval_every = 10000;              // environment steps between interleaved evaluations (0: never)
+  int eval_episodes = 20;               // per evaluation, spread over the layouts round-robin, fixed seeds
+  int eval_pedestrians = -1;            // in evaluation; -1 = each layout's default count
+  long checkpoint_every = 10000;        // environment steps between checkpoints (0: only on stop and at end)
+  long log_every = 1000;                // environment steps between metric batches
+  SacConfig sac;
+  nlohmann::json env = nlohmann::json::object();  // EnvConfig overrides (EnvConfig::FromJson)
+
+  // Parses a train spec. Strict: unknown keys are errors naming the field. Does not load layouts.
+  static Result<TrainConfig> FromJson(const nlohmann::json& spec);
+  nlohmann::json ToJson() const;
+};
+
+}  // namespace socnav::rl
