@@ -6,6 +6,8 @@
 #include <limits>
 #include <string>
 
+#include <Eigen/Geometry>
+
 namespace socnav::ped {
 
 using geom::Cross;
@@ -23,6 +25,7 @@ Status OrcaParams::Validate() const {
   if (!(unsteered_responsibility >= 0.5 && unsteered_responsibility <= 1.0)) {
     return error("unsteered_responsibility", "in [0.5, 1]", unsteered_responsibility);
   }
+  if (!(keep_right >= 0.0 && keep_right <= 0.2)) return error("keep_right", "in [0, 0.2]", keep_right);
   return Status::Ok();
 }
 
@@ -385,18 +388,17 @@ bool SolveOnLine(const std::vector<Line>& lines, size_t k, double radius, const 
   return true;
 }
 
+// v shortened to length `radius` if it is longer.
+Vec2 ClampToDisc(const Vec2& v, double radius) {
+  return v.squaredNorm() > radius * radius ? Vec2(v.normalized() * radius) : v;
+}
+
 // The velocity closest to `opt` (or, with direction_opt, furthest along the unit vector `opt`) within the
 // disc of `radius` and all half-planes. Returns lines.size() on success, else the index of the first line
 // that could not be satisfied (result then holds the optimum of the lines before it).
 size_t SolvePlanes(const std::vector<Line>& lines, double radius, const Vec2& opt, bool direction_opt,
                    Vec2* result) {
-  if (direction_opt) {
-    *result = opt * radius;
-  } else if (opt.squaredNorm() > radius * radius) {
-    *result = opt.normalized() * radius;
-  } else {
-    *result = opt;
-  }
+  *result = direction_opt ? Vec2(opt * radius) : ClampToDisc(opt, radius);
   for (size_t i = 0; i < lines.size(); ++i) {
     if (Cross(lines[i].dir, lines[i].point - *result) > 0.0) {
       const Vec2 kept = *result;
@@ -447,6 +449,7 @@ void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObsta
   assert(params.Validate().ok());
   assert(dt > 0.0);
   Scratch& scratch = ThreadScratch();
+  const Eigen::Matrix2d keep_right = Eigen::Rotation2Dd(-params.keep_right).toRotationMatrix();
   new_velocities->resize(agents.size());
   for (int i = 0; i < static_cast<int>(agents.size()); ++i) {
     const OrcaAgent& a = agents[i];
@@ -462,8 +465,16 @@ void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObsta
     FindAgentNeighbors(agents, i, params, &scratch.agents);
     AddAgentLines(a, agents, scratch.agents, params, dt, &scratch.lines);
 
-    Vec2 v;
-    const size_t failed = SolvePlanes(scratch.lines, a.max_speed, a.pref_velocity, false, &v);
+    Vec2 v = ClampToDisc(a.pref_velocity, a.max_speed);
+    const bool permitted = std::all_of(scratch.lines.begin(), scratch.lines.end(), [&v](const Line& line) {
+      return Cross(line.dir, line.point - v) <= 0.0;
+    });
+    if (permitted) {
+      (*new_velocities)[i] = v;
+      continue;
+    }
+    const Vec2 opt = params.keep_right > 0.0 ? Vec2(keep_right * a.pref_velocity) : a.pref_velocity;
+    const size_t failed = SolvePlanes(scratch.lines, a.max_speed, opt, false, &v);
     if (failed < scratch.lines.size()) {
       SolveLeastPenetration(scratch.lines, num_obstacle_lines, failed, a.max_speed, &scratch.projected, &v);
     }

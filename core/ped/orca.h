@@ -26,6 +26,11 @@ struct OrcaParams {
   // Share, in [0.5, 1], of the avoidance a steered agent takes towards an unsteered one (which will not
   // reciprocate). 0.5 is plain ORCA, as CrowdNav runs it with the robot visible to the pedestrians.
   double unsteered_responsibility = 0.5;
+  // rad, in [0, 0.2]. When its preferred velocity is not permitted, an agent optimises towards that velocity
+  // turned clockwise by this angle: agents then keep right when they meet. A deterministic nudge that breaks
+  // exactly symmetric encounters (head-on on one line, a circle swapping to antipodes), where plain ORCA (0)
+  // stalls for good. An agent whose preferred velocity is permitted gets it unchanged.
+  double keep_right = 0.01;
 
   // OK, or an error naming the first field out of range.
   Status Validate() const;

@@ -53,7 +53,8 @@ struct Outcome {
 void Measure(const std::vector<OrcaAgent>& agents, const std::vector<Polygon>& walls, Outcome* out) {
   for (size_t i = 0; i < agents.size(); ++i) {
     for (size_t j = i + 1; j < agents.size(); ++j) {
-      const double gap = (agents[i].position - agents[j].position).norm() - agents[i].radius - agents[j].radius;
+      const double dist = (agents[i].position - agents[j].position).norm();
+      const double gap = dist - agents[i].radius - agents[j].radius;
       out->min_gap = std::min(out->min_gap, gap);
     }
     for (const Polygon& wall : walls) {
@@ -66,8 +67,8 @@ void Measure(const std::vector<OrcaAgent>& agents, const std::vector<Polygon>& w
 }
 
 // Steps the steered agents towards their goals for `seconds`; unsteered agents keep their velocity.
-Outcome Simulate(std::vector<OrcaAgent> agents, const std::vector<Vec2>& goals, const std::vector<Polygon>& walls,
-                 double seconds, const OrcaParams& params = OrcaParams()) {
+Outcome Simulate(std::vector<OrcaAgent> agents, const std::vector<Vec2>& goals,
+                 const std::vector<Polygon>& walls, double seconds, const OrcaParams& params = OrcaParams()) {
   const OrcaObstacles obstacles(walls);
   Outcome out;
   out.arrival_time.assign(agents.size(), -1.0);
@@ -121,7 +122,8 @@ TEST(OrcaObstacles, ReversesClockwisePolygonsAndMarksConcaveCorners) {
     }
   }
   EXPECT_EQ(concave, 1);
-  EXPECT_GT(geom::Cross(obstacles.vertices()[0].unit_dir, Vec2(0.5, 0.5) - obstacles.vertices()[0].point), 0.0);
+  const auto& v0 = obstacles.vertices()[0];
+  EXPECT_GT(geom::Cross(v0.unit_dir, Vec2(0.5, 0.5) - v0.point), 0.0);
   // The thin wall: two convex ends pointing at each other.
   const auto& w0 = obstacles.vertices()[6];
   const auto& w1 = obstacles.vertices()[7];
@@ -198,7 +200,9 @@ TEST_P(StraightAtWall, AgentNeverCrossesIt) {
     EXPECT_GE(out.min_clearance, -kTolerance) << "start y " << y;
     for (const Vec2& p : out.paths[0]) {
       // Going round the end of the wall is allowed; going through it is not.
-      if (std::abs(p.y()) < 2.0) ASSERT_LT(p.x(), 1.0) << "start y " << y;
+      if (std::abs(p.y()) < 2.0) {
+        ASSERT_LT(p.x(), 1.0) << "start y " << y;
+      }
     }
   }
 }
@@ -269,7 +273,9 @@ TEST(Orca, ResultDoesNotDependOnAgentOrder) {
     for (const Vec2& v : reference) ASSERT_LE(v.norm(), kMaxSpeed + 1e-9);
     std::vector<int> perm(agents.size());
     for (int shuffle = 0; shuffle < 5; ++shuffle) {
-      for (size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<int>((i * 7 + shuffle * 3) % perm.size());
+      for (size_t i = 0; i < perm.size(); ++i) {
+        perm[i] = static_cast<int>((i * 7 + shuffle * 3) % perm.size());
+      }
       if (shuffle == 4) std::reverse(perm.begin(), perm.end());
       std::vector<OrcaAgent> permuted;
       for (int p : perm) permuted.push_back(agents[p]);
@@ -289,8 +295,11 @@ TEST(Orca, CrowdOnCircleSwapsToAntipodesWithoutOverlap) {
   std::vector<OrcaAgent> agents;
   std::vector<Vec2> goals;
   for (int k = 0; k < kAgents; ++k) {
+    // Millimetre offsets: on an exactly symmetric circle all agents reach a ring round the centre at the
+    // same moment and wait there for good, an equilibrium of ORCA (RVO2's examples perturb for this).
     const double angle = 2.0 * M_PI * k / kAgents;
-    const Vec2 p = kCircle * Vec2(std::cos(angle), std::sin(angle));
+    const Vec2 offset = 1e-3 * Vec2((k * 7) % 5 - 2, (k * 3) % 4 - 1.5);
+    const Vec2 p = kCircle * Vec2(std::cos(angle), std::sin(angle)) + offset;
     agents.push_back(MakeAgent(p));
     goals.push_back(-p);
   }
