@@ -104,6 +104,23 @@ TEST(ShippedLayouts, AreasLeaveRoomForTheirAgents) {
   }
 }
 
+// A robot and a pedestrian placed anywhere in their areas at reset never overlap (0.18 m + 0.3 m).
+TEST(ShippedLayouts, PedestrianStartsKeepClearOfRobotAreas) {
+  for (const auto& name : LayoutNames()) {
+    auto l = LoadNamed(name);
+    ASSERT_TRUE(l.ok()) << l.status().message();
+    for (size_t i = 0; i < (*l)->robot_routes.size(); ++i) {
+      for (const Area* robot : {&(*l)->robot_routes[i].start, &(*l)->robot_routes[i].goal}) {
+        for (size_t k = 0; k < (*l)->pedestrian_starts.size(); ++k) {
+          const Area& ped = (*l)->pedestrian_starts[k];
+          EXPECT_GE((robot->centre - ped.centre).norm() - robot->radius - ped.radius, 0.18 + 0.3)
+              << name << " robot.routes[" << i << "] and pedestrians.starts[" << k << "]";
+        }
+      }
+    }
+  }
+}
+
 // Shortest 8-connected path (m) through cells with clearance >= `clearance`; infinity when there is none.
 double GridPathLength(const Grid& g, const Vec2& from, const Vec2& to, double clearance) {
   const double inf = std::numeric_limits<double>::infinity();

@@ -170,12 +170,21 @@ std::string RenderLayoutSvg(const Layout& layout, const SvgOverlay* overlay) {
     Circle(os, c, r.start.centre, std::max(r.start.radius, 4.0 / kPixelsPerMetre), robot_start);
     Circle(os, c, r.goal.centre, std::max(r.goal.radius, 4.0 / kPixelsPerMetre), robot_goal);
   }
-  for (size_t i = 0; i < layout.robot_routes.size(); ++i) {
-    const Route& r = layout.robot_routes[i];
-    RouteArrow(os, c, r, layout.routes_reversible);
-    if (layout.robot_routes.size() > 1) {
-      os << "<text x=\"" << Num(c.X(r.start.centre.x()) + 4) << "\" y=\"" << Num(c.Y(r.start.centre.y()) - 4)
-         << "\" font-size=\"11\" font-weight=\"bold\" fill=\"" << kRobotStart << "\">" << i << "</text>\n";
+  for (const Route& r : layout.robot_routes) RouteArrow(os, c, r, layout.routes_reversible);
+  // Route numbers at their starts; routes sharing a start share one label ("0,2").
+  if (layout.robot_routes.size() > 1) {
+    std::vector<bool> done(layout.robot_routes.size(), false);
+    for (size_t i = 0; i < layout.robot_routes.size(); ++i) {
+      if (done[i]) continue;
+      const Vec2 at = layout.robot_routes[i].start.centre;
+      std::string label;
+      for (size_t k = i; k < layout.robot_routes.size(); ++k) {
+        if (done[k] || (layout.robot_routes[k].start.centre - at).norm() > 1e-6) continue;
+        done[k] = true;
+        label += (label.empty() ? "" : ",") + std::to_string(k);
+      }
+      os << "<text x=\"" << Num(c.X(at.x()) + 4) << "\" y=\"" << Num(c.Y(at.y()) - 4)
+         << "\" font-size=\"11\" font-weight=\"bold\" fill=\"#145a24\">" << label << "</text>\n";
     }
   }
 
