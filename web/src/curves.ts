@@ -43,6 +43,7 @@ export class CurveChart {
   private hidden = new Set<string>();
   private series: CurveSeries[] = [];
   private resize: ResizeObserver;
+  private t0 = 0;
 
   constructor(
     readonly metric: string,
@@ -83,6 +84,7 @@ export class CurveChart {
   /** Draws (or redraws) the chart from the API's series for this metric. Returns ms spent. */
   update(all: CurveSeries[]): number {
     const t0 = performance.now();
+    this.t0 = t0;
     this.series = all;
     const mine = all.filter((s) => s.name === this.metric && s.points.length);
     const lines: Line[] = mine.map((s) => toLine(s.policy, s.seed, s.points, this.opts.xAxis));
@@ -110,8 +112,8 @@ export class CurveChart {
         meta.push({ policy: p.policy, seed: s.seed, kind: "seed" });
         series.push({
           label: `${p.policy} seed ${s.seed}`,
-          stroke: alpha(c, 0.45),
-          width: 1,
+          stroke: alpha(c, p.seeds.length > 1 ? 0.3 : 0.9),
+          width: p.seeds.length > 1 ? 1 : 1.75,
           spanGaps: true,
           points: { show: sparse && p.seeds.length === 1, size: 4 },
           show: show && (this.opts.showSeeds || p.seeds.length === 1),
@@ -156,7 +158,11 @@ export class CurveChart {
         ],
         series,
         bands,
-        hooks: { setCursor: [(u) => this.showReadout(u)] },
+        hooks: {
+          setCursor: [(u) => this.showReadout(u)],
+          // Time from receiving the data to the finished canvas, for the draw-time figures.
+          draw: [() => { probe.timings[`draw:${this.metric}`] = performance.now() - this.t0; }],
+        },
       };
       this.plotEl.replaceChildren();
       this.u = new uPlot(opts, data as uPlot.AlignedData, this.plotEl);

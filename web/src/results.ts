@@ -61,10 +61,11 @@ export function resultTable(rows: ResultRow[], experiment: string): HTMLElement 
         }
         for (const [s, tables] of seen) {
           const v = Number(s);
+          // With two distinct paper numbers for one cell, each says which table it comes from.
           const span = h("span", {
             class: `paper ${m === "S" && v < kLowSuccess ? "low" : ""}`,
             title: `paper, Table ${tables.join(" & ")}`,
-          }, s);
+          }, s, seen.size > 1 ? h("sup", null, tables.join(",")) : null);
           td.append(span);
           td.dataset.paper = (td.dataset.paper ? td.dataset.paper + " " : "") + s;
         }
@@ -84,7 +85,7 @@ export function resultTable(rows: ResultRow[], experiment: string): HTMLElement 
 function episodesList(rows: ResultRow[], experiment: string): HTMLElement {
   const withEp = rows.filter((r) => r.episodes_recorded && r.episodes_recorded.length);
   if (!withEp.length) return h("div");
-  return h("div", { class: "episodes" }, h("h3", null, "Recorded episodes"),
+  return h("details", { class: "episodes", open: true }, h("summary", null, `Recorded episodes (${withEp.reduce((a, r) => a + r.episodes_recorded!.length, 0)})`),
     h("ul", null, ...withEp.map((r) => h("li", null,
       h("span", { class: "muted" }, `${r.policy} · ${r.layout} · ${r.pedestrians} ped.: `),
       ...r.episodes_recorded!.flatMap((id, i) => [i ? ", " : "", h("a", { href: `#/episodes/${encodeURIComponent(id)}?exp=${encodeURIComponent(experiment)}`, class: "mono" }, id)])))));

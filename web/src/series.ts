@@ -26,7 +26,13 @@ export function toLine(policy: string, seed: number, points: [number, number, nu
   const ys = pts.map((p) => p[1]);
   // Stable sort by x (the API sends steps in order; wall times should be too, but do not rely on it).
   const order = xs.map((_, i) => i).sort((a, b) => xs[a] - xs[b] || a - b);
-  return { policy, seed, xs: order.map((i) => xs[i]), ys: order.map((i) => ys[i]) };
+  const sx = order.map((i) => xs[i]);
+  // Equal x in one line (wall times rounded alike) would merge two points on the shared grid: nudge the
+  // later one by an invisible amount so every stored point stays drawn.
+  for (let i = 1; i < sx.length; i++) {
+    if (sx[i] <= sx[i - 1]) sx[i] = sx[i - 1] + 1e-9 * Math.max(1, Math.abs(sx[i - 1]));
+  }
+  return { policy, seed, xs: sx, ys: order.map((i) => ys[i]) };
 }
 
 /** Exponential moving average with TensorBoard's bias correction; weight in [0, 1): 0 = raw. */

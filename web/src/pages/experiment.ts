@@ -146,23 +146,43 @@ export async function renderExperiment(root: HTMLElement, ctx: PageContext, id: 
   // ---- jobs
   const jobsBody = h("tbody");
   const jobDetail = h("div", { id: "job-detail" });
-  root.append(h("section", { id: "jobs" }, h("h2", null, "Jobs"),
+  const stateSel = h("select", { id: "job-state" }, h("option", { value: "" }, "all states"),
+    ...["running", "queued", "pending", "failed", "succeeded", "cancelled"].map((s) => h("option", { value: s }, s)));
+  const jobsNote = h("span", { class: "muted small" });
+  const kJobRows = 40;
+  let allJobs = false;
+  root.append(h("section", { id: "jobs" }, h("h2", null, "Jobs ", jobsNote),
+    h("div", { class: "controls" }, h("label", null, "show ", stateSel)),
     h("table", { class: "list jobs" },
       h("thead", null, h("tr", null, ...["Job", "Kind", "Policy", "Seed", "Layout", "Ped.", "State", "Attempts", "Progress"].map((t) => h("th", null, t)))),
       jobsBody),
     jobDetail));
+  stateSel.addEventListener("change", () => drawJobs());
   let openJob: string | null = null;
   const drawJobs = () => {
     clear(jobsBody);
     const jobs: Job[] = exp.jobs ?? [];
-    if (!jobs.length) jobsBody.append(h("tr", null, h("td", { colspan: 9, class: "muted" }, "No jobs.")));
-    for (const j of jobs) {
+    const counts = new Map<string, number>();
+    for (const j of jobs) counts.set(j.state, (counts.get(j.state) ?? 0) + 1);
+    jobsNote.textContent = [...counts].map(([s, n]) => `${n} ${s}`).join(" · ");
+    const shown = jobs.filter((j) => !stateSel.value || j.state === stateSel.value);
+    if (!shown.length) jobsBody.append(h("tr", null, h("td", { colspan: 9, class: "muted" }, "No jobs.")));
+    for (const j of allJobs ? shown : shown.slice(0, kJobRows)) {
       const tr = h("tr", { class: `clickable ${openJob === j.id ? "open" : ""}`, "data-job": j.id, "data-state": j.state },
         h("td", { class: "mono" }, j.id), h("td", null, j.kind), h("td", null, j.policy),
         h("td", null, j.seed ?? ""), h("td", null, j.layout ?? ""), h("td", null, j.pedestrians ?? ""),
         h("td", null, statusBadge(j.state)), h("td", null, j.attempts), h("td", null, progressBar(j.progress, j.state)));
       tr.addEventListener("click", () => showJob(j.id));
       jobsBody.append(tr);
+    }
+    if (!allJobs && shown.length > kJobRows) {
+      const btn = h("button", { class: "small-btn" }, `show all ${shown.length} jobs`);
+      btn.addEventListener("click", (ev) => {
+        ev.stopPropagation();
+        allJobs = true;
+        drawJobs();
+      });
+      jobsBody.append(h("tr", null, h("td", { colspan: 9 }, btn)));
     }
   };
   const showJob = async (jid: string) => {

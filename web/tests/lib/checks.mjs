@@ -1,0 +1,185 @@
+// What a user of the dashboard would notice, checked in a real browser against whatever daemon serves
+// `base` (the real socnavd, or the development mock). Every check compares what the page shows with what
+// the REST API answers, so it holds for any data.
+import assert from "node:assert/strict";
+import { shot, shotOf } from "./browser.mjs";
+
+export async function api(base, path, accept = "application/json") {
+  const res = await fetch(base + path, { headers: { Accept: accept } });
+  assert.equal(res.ok, true, `${path}: HTTP ${res.status}`);
+  return accept === "application/json" ? res.json() : res.text();
+}
+
+const close = (a, b, tol = 1e-9) => Math.abs(a - b) <= tol * Math.max(1, Math.abs(a), Math.abs(b));
+
+/** The experiments list shows the experiment with its status and a progress bar. */
+export async function checkList(page, base, expId, tag) {
+  await page.goto(`${base}/?poll=300#/`);
+  const row = page.locator(`#experiments tr[data-id="${expId}"]`);
+  await row.waitFor();
+  const e = await api(base, `/v1/experiments/${expId}`);
+  assert.equal(await row.getAttribute("data-status"), e.status);
+  assert.match(await row.locator(".badge").innerText(), new RegExp(e.status));
+  const label = await row.locator(".progress .label").innerText();
+  assert.equal(label, `${(e.progress * 100).toFixed(0)}%`);
+  await shot(page, `${tag}-list`);
+}
+
+/**
+ * Curves: every stored point of every series of these metrics is on the chart at its env step, the mean
+ * and band exist for policies with several seeds, and smoothing changes what is drawn but not the data.
+ */
+export async function checkCurves(page, base, expId, tag, metrics = ["train/return", "eval/success_rate"]) {
+  await page.goto(`${base}/#/experiments/${expId}`);
+  await page.waitForSelector("body[data-ready=experiment]");
+  const curves = await api(base, `/v1/experiments/${expId}/curves?points=500`);
+  let checked = 0;
+  for (const metric of metrics) {
+    const stored = curves.series.filter((s) => s.name === metric && s.points.length);
+    if (!stored.length) continue;
+    const chart = await page.evaluate((m) => window.socnav.charts[m], metric);
+    assert.ok(chart, `chart ${metric} exists`);
+    assert.equal(chart.xAxis, "step");
+    for (const s of stored) {
+      const drawn = chart.series.find((c) => c.kind === "seed" && c.policy === s.policy && c.seed === s.seed);
+      assert.ok(drawn, `${metric}: a line for ${s.policy} seed ${s.seed}`);
+      for (const [step, value] of s.points) {
+        const i = chart.x.indexOf(step);
+        assert.ok(i >= 0, `${metric} ${s.policy}/${s.seed}: step ${step} on the x axis`);
+        assert.ok(drawn.y[i] !== null && close(drawn.y[i], value), `${metric} ${s.policy}/${s.seed} at ${step}: drawn ${drawn.y[i]}, stored ${value}`);
+        checked++;
+      }
+      // Nothing drawn that is not stored.
+      assert.equal(drawn.y.filter((v) => v !== null).length, s.points.length);
+    }
+    const seedsOf = new Map();
+    for (const s of stored) seedsOf.set(s.policy, (seedsOf.get(s.policy) ?? 0) + 1);
+    for (const [policy, n] of seedsOf) {
+      if (n < 2) continue;
+      assert.ok(chart.series.some((c) => c.kind === "mean" && c.policy === policy), `${metric}: mean line for ${policy}`);
+      assert.equal(chart.series.filter((c) => c.kind === "band" && c.policy === policy).length, 2, `${metric}: band for ${policy}`);
+    }
+    // The canvas really has ink on it.
+    const ink = await page.locator(`.chart[data-metric="${metric}"] canvas`).first().evaluate((c) => {
+      const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      let n = 0;
+      for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++;
+      return n;
+    });
+    assert.ok(ink > 500, `${metric}: canvas drawn (${ink} inked pixels)`);
+  }
+  assert.ok(checked > 0, "some stored curve points were compared");
+
+  // Smoothing: the drawn line changes, the stored points stay available.
+  const metric = metrics.find((m) => curves.series.some((s) => s.name === m && s.points.length > 3));
+  if (metric) {
+    const before = await page.evaluate((m) => window.socnav.charts[m].series.find((s) => s.kind === "seed").y, metric);
+    await page.locator("#smoothing").fill("0.9");
+    await page.waitForFunction(
+      ([m, b]) => JSON.stringify(window.socnav.charts[m].series.find((s) => s.kind === "seed").y) !== b,
+      [metric, JSON.stringify(before)],
+    );
+    await shot(page, `${tag}-curves-smoothed`);
+    await page.locator("#smoothing").fill("0");
+    await page.waitForFunction(
+      ([m, b]) => JSON.stringify(window.socnav.charts[m].series.find((s) => s.kind === "seed").y) === b,
+      [metric, JSON.stringify(before)],
+    );
+    // Wall-time axis: same number of points per line.
+    await page.locator("#x-axis").selectOption("wall");
+    await page.waitForFunction((m) => window.socnav.charts[m]?.xAxis === "wall", metric);
+    const wall = await page.evaluate((m) => window.socnav.charts[m], metric);
+    const s0 = curves.series.find((s) => s.name === metric && s.points.length);
+    const d0 = wall.series.find((c) => c.kind === "seed" && c.policy === s0.policy && c.seed === s0.seed);
+    assert.equal(d0.y.filter((v) => v !== null).length, s0.points.length);
+    await page.locator("#x-axis").selectOption("step");
+    await page.waitForFunction((m) => window.socnav.charts[m]?.xAxis === "step", metric);
+  }
+  await shot(page, `${tag}-experiment`);
+  await shotOf(page.locator("#curves"), `${tag}-curves`);
+  return checked;
+}
+
+/** The result table shows each stored number in its cell, highlights S < 90 and downloads CSV. */
+export async function checkResults(page, base, expId, tag) {
+  const { rows } = await api(base, `/v1/experiments/${expId}/results`);
+  if (!page.url().includes(`/experiments/${expId}`)) {
+    await page.goto(`${base}/#/experiments/${expId}`);
+    await page.waitForSelector("body[data-ready=experiment]");
+  }
+  assert.ok(rows.length > 0, "the experiment has result rows");
+  const cells = await page.$$eval("#results-table td[data-metric]", (tds) =>
+    tds.map((td) => ({
+      policy: td.dataset.policy, layout: td.dataset.layout, pedestrians: Number(td.dataset.pedestrians),
+      metric: td.dataset.metric, value: td.dataset.value, text: td.querySelector(".ours").textContent,
+      low: td.classList.contains("low"), paper: td.dataset.paper ?? "",
+    })));
+  for (const r of rows) {
+    for (const m of ["S", "C", "PC", "OC", "TO", "PSO"]) {
+      const c = cells.find((x) => x.policy === r.policy && x.layout === r.layout && x.pedestrians === r.pedestrians && x.metric === m);
+      assert.ok(c, `cell ${r.policy}/${r.layout}/${r.pedestrians}/${m}`);
+      assert.ok(close(Number(c.value), r[m], 1e-12), `${r.policy}/${r.layout}/${r.pedestrians} ${m}: ${c.value} vs ${r[m]}`);
+      assert.equal(c.text, m === "PSO" ? r[m].toFixed(2) : r[m].toFixed(1));
+      if (m === "S") assert.equal(c.low, r.S < 90, `S ${r.S} highlighted iff below 90`);
+    }
+  }
+  const download = page.waitForEvent("download");
+  await page.locator("#csv").click();
+  const file = await download;
+  const text = await (await file.createReadStream()).toArray().then((b) => Buffer.concat(b).toString("utf8"));
+  assert.match(text.split("\n")[0], /^policy,layout,pedestrians/);
+  assert.ok(text.trim().split("\n").length >= rows.length + 1, "CSV has a line per row");
+  await shotOf(page.locator("#results"), `${tag}-results`);
+  return { rows, cells };
+}
+
+/** Clicking a job shows its state, attempts and log. */
+export async function checkJobs(page, base, expId) {
+  const e = await api(base, `/v1/experiments/${expId}`);
+  assert.ok(e.jobs.length > 0);
+  const j = e.jobs[0];
+  const row = page.locator(`#jobs tr[data-job="${j.id}"]`);
+  assert.equal(await row.getAttribute("data-state"), j.state);
+  await row.click();
+  await page.waitForSelector("#job-log");
+  const log = await api(base, `/v1/jobs/${j.id}/log`, "text/plain");
+  const shown = await page.locator("#job-log").innerText();
+  assert.equal(shown.trim(), (log || "(empty log)").trim());
+}
+
+/** The replay draws the episode's frames and advances while playing; scrubbing reaches the outcome. */
+export async function checkReplay(page, base, episodeId, tag) {
+  const ep = await api(base, `/v1/episodes/${episodeId}`);
+  await page.goto(`${base}/#/episodes/${episodeId}`);
+  await page.waitForFunction(() => window.socnav.replay !== null);
+  const first = await page.evaluate(() => window.socnav.replay);
+  assert.equal(first.frames, ep.frames.length);
+  assert.equal(first.outcome, ep.outcome);
+  await shot(page, `${tag}-replay-start`);
+  if (ep.frames.length > 2) {
+    await page.waitForFunction((f) => window.socnav.replay.frame > f + 1, first.frame, { timeout: 10000 });
+    await page.locator("button.play").click(); // pause
+    const paused = await page.evaluate(() => window.socnav.replay.frame);
+    await page.waitForTimeout(400);
+    assert.equal(await page.evaluate(() => window.socnav.replay.frame), paused, "pause stops the animation");
+    await shot(page, `${tag}-replay-mid`);
+  }
+  await page.locator("input.scrub").fill(String(ep.frames.length - 1));
+  await page.waitForFunction((n) => window.socnav.replay.frame === n - 1, ep.frames.length);
+  assert.equal(await page.locator("#replay").getAttribute("data-frame"), String(ep.frames.length - 1));
+  await shot(page, `${tag}-replay-end`);
+  return ep;
+}
+
+/** Every layout of GET /v1/layouts is drawn in the gallery. */
+export async function checkLayouts(page, base, tag) {
+  const { items } = await api(base, "/v1/layouts");
+  await page.goto(`${base}/#/layouts`);
+  if (items.length) {
+    await page.waitForFunction((n) => document.querySelectorAll("canvas[data-drawn]").length === n, items.length);
+  }
+  const names = await page.$$eval("canvas[data-drawn]", (cs) => cs.map((c) => c.dataset.layout));
+  assert.deepEqual(names.sort(), items.map((l) => l.name).sort());
+  await shot(page, `${tag}-layouts`);
+  return items.length;
+}
