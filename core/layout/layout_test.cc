@@ -389,7 +389,8 @@ TEST(LayoutSvg, DrawsAnEpisodeOverlay) {
   o.caption = "collision <pedestrian> at step 40";
   const std::string plain = RenderLayoutSvg(**l);
   const std::string svg = RenderLayoutSvg(**l, &o);
-  EXPECT_EQ(Count(svg, "<polyline"), 3u);  // robot + 2 pedestrians
+  EXPECT_EQ(Count(svg, "<polyline"), 4u);  // robot, planned path, 2 pedestrians
+  EXPECT_EQ(Count(svg, "marker-end=\"url(#arrow)\""), 0u);  // route arrows give way to the episode
   EXPECT_EQ(Count(svg, "<circle") - Count(plain, "<circle"), 3u + 2u + 1u + 2u);  // path, peds, robot, goal
   EXPECT_NE(svg.find("collision &lt;pedestrian&gt; at step 40"), std::string::npos);
 }

@@ -158,6 +158,8 @@ std::string RenderLayoutSvg(const Layout& layout, const SvgOverlay* overlay) {
                               " stroke-width=\"1.5\" stroke-dasharray=\"4 3\"";
   const std::string ped_start = std::string("fill=\"") + kPedStart + "\" fill-opacity=\"0.3\" stroke=\"" +
                                 kPedStart + "\" stroke-width=\"1.2\"";
+  // Under an episode the areas fade and the route arrows go: the episode is what the picture is about.
+  if (overlay != nullptr) os << "<g opacity=\"0.35\">\n";
   for (const Area& a : layout.pedestrian_starts) Circle(os, c, a.centre, a.radius, ped_start);
   for (const Area& a : layout.pedestrian_ends) Circle(os, c, a.centre, a.radius, ped_end);
   const std::string robot_start = std::string("fill=\"") + kRobotStart + "\" fill-opacity=\"0.35\" stroke=\"" +
@@ -170,9 +172,12 @@ std::string RenderLayoutSvg(const Layout& layout, const SvgOverlay* overlay) {
     Circle(os, c, r.start.centre, std::max(r.start.radius, 4.0 / kPixelsPerMetre), robot_start);
     Circle(os, c, r.goal.centre, std::max(r.goal.radius, 4.0 / kPixelsPerMetre), robot_goal);
   }
-  for (const Route& r : layout.robot_routes) RouteArrow(os, c, r, layout.routes_reversible);
+  if (overlay != nullptr) os << "</g>\n";
+  if (overlay == nullptr) {
+    for (const Route& r : layout.robot_routes) RouteArrow(os, c, r, layout.routes_reversible);
+  }
   // Route numbers at their starts; routes sharing a start share one label ("0,2").
-  if (layout.robot_routes.size() > 1) {
+  if (overlay == nullptr && layout.robot_routes.size() > 1) {
     std::vector<bool> done(layout.robot_routes.size(), false);
     for (size_t i = 0; i < layout.robot_routes.size(); ++i) {
       if (done[i]) continue;
@@ -194,10 +199,12 @@ std::string RenderLayoutSvg(const Layout& layout, const SvgOverlay* overlay) {
     for (const auto& track : o.pedestrian_trajectories) {
       Polyline(os, c, track, std::string("stroke=\"") + kPedTrack + "\" stroke-width=\"1\" stroke-opacity=\"0.6\"");
     }
-    for (const Vec2& p : o.planned_path) {
-      Circle(os, c, p, 2.5 / kPixelsPerMetre, std::string("fill=\"") + kPlanned + "\"");
-    }
+    Polyline(os, c, o.planned_path,
+             std::string("stroke=\"") + kPlanned + "\" stroke-width=\"1.5\" stroke-dasharray=\"5 3\"");
     Polyline(os, c, o.robot_trajectory, std::string("stroke=\"") + kTrajectory + "\" stroke-width=\"2\"");
+    for (const Vec2& p : o.planned_path) {
+      Circle(os, c, p, 3.5 / kPixelsPerMetre, std::string("fill=\"") + kPlanned + "\" stroke=\"#7a4d00\" stroke-width=\"0.8\"");
+    }
     if (o.episode_goal) {
       Circle(os, c, *o.episode_goal, o.goal_tolerance,
              std::string("fill=\"none\" stroke=\"") + kRobotGoal + "\" stroke-width=\"1.5\"");

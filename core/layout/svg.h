@@ -4,6 +4,7 @@
 // picture is flipped). It draws the walls (the world's border boxes clipped to the world), a 1 m grid with a
 // scale bar, each robot route's start (green) and goal (red) area with an arrow start -> goal (double-headed
 // when the routes are reversible), the pedestrians' start (blue) and end (light blue) areas, and the name.
+// With an overlay, the areas fade, the route arrows are left out and the episode is drawn on top.
 // Pure function of its inputs; thread-safe.
 #pragma once
 
