@@ -88,6 +88,11 @@ struct PedestrianConfig {
   double time_horizon_obst = 5.0; // s, ORCA agent-obstacle
   double goal_tolerance = 0.5;    // m: within this of its goal a pedestrian takes a new one
   bool robot_visible = true;      // pedestrians see the robot as an ORCA agent
+  // Share in [0.5, 1] of the avoidance a pedestrian takes towards the robot. 0.5 is plain ORCA (the paper's:
+  // pedestrians expect the robot to reciprocate); 1 has them avoid it alone.
+  double robot_responsibility = 0.5;
+  // m added to the robot's radius as pedestrians see it: ORCA lets agents touch, and a touch is a collision.
+  double robot_margin = 0.05;
 };
 
 struct LidarConfig {
@@ -124,7 +129,8 @@ struct EnvConfig {
 
   Status Validate() const;
   // Reads overrides from JSON (unknown keys are errors; e.g. {"reward": {"potential": 0.5}, "max_steps": 300}).
-  static Result<EnvConfig> FromJson(const nlohmann::json& j, const EnvConfig& base = EnvConfig());
+  static Result<EnvConfig> FromJson(const nlohmann::json& j, const EnvConfig& base);
+  static Result<EnvConfig> FromJson(const nlohmann::json& j);
   nlohmann::json ToJson() const;
 };
 

@@ -13,10 +13,10 @@ namespace socnav::env {
 
 class VectorEnv {
  public:
-  // `scenes`: the training set (one episode's layout is drawn uniformly from it). `num_threads` > 1 steps
-  // slots on that many threads (results are identical to 1 thread).
+  // `scenes`: the training set (one episode's layout is drawn uniformly from it). Not thread-safe: the trainer
+  // overlaps stepping with learning on its own threads.
   VectorEnv(std::vector<std::shared_ptr<const Scene>> scenes, int num_envs, const EnvConfig& config,
-            uint64_t seed, int num_threads = 1);
+            uint64_t seed);
   ~VectorEnv();
 
   // Resets every slot. Fails when a layout cannot host an episode.

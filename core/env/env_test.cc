@@ -1,0 +1,268 @@
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstring>
+
+#include "core/env/nav_env.h"
+#include "core/env/scene.h"
+#include "core/env/vector_env.h"
+#include "core/layout/layout.h"
+#include "core/plan/planner.h"
+
+namespace socnav::env {
+namespace {
+
+std::shared_ptr<const Scene> SceneOf(const std::string& name, const EnvConfig& config = EnvConfig()) {
+  auto layout = layout::LoadNamed(name);
+  EXPECT_TRUE(layout.ok()) << layout.status().message();
+  auto scene = BuildScene(*layout, config);
+  EXPECT_TRUE(scene.ok()) << scene.status().message();
+  return *scene;
+}
+
+// Drives towards the next waypoint: a simple scripted policy.
+Action FollowPath(const NavEnv& env) {
+  const auto& path = env.Path();
+  const geom::Vec2 target = path[std::min<size_t>(env.NextWaypoint() + 1, path.size() - 1)];
+  const geom::Vec2 d = target - env.RobotPosition();
+  const double err = geom::WrapAngle(std::atan2(d.y(), d.x()) - env.RobotHeading());
+  return {std::abs(err) > 0.6 ? 0.0 : 0.8 * std::cos(err), std::clamp(1.5 * err, -0.5, 0.5)};
+}
+
+TEST(Pso, HandComputedCase) {
+  // Robot r 0.18, pedestrians r 0.3, personal space 0.1: contact distance 0.48, space until 0.58.
+  std::vector<geom::Vec2> peds = {{0.53, 0.0}, {0.0, 0.70}, {-0.40, 0.0}};
+  // First: overlap 0.58 - 0.53 = 0.05; second: none; third: 0.18 (capped at the space, 0.1).
+  EXPECT_NEAR(PsoOverlap({0, 0}, 0.18, peds, 0.3, 0.1), 0.05 + 0.0 + 0.1, 1e-12);
+}
+
+TEST(NavEnv, ObservationsStayInTheirBounds) {
+  std::array<float, kObsDim> lo, hi;
+  ObservationBounds(&lo, &hi);
+  auto scene = SceneOf("WALLS-H");
+  NavEnv env(scene, EnvConfig());
+  ASSERT_TRUE(env.Reset(3).ok());
+  for (int t = 0; t < 200 && !env.Done(); ++t) {
+    for (int i = 0; i < kObsDim; ++i) {
+      ASSERT_GE(env.Observation()[i], lo[i]) << i;
+      ASSERT_LE(env.Observation()[i], hi[i]) << i;
+    }
+    env.Step(FollowPath(env));
+  }
+}
+
+TEST(NavEnv, SameSeedGivesBitIdenticalEpisodes) {
+  auto scene = SceneOf("WALLS-H");
+  NavEnv a(scene, EnvConfig()), b(scene, EnvConfig());
+  ASSERT_TRUE(b.Reset(99).ok());  // a different history must not matter
+  for (int t = 0; t < 20 && !b.Done(); ++t) b.Step({0.5, 0.1});
+  ASSERT_TRUE(a.Reset(42).ok());
+  ASSERT_TRUE(b.Reset(42).ok());
+  int steps = 0;
+  while (!a.Done()) {
+    ASSERT_EQ(0, std::memcmp(a.Observation(), b.Observation(), sizeof(float) * kObsDim)) << "step " << steps;
+    const Action act = FollowPath(a);
+    StepResult ra = a.Step(act), rb = b.Step(act);
+    ASSERT_EQ(ra.reward, rb.reward);
+    ASSERT_EQ(a.PedestrianPositions(), b.PedestrianPositions());
+    ++steps;
+  }
+  EXPECT_TRUE(b.Done());
+  EXPECT_GT(steps, 5);
+}
+
+TEST(NavEnv, ScriptedPolicyReachesTheGoalInAnEmptyCorridor) {
+  auto scene = SceneOf("WALLS-A");
+  NavEnv env(scene, EnvConfig());
+  int success = 0;
+  for (uint64_t seed = 0; seed < 10; ++seed) {
+    ASSERT_TRUE(env.Reset(seed, 0).ok());
+    double ret = 0;
+    while (!env.Done()) ret += env.Step(FollowPath(env)).reward;
+    if (env.Metrics().outcome == Outcome::kSuccess) {
+      ++success;
+      // Return = goal + potential over the path (~ its length) + waypoint bonuses - step costs.
+      EXPECT_GT(ret, 1.0);
+    }
+  }
+  EXPECT_GE(success, 9);
+}
+
+TEST(NavEnv, CollisionsAreClassified) {
+  auto scene = SceneOf("WALLS-A");
+  NavEnv env(scene, EnvConfig());
+  ASSERT_TRUE(env.Reset(1, 0).ok());
+  // Drive straight into the corridor wall: sideways to the path.
+  const auto& l = env.Layout();
+  (void)l;
+  geom::Vec2 p = env.RobotPosition();
+  env.PlaceForTest(p, M_PI / 2, {});
+  StepResult r;
+  for (int t = 0; t < 40 && !env.Done(); ++t) r = env.Step({1.0, 0.0});
+  EXPECT_EQ(r.outcome, Outcome::kObstacleCollision);
+  EXPECT_TRUE(r.terminated);
+  EXPECT_FALSE(r.truncated);
+  // A pedestrian right ahead of the robot.
+  ASSERT_TRUE(env.Reset(2, 0).ok());
+  p = env.RobotPosition();
+  const double h = env.RobotHeading();
+  env.PlaceForTest(p, h, {p + 0.6 * geom::Vec2(std::cos(h), std::sin(h))});
+  for (int t = 0; t < 10 && !env.Done(); ++t) r = env.Step({1.0, 0.0});
+  EXPECT_EQ(r.outcome, Outcome::kPedestrianCollision);
+  EXPECT_EQ(env.Metrics().outcome, Outcome::kPedestrianCollision);
+}
+
+TEST(NavEnv, TimeoutIsTruncationNotTermination) {
+  EnvConfig config;
+  config.max_steps = 5;
+  auto scene = SceneOf("WALLS-A", config);
+  NavEnv env(scene, config);
+  ASSERT_TRUE(env.Reset(1, 0).ok());
+  StepResult r;
+  while (!env.Done()) r = env.Step({0.0, 0.0});
+  EXPECT_TRUE(r.truncated);
+  EXPECT_FALSE(r.terminated);
+  EXPECT_EQ(env.Metrics().outcome, Outcome::kTimeout);
+  EXPECT_EQ(env.Metrics().steps, 5);
+}
+
+TEST(Layouts, EveryShippedLayoutHasAPlannedPathFor100Episodes) {
+  for (const std::string& name : layout::LayoutNames()) {
+    auto scene = SceneOf(name);
+    NavEnv env(scene, EnvConfig());
+    for (uint64_t seed = 0; seed < 100; ++seed) {
+      Status s = env.Reset(1000 + seed);
+      ASSERT_TRUE(s.ok()) << name << ": " << s.message();
+      EXPECT_GE(env.Path().size(), 2u);
+      EXPECT_LT((env.Path().back() - env.Goal()).norm(), 1e-9);
+      EXPECT_EQ(static_cast<int>(env.PedestrianPositions().size()), env.Layout().default_pedestrians);
+    }
+  }
+}
+
+// The pedestrian model alone (routing carrots + ORCA with the walls, goals renewed on arrival), as NavEnv runs
+// it, without a robot that could block a corridor.
+TEST(Pedestrians, CrowdOf16InWallsIKeepsMoving) {
+  auto scene = SceneOf("WALLS-I");
+  const auto& l = *scene->layout;
+  Rng rng(5);
+  const int n = 16;
+  std::vector<geom::Vec2> pos, vel(n, geom::Vec2::Zero()), goal(n);
+  std::vector<int> end(n);
+  auto pick_goal = [&](int i) {
+    do end[i] = static_cast<int>(rng.Index(l.pedestrian_ends.size()));
+    while ((l.pedestrian_ends[end[i]].centre - pos[i]).norm() < 1.0);
+    goal[i] = l.pedestrian_ends[end[i]].centre;
+  };
+  for (int i = 0; i < n; ++i) {
+    pos.push_back(l.pedestrian_starts[i % l.pedestrian_starts.size()].centre);
+    pick_goal(i);
+  }
+  ped::OrcaParams params;
+  std::vector<ped::OrcaAgent> agents(n);
+  std::vector<geom::Vec2> out;
+  std::vector<int> still(n, 0);
+  int worst_still = 0, arrivals = 0;
+  double min_wall = 1e9, min_gap = 1e9;
+  for (int t = 0; t < 2000; ++t) {
+    for (int i = 0; i < n; ++i) {
+      if ((pos[i] - goal[i]).norm() < 0.5) {
+        pick_goal(i);
+        ++arrivals;
+      }
+      const geom::Vec2 to = scene->router.Carrot(pos[i], end[i], goal[i]) - pos[i];
+      agents[i].position = pos[i];
+      agents[i].velocity = vel[i];
+      agents[i].pref_velocity = to.norm() > 1e-9 ? geom::Vec2(to.normalized() * std::min(2.0, to.norm() / 0.25))
+                                                 : geom::Vec2::Zero();
+    }
+    ped::ComputeOrcaVelocities(agents, scene->obstacles, params, 0.25, &out);
+    for (int i = 0; i < n; ++i) {
+      vel[i] = out[i];
+      const geom::Vec2 before = pos[i];
+      pos[i] += 0.25 * vel[i];
+      still[i] = (pos[i] - before).norm() < 0.02 ? still[i] + 1 : 0;
+      worst_still = std::max(worst_still, still[i]);
+      min_wall = std::min(min_wall, l.Clearance(pos[i]));
+      for (int j = 0; j < i; ++j) min_gap = std::min(min_gap, (pos[i] - pos[j]).norm());
+    }
+  }
+  // Nobody stands still for 30 s (120 steps) in a row, traffic keeps flowing, no one walks into a wall, and
+  // pedestrians do not pass through each other (dense crowds may squeeze, never cross).
+  EXPECT_LT(worst_still, 120);
+  EXPECT_GT(arrivals, 100);
+  EXPECT_GT(min_wall, 0.3 - 0.02);
+  EXPECT_GT(min_gap, 0.3);
+}
+
+TEST(VectorEnv, SlotEpisodesDoNotDependOnTheNumberOfEnvs) {
+  std::vector<std::shared_ptr<const Scene>> set = {SceneOf("WALLS-A"), SceneOf("WALLS-B"), SceneOf("WALLS-F")};
+  VectorEnv two(set, 2, EnvConfig(), 7), four(set, 4, EnvConfig(), 7);
+  ASSERT_TRUE(two.Reset().ok());
+  ASSERT_TRUE(four.Reset().ok());
+  int finished = 0;
+  for (int t = 0; t < 600; ++t) {
+    std::vector<Action> a2, a4;
+    for (int i = 0; i < 4; ++i) {
+      const Action act = FollowPath(four.Env(i));
+      a4.push_back(act);
+      if (i < 2) a2.push_back(act);
+    }
+    ASSERT_TRUE(two.Step(a2).ok());
+    ASSERT_TRUE(four.Step(a4).ok());
+    for (int i = 0; i < 2; ++i) {
+      ASSERT_EQ(0, std::memcmp(two.Observation(i), four.Observation(i), sizeof(float) * kObsDim));
+      ASSERT_EQ(two.LastResult(i).reward, four.LastResult(i).reward);
+      if (two.Finished(i)) ++finished;
+    }
+  }
+  EXPECT_GT(finished, 2);  // auto-reset happened along the way
+}
+
+TEST(VectorEnv, SavedStateResumesTheSameEpisodes) {
+  std::vector<std::shared_ptr<const Scene>> set = {SceneOf("WALLS-A"), SceneOf("WALLS-F")};
+  VectorEnv a(set, 3, EnvConfig(), 11);
+  ASSERT_TRUE(a.Reset().ok());
+  auto drive = [](VectorEnv& v) {
+    std::vector<Action> acts;
+    for (int i = 0; i < v.size(); ++i) acts.push_back(FollowPath(v.Env(i)));
+    return acts;
+  };
+  for (int t = 0; t < 70; ++t) ASSERT_TRUE(a.Step(drive(a)).ok());
+  const nlohmann::json state = nlohmann::json::parse(a.SaveState().dump());
+  VectorEnv b(set, 3, EnvConfig(), 11);
+  ASSERT_TRUE(b.LoadState(state).ok());
+  for (int t = 0; t < 300; ++t) {
+    const auto acts = drive(a);
+    ASSERT_TRUE(a.Step(acts).ok());
+    ASSERT_TRUE(b.Step(acts).ok());
+    for (int i = 0; i < 3; ++i) ASSERT_EQ(0, std::memcmp(a.Observation(i), b.Observation(i), sizeof(float) * kObsDim));
+  }
+}
+
+TEST(EnvConfig, BadOverridesNameTheField) {
+  auto r = EnvConfig::FromJson(nlohmann::json::parse(R"({"reward": {"potental": 1}})"));
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("env.reward.potental"), std::string::npos) << r.status().message();
+  r = EnvConfig::FromJson(nlohmann::json::parse(R"({"robot": {"radius": -1}})"));
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("robot.radius"), std::string::npos) << r.status().message();
+  r = EnvConfig::FromJson(nlohmann::json::parse(R"({"max_step": 3})"));
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("env.max_step"), std::string::npos) << r.status().message();
+  r = EnvConfig::FromJson(nlohmann::json::parse(R"({"reward": {"potential": 0.5}, "max_steps": 300})"));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->max_steps, 300);
+  EXPECT_EQ(r->reward.potential, 0.5);
+}
+
+TEST(NavEnv, TooManyPedestriansIsAClearError) {
+  auto scene = SceneOf("WALLS-A");
+  NavEnv env(scene, EnvConfig());
+  Status s = env.Reset(1, 60);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("pedestrians"), std::string::npos) << s.message();
+}
+
+}  // namespace
+}  // namespace socnav::env

@@ -1,0 +1,461 @@
+#include "core/env/nav_env.h"
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "core/env/scene.h"
+#include "core/plan/planner.h"
+#include "core/sim/sim.h"
+
+namespace socnav::env {
+
+using geom::Vec2;
+
+namespace {
+
+constexpr int kSampleAttempts = 200;      // per point drawn in an area
+constexpr int kEpisodeAttempts = 50;      // start/goal pairs tried before Reset gives up
+constexpr double kStartMargin = 0.1;      // m of clearance beyond the robot radius at start and goal
+constexpr double kPedSpawnGap = 0.1;      // m between spawned pedestrians
+constexpr double kPedRobotSpawnGap = 1.5; // m between a spawned pedestrian and the robot's start
+constexpr int kCarrotRefresh = 4;         // steps between pedestrian carrot updates
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+Vec2 ToRobotFrame(const Vec2& p, const Vec2& origin, double heading) {
+  const Vec2 d = p - origin;
+  const double c = std::cos(heading), s = std::sin(heading);
+  return Vec2(c * d.x() + s * d.y(), -s * d.x() + c * d.y());
+}
+
+}  // namespace
+
+double PsoOverlap(const Vec2& robot, double robot_radius, const std::vector<Vec2>& pedestrians,
+                  double pedestrian_radius, double personal_space) {
+  double sum = 0.0;
+  for (const Vec2& p : pedestrians) {
+    const double overlap = robot_radius + pedestrian_radius + personal_space - (robot - p).norm();
+    sum += std::clamp(overlap, 0.0, personal_space);
+  }
+  return sum;
+}
+
+Result<std::shared_ptr<const Scene>> BuildScene(std::shared_ptr<const layout::Layout> layout, const EnvConfig& config) {
+  if (!layout) return Status::Error("BuildScene: no layout");
+  if (Status s = config.Validate(); !s.ok()) return s;
+  if (layout->robot_routes.empty()) return Status::Error(layout->name + ": no robot routes");
+  return std::shared_ptr<const Scene>(std::make_shared<Scene>(layout, config.pedestrians.radius + 0.05));
+}
+
+const layout::Layout& SceneLayout(const Scene& scene) { return *scene.layout; }
+
+struct NavEnv::Impl {
+  Impl(std::shared_ptr<const Scene> s, const EnvConfig& c)
+      : scene(std::move(s)),
+        layout(*scene->layout),
+        config(c),
+        planner(plan::MakePlanner(c.planner, scene->layout, c.robot.radius + c.planner_clearance)),
+        lidar(layout, c.lidar.beams, c.lidar.fov, c.lidar.range_max),
+        contacts(layout, c.robot.radius, c.pedestrians.radius, std::max(1, layout.max_pedestrians)) {
+    limits.v_min = c.robot.v_min;
+    limits.v_max = c.robot.v_max;
+    limits.w_max = c.robot.w_max;
+    limits.accel_v = c.robot.accel_v;
+    limits.accel_w = c.robot.accel_w;
+    orca.neighbor_dist = c.pedestrians.neighbor_dist;
+    orca.max_neighbors = c.pedestrians.max_neighbors;
+    orca.time_horizon = c.pedestrians.time_horizon;
+    orca.time_horizon_obst = c.pedestrians.time_horizon_obst;
+    orca.unsteered_responsibility = c.pedestrians.robot_responsibility;
+    obs.assign(kObsDim, 0.0f);
+    ranges.assign(c.lidar.beams, 0.0f);
+  }
+
+  std::shared_ptr<const Scene> scene;
+  const layout::Layout& layout;
+  EnvConfig config;
+  std::unique_ptr<plan::GlobalPlanner> planner;
+  sim::Lidar lidar;
+  sim::ContactWorld contacts;
+  sim::DiffDriveLimits limits;
+  ped::OrcaParams orca;
+
+  Rng rng;
+  uint64_t seed = 0;
+  sim::DiffDriveState robot;
+  Vec2 goal = Vec2::Zero();
+  std::vector<Vec2> path;
+  int next_wp = 0;
+  double wp_dist = 0.0;  // distance to path[next_wp] after the last step
+
+  std::vector<Vec2> ped_pos, ped_vel, ped_goal, ped_carrot;
+  std::vector<int> ped_end, ped_carrot_age;
+  std::vector<ped::OrcaAgent> agents;
+  std::vector<Vec2> new_vel;
+
+  std::vector<float> obs, ranges;
+  EpisodeMetrics metrics;
+  double pso_sum = 0.0;
+  bool done = true;
+  nlohmann::json frames = nlohmann::json::array();
+  bool profiling = false;
+  Profile profile;
+
+  Status Reset(uint64_t episode_seed, int pedestrians);
+  StepResult Step(const Action& a);
+  bool SamplePoint(const layout::Area& area, double clearance, Vec2* out);
+  int PickEnd(const Vec2& p);
+  void NewPedestrianGoal(int i);
+  void ComputePedestrianVelocities();
+  void Observe();
+  void Record(double reward);
+};
+
+bool NavEnv::Impl::SamplePoint(const layout::Area& area, double clearance, Vec2* out) {
+  for (int k = 0; k < kSampleAttempts; ++k) {
+    const double r = area.radius * std::sqrt(rng.Uniform());
+    const double a = rng.Uniform(-M_PI, M_PI);
+    const Vec2 p = area.centre + r * Vec2(std::cos(a), std::sin(a));
+    if (p.x() < layout.world_min.x() || p.y() < layout.world_min.y() || p.x() > layout.world_max.x() ||
+        p.y() > layout.world_max.y()) continue;
+    if (layout.Clearance(p) >= clearance) {
+      *out = p;
+      return true;
+    }
+  }
+  return false;
+}
+
+// An end area other than the one the pedestrian stands in (when there is another).
+int NavEnv::Impl::PickEnd(const Vec2& p) {
+  const auto& ends = layout.pedestrian_ends;
+  const int n = static_cast<int>(ends.size());
+  std::vector<int> choices;
+  for (int k = 0; k < n; ++k) {
+    if ((p - ends[k].centre).norm() > ends[k].radius + 0.5) choices.push_back(k);
+  }
+  if (choices.empty()) return static_cast<int>(rng.Index(n));
+  return choices[rng.Index(choices.size())];
+}
+
+void NavEnv::Impl::NewPedestrianGoal(int i) {
+  const int end = PickEnd(ped_pos[i]);
+  Vec2 g;
+  if (!SamplePoint(layout.pedestrian_ends[end], config.pedestrians.radius + 0.05, &g)) g = layout.pedestrian_ends[end].centre;
+  ped_end[i] = end;
+  ped_goal[i] = g;
+  ped_carrot_age[i] = kCarrotRefresh;  // refresh now
+}
+
+Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
+  seed = episode_seed;
+  rng.Seed(episode_seed);
+  // Robot start, goal and global path.
+  bool planned = false;
+  plan::PlanError last_error = plan::PlanError::kNone;
+  for (int attempt = 0; attempt < kEpisodeAttempts && !planned; ++attempt) {
+    const layout::Route& route = layout.robot_routes[rng.Index(layout.robot_routes.size())];
+    const bool swap = layout.routes_reversible && rng.Uniform() < 0.5;
+    const layout::Area& from = swap ? route.goal : route.start;
+    const layout::Area& to = swap ? route.start : route.goal;
+    Vec2 s, g;
+    const double c = config.robot.radius + kStartMargin;
+    if (!SamplePoint(from, c, &s) || !SamplePoint(to, c, &g)) {
+      last_error = plan::PlanError::kStartOccupied;
+      continue;
+    }
+    plan::PlanResult r = planner->Plan(s, g, rng.Next());
+    if (!r.ok()) {
+      last_error = r.error;
+      continue;
+    }
+    robot = sim::DiffDriveState();
+    robot.position = s;
+    robot.heading = rng.Uniform(-M_PI, M_PI);
+    goal = g;
+    path = geom::ResamplePolyline(r.path, config.waypoint_spacing);
+    planned = true;
+  }
+  if (!planned) {
+    return Status::Error(layout.name + ": could not sample a robot start and goal with a path (" +
+                         plan::PlanErrorName(last_error) + " after " + std::to_string(kEpisodeAttempts) + " tries)");
+  }
+  next_wp = path.size() > 1 ? 1 : 0;
+  wp_dist = (path[next_wp] - robot.position).norm();
+
+  // Pedestrians.
+  int n = pedestrians;
+  if (n < 0) {
+    n = config.pedestrians_min >= 0
+            ? config.pedestrians_min + static_cast<int>(rng.Index(config.pedestrians_max - config.pedestrians_min + 1))
+            : layout.default_pedestrians;
+  }
+  if (n > layout.max_pedestrians) {
+    return Status::Error("pedestrians: " + std::to_string(n) + " exceeds the " + std::to_string(layout.max_pedestrians) +
+                         " that " + layout.name + " allows (pedestrians.max of its layout file)");
+  }
+  if (n > 0 && layout.pedestrian_starts.empty()) return Status::Error(layout.name + ": has no pedestrian areas");
+  ped_pos.clear();
+  ped_vel.assign(n, Vec2::Zero());
+  ped_goal.assign(n, Vec2::Zero());
+  ped_carrot.assign(n, Vec2::Zero());
+  ped_end.assign(n, 0);
+  ped_carrot_age.assign(n, 0);
+  const double pr = config.pedestrians.radius;
+  for (int i = 0; i < n; ++i) {
+    bool placed = false;
+    for (int k = 0; k < kSampleAttempts && !placed; ++k) {
+      const layout::Area& area = layout.pedestrian_starts[rng.Index(layout.pedestrian_starts.size())];
+      Vec2 p;
+      if (!SamplePoint(area, pr + 0.05, &p)) continue;
+      if ((p - robot.position).norm() < kPedRobotSpawnGap) continue;
+      bool free = true;
+      for (const Vec2& q : ped_pos) free = free && (p - q).norm() >= 2 * pr + kPedSpawnGap;
+      if (!free) continue;
+      ped_pos.push_back(p);
+      placed = true;
+    }
+    if (!placed) {
+      return Status::Error("pedestrians: " + std::to_string(n) + " pedestrians do not fit in " + layout.name +
+                           "'s start areas (placed " + std::to_string(i) + ")");
+    }
+    NewPedestrianGoal(i);
+  }
+
+  metrics = EpisodeMetrics();
+  pso_sum = 0.0;
+  done = false;
+  frames = nlohmann::json::array();
+  contacts.SetPoses(robot.position, robot.heading, ped_pos.data(), n);
+  lidar.Scan(robot.position, robot.heading, ped_pos.data(), n, pr, ranges.data());
+  Observe();
+  if (config.record) Record(0.0);
+  return Status::Ok();
+}
+
+void NavEnv::Impl::ComputePedestrianVelocities() {
+  const int n = static_cast<int>(ped_pos.size());
+  const auto& pc = config.pedestrians;
+  agents.resize(n + (pc.robot_visible ? 1 : 0));
+  for (int i = 0; i < n; ++i) {
+    if ((ped_pos[i] - ped_goal[i]).norm() < pc.goal_tolerance) NewPedestrianGoal(i);
+    if (++ped_carrot_age[i] >= kCarrotRefresh || (ped_carrot[i] - ped_pos[i]).norm() < 0.6) {
+      ped_carrot[i] = scene->router.Carrot(ped_pos[i], ped_end[i], ped_goal[i]);
+      ped_carrot_age[i] = 0;
+    }
+    Vec2 to = ped_carrot[i] - ped_pos[i];
+    const double d = to.norm();
+    // Slow down on the last stretch so as not to overshoot the goal within a step.
+    const double speed = ped_carrot[i] == ped_goal[i] ? std::min(pc.pref_speed, d / config.dt) : pc.pref_speed;
+    ped::OrcaAgent& a = agents[i];
+    a.position = ped_pos[i];
+    a.velocity = ped_vel[i];
+    a.pref_velocity = d > 1e-9 ? Vec2(to * (speed / d)) : Vec2::Zero();
+    a.radius = pc.radius;
+    a.max_speed = pc.max_speed;
+    a.steered = true;
+  }
+  if (pc.robot_visible) {
+    ped::OrcaAgent& r = agents[n];
+    r.position = robot.position;
+    r.velocity = robot.v * Vec2(std::cos(robot.heading), std::sin(robot.heading));
+    r.pref_velocity = r.velocity;
+    r.radius = config.robot.radius + pc.robot_margin;
+    r.max_speed = std::max(std::abs(config.robot.v_max), std::abs(config.robot.v_min));
+    r.steered = false;
+  }
+  ped::ComputeOrcaVelocities(agents, scene->obstacles, orca, config.dt, &new_vel);
+  for (int i = 0; i < n; ++i) ped_vel[i] = new_vel[i];
+}
+
+void NavEnv::Impl::Observe() {
+  const Vec2 g = ToRobotFrame(goal, robot.position, robot.heading);
+  const double gd = g.norm();
+  obs[kGoalOffset] = static_cast<float>(std::min(gd / kGoalDistanceScale, kMaxGoalDistanceObs));
+  obs[kGoalOffset + 1] = gd > 1e-9 ? static_cast<float>(g.x() / gd) : 1.0f;
+  obs[kGoalOffset + 2] = gd > 1e-9 ? static_cast<float>(g.y() / gd) : 0.0f;
+  const float inv_range = static_cast<float>(1.0 / config.lidar.range_max);
+  for (int i = 0; i < kLidarBeams; ++i) obs[kLidarOffset + i] = std::clamp(ranges[i] * inv_range, 0.0f, 1.0f);
+  const int last = static_cast<int>(path.size()) - 1;
+  for (int k = 0; k < kNumWaypoints; ++k) {
+    const Vec2 w = ToRobotFrame(path[std::min(next_wp + k, last)], robot.position, robot.heading) / kWaypointScale;
+    obs[kWaypointOffset + 2 * k] = static_cast<float>(std::clamp(w.x(), -kMaxWaypointObs, kMaxWaypointObs));
+    obs[kWaypointOffset + 2 * k + 1] = static_cast<float>(std::clamp(w.y(), -kMaxWaypointObs, kMaxWaypointObs));
+  }
+}
+
+void NavEnv::Impl::Record(double reward) {
+  nlohmann::json peds = nlohmann::json::array();
+  for (const Vec2& p : ped_pos) peds.push_back({p.x(), p.y()});
+  nlohmann::json wps = nlohmann::json::array();
+  const int last = static_cast<int>(path.size()) - 1;
+  for (int k = 0; k < kNumWaypoints; ++k) {
+    const Vec2& w = path[std::min(next_wp + k, last)];
+    wps.push_back({w.x(), w.y()});
+  }
+  std::vector<double> lidar_m(ranges.begin(), ranges.end());
+  for (double& r : lidar_m) r = std::round(r * 1000.0) / 1000.0;
+  frames.push_back({{"t", metrics.steps * config.dt},
+                    {"robot", {robot.position.x(), robot.position.y(), robot.heading}},
+                    {"v", robot.v},
+                    {"w", robot.w},
+                    {"pedestrians", std::move(peds)},
+                    {"lidar", std::move(lidar_m)},
+                    {"waypoints", std::move(wps)},
+                    {"reward", reward}});
+}
+
+StepResult NavEnv::Impl::Step(const Action& action) {
+  assert(!done && "Step after the episode ended");
+  StepResult result;
+  const auto t0 = profiling ? Clock::now() : Clock::time_point();
+  ComputePedestrianVelocities();
+  const auto t1 = profiling ? Clock::now() : Clock::time_point();
+  double t_robot = 0.0, t_physics = 0.0;
+
+  // Robot and pedestrians move together in physics substeps; contacts are checked after each.
+  const int k_phys = config.physics_substeps;
+  const double h = config.dt / k_phys;
+  const int robot_sub = config.robot.substeps / k_phys;
+  sim::Contact contact = sim::Contact::kNone;
+  const Vec2 before = robot.position;
+  for (int k = 0; k < k_phys && contact == sim::Contact::kNone; ++k) {
+    const auto a = profiling ? Clock::now() : Clock::time_point();
+    metrics.path_length += sim::StepDiffDrive(&robot, action.v, action.w, limits, h, robot_sub);
+    for (size_t i = 0; i < ped_pos.size(); ++i) ped_pos[i] += ped_vel[i] * h;
+    const auto b = profiling ? Clock::now() : Clock::time_point();
+    contacts.SetPoses(robot.position, robot.heading, ped_pos.data(), static_cast<int>(ped_pos.size()));
+    contact = contacts.Update();
+    if (profiling) {
+      const auto c = Clock::now();
+      t_robot += Seconds(a, b);
+      t_physics += Seconds(b, c);
+    }
+  }
+  (void)before;
+  const auto t2 = profiling ? Clock::now() : Clock::time_point();
+  lidar.Scan(robot.position, robot.heading, ped_pos.data(), static_cast<int>(ped_pos.size()),
+             config.pedestrians.radius, ranges.data());
+  const auto t3 = profiling ? Clock::now() : Clock::time_point();
+
+  // Reward and termination.
+  const RewardConfig& rw = config.reward;
+  double reward = rw.timestep;
+  metrics.steps += 1;
+  metrics.time = metrics.steps * config.dt;
+  pso_sum += 100.0 * PsoOverlap(robot.position, config.robot.radius, ped_pos, config.pedestrians.radius,
+                                config.pedestrians.personal_space);
+  if (contact != sim::Contact::kNone) {
+    reward += rw.collision;
+    result.terminated = true;
+    result.outcome = contact == sim::Contact::kPedestrian ? Outcome::kPedestrianCollision : Outcome::kObstacleCollision;
+  } else {
+    const int last = static_cast<int>(path.size()) - 1;
+    const double d_now = (path[next_wp] - robot.position).norm();
+    reward += rw.potential * (wp_dist - d_now);
+    wp_dist = d_now;
+    while (next_wp < last && (path[next_wp] - robot.position).norm() < config.waypoint_reached) {
+      ++next_wp;
+      reward += rw.waypoint;
+      wp_dist = (path[next_wp] - robot.position).norm();
+    }
+    if ((goal - robot.position).norm() < config.goal_tolerance) {
+      reward += rw.goal;
+      result.terminated = true;
+      result.outcome = Outcome::kSuccess;
+    } else if (metrics.steps >= config.max_steps) {
+      result.truncated = true;
+      result.outcome = Outcome::kTimeout;
+    }
+  }
+  result.reward = reward;
+  metrics.episode_return += reward;
+  metrics.pso_cm = pso_sum / metrics.steps;
+  if (result.terminated || result.truncated) {
+    done = true;
+    metrics.outcome = result.outcome;
+  }
+  Observe();
+  if (config.record) Record(reward);
+  if (profiling) {
+    const auto t4 = Clock::now();
+    profile.pedestrians += Seconds(t0, t1);
+    profile.robot += t_robot;
+    profile.physics += t_physics;
+    profile.lidar += Seconds(t2, t3);
+    profile.rest += Seconds(t3, t4);
+    profile.steps += 1;
+  }
+  return result;
+}
+
+NavEnv::NavEnv(std::shared_ptr<const Scene> scene, const EnvConfig& config)
+    : impl_(std::make_unique<Impl>(std::move(scene), config)) {
+  assert(config.Validate().ok());
+}
+NavEnv::~NavEnv() = default;
+
+Status NavEnv::Reset(uint64_t seed, int pedestrians) { return impl_->Reset(seed, pedestrians); }
+StepResult NavEnv::Step(const Action& action) { return impl_->Step(action); }
+bool NavEnv::Done() const { return impl_->done; }
+const float* NavEnv::Observation() const { return impl_->obs.data(); }
+const EpisodeMetrics& NavEnv::Metrics() const { return impl_->metrics; }
+Vec2 NavEnv::RobotPosition() const { return impl_->robot.position; }
+double NavEnv::RobotHeading() const { return impl_->robot.heading; }
+double NavEnv::RobotV() const { return impl_->robot.v; }
+double NavEnv::RobotW() const { return impl_->robot.w; }
+const std::vector<Vec2>& NavEnv::PedestrianPositions() const { return impl_->ped_pos; }
+const std::vector<Vec2>& NavEnv::PedestrianVelocities() const { return impl_->ped_vel; }
+const std::vector<float>& NavEnv::LidarRanges() const { return impl_->ranges; }
+Vec2 NavEnv::Goal() const { return impl_->goal; }
+const std::vector<Vec2>& NavEnv::Path() const { return impl_->path; }
+int NavEnv::NextWaypoint() const { return impl_->next_wp; }
+const layout::Layout& NavEnv::Layout() const { return impl_->layout; }
+const EnvConfig& NavEnv::Config() const { return impl_->config; }
+uint64_t NavEnv::EpisodeSeed() const { return impl_->seed; }
+const NavEnv::Profile& NavEnv::GetProfile() const { return impl_->profile; }
+void NavEnv::EnableProfile(bool on) { impl_->profiling = on; }
+
+void NavEnv::PlaceForTest(const Vec2& robot, double heading, const std::vector<Vec2>& pedestrians) {
+  Impl& m = *impl_;
+  m.robot.position = robot;
+  m.robot.heading = heading;
+  m.robot.v = m.robot.w = 0.0;
+  m.ped_pos = pedestrians;
+  const size_t n = pedestrians.size();
+  m.ped_vel.assign(n, Vec2::Zero());
+  m.ped_goal.resize(n, Vec2::Zero());
+  m.ped_carrot.resize(n, Vec2::Zero());
+  m.ped_end.resize(n, 0);
+  m.ped_carrot_age.resize(n, 0);
+  for (size_t i = 0; i < n; ++i) m.NewPedestrianGoal(static_cast<int>(i));
+  m.wp_dist = (m.path[m.next_wp] - robot).norm();
+  m.lidar.Scan(robot, heading, m.ped_pos.data(), static_cast<int>(n), m.config.pedestrians.radius, m.ranges.data());
+  m.Observe();
+}
+
+nlohmann::json NavEnv::Recording() const {
+  const Impl& m = *impl_;
+  nlohmann::json path = nlohmann::json::array();
+  for (const Vec2& p : m.path) path.push_back({p.x(), p.y()});
+  return {{"format", "socnav-episode/1"},
+          {"layout", m.layout.name},
+          {"seed", m.seed},
+          {"dt", m.config.dt},
+          {"robot_radius", m.config.robot.radius},
+          {"pedestrian_radius", m.config.pedestrians.radius},
+          {"personal_space", m.config.pedestrians.personal_space},
+          {"lidar", {{"beams", m.config.lidar.beams}, {"fov", m.config.lidar.fov}, {"range", m.config.lidar.range_max}}},
+          {"goal", {m.goal.x(), m.goal.y()}},
+          {"path", std::move(path)},
+          {"outcome", OutcomeName(m.metrics.outcome)},
+          {"steps", m.metrics.steps},
+          {"pso", m.metrics.pso_cm},
+          {"path_length", m.metrics.path_length},
+          {"return", m.metrics.episode_return},
+          {"frames", m.frames}};
+}
+
+}  // namespace socnav::env

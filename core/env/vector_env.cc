@@ -1,0 +1,138 @@
+#include "core/env/vector_env.h"
+
+#include <cstring>
+
+namespace socnav::env {
+
+struct VectorEnv::Impl {
+  struct Slot {
+    Rng rng;
+    std::vector<std::unique_ptr<NavEnv>> envs;  // one per scene of the set
+    int current = 0;
+    uint64_t episode_seed = 0;
+    std::vector<Action> actions;  // since the episode began: the state is (seed, actions), replayable
+    std::vector<float> final_obs;
+    StepResult last;
+    EpisodeMetrics finished;
+    bool has_finished = false;
+  };
+  std::vector<Slot> slots;
+  uint64_t seed = 0;
+
+  Status Begin(Slot& s) {
+    s.current = static_cast<int>(s.rng.Index(s.envs.size()));
+    s.episode_seed = s.rng.Next();
+    s.actions.clear();
+    return s.envs[s.current]->Reset(s.episode_seed);
+  }
+};
+
+VectorEnv::VectorEnv(std::vector<std::shared_ptr<const Scene>> scenes, int num_envs, const EnvConfig& config,
+                     uint64_t seed)
+    : impl_(std::make_unique<Impl>()) {
+  assert(!scenes.empty() && num_envs > 0);
+  impl_->seed = seed;
+  impl_->slots.resize(num_envs);
+  for (int i = 0; i < num_envs; ++i) {
+    auto& slot = impl_->slots[i];
+    slot.rng.Seed(DeriveSeed(seed, static_cast<uint64_t>(i)));
+    for (const auto& scene : scenes) slot.envs.push_back(std::make_unique<NavEnv>(scene, config));
+    slot.final_obs.assign(kObsDim, 0.0f);
+  }
+}
+
+VectorEnv::~VectorEnv() = default;
+
+Status VectorEnv::Reset() {
+  for (int i = 0; i < size(); ++i) {
+    auto& s = impl_->slots[i];
+    s.rng.Seed(DeriveSeed(impl_->seed, static_cast<uint64_t>(i)));
+    s.has_finished = false;
+    if (Status st = impl_->Begin(s); !st.ok()) return st;
+  }
+  return Status::Ok();
+}
+
+Status VectorEnv::Step(const std::vector<Action>& actions) {
+  assert(static_cast<int>(actions.size()) == size());
+  for (int i = 0; i < size(); ++i) {
+    auto& s = impl_->slots[i];
+    NavEnv& env = *s.envs[s.current];
+    s.last = env.Step(actions[i]);
+    s.actions.push_back(actions[i]);
+    std::memcpy(s.final_obs.data(), env.Observation(), sizeof(float) * kObsDim);
+    s.has_finished = env.Done();
+    if (s.has_finished) {
+      s.finished = env.Metrics();
+      if (Status st = impl_->Begin(s); !st.ok()) return st;
+    }
+  }
+  return Status::Ok();
+}
+
+int VectorEnv::size() const { return static_cast<int>(impl_->slots.size()); }
+const float* VectorEnv::Observation(int i) const {
+  const auto& s = impl_->slots[i];
+  return s.envs[s.current]->Observation();
+}
+const float* VectorEnv::FinalObservation(int i) const { return impl_->slots[i].final_obs.data(); }
+const StepResult& VectorEnv::LastResult(int i) const { return impl_->slots[i].last; }
+const EpisodeMetrics* VectorEnv::Finished(int i) const {
+  const auto& s = impl_->slots[i];
+  return s.has_finished ? &s.finished : nullptr;
+}
+const NavEnv& VectorEnv::Env(int i) const {
+  const auto& s = impl_->slots[i];
+  return *s.envs[s.current];
+}
+
+nlohmann::json VectorEnv::SaveState() const {
+  nlohmann::json slots = nlohmann::json::array();
+  for (const auto& s : impl_->slots) {
+    // The generator as it was right after drawing this episode: replaying Begin is not needed, only the env.
+    const Rng::State st = s.rng.GetState();
+    nlohmann::json actions = nlohmann::json::array();
+    for (const Action& a : s.actions) actions.push_back({a.v, a.w});
+    slots.push_back({{"rng", {st.s[0], st.s[1], st.s[2], st.s[3]}},
+                     {"scene", s.current},
+                     {"episode_seed", s.episode_seed},
+                     {"actions", std::move(actions)}});
+  }
+  return {{"seed", impl_->seed}, {"slots", std::move(slots)}};
+}
+
+Status VectorEnv::LoadState(const nlohmann::json& state) {
+  try {
+    const auto& slots = state.at("slots");
+    if (!slots.is_array() || static_cast<int>(slots.size()) != size()) {
+      return Status::Error("vector env state: " + std::to_string(slots.size()) + " slots, expected " +
+                           std::to_string(size()));
+    }
+    impl_->seed = state.at("seed").get<uint64_t>();
+    for (int i = 0; i < size(); ++i) {
+      auto& s = impl_->slots[i];
+      const auto& j = slots[i];
+      Rng::State st;
+      for (int k = 0; k < 4; ++k) st.s[k] = j.at("rng")[k].get<uint64_t>();
+      s.current = j.at("scene").get<int>();
+      if (s.current < 0 || s.current >= static_cast<int>(s.envs.size())) return Status::Error("vector env state: bad scene");
+      s.episode_seed = j.at("episode_seed").get<uint64_t>();
+      NavEnv& env = *s.envs[s.current];
+      if (Status r = env.Reset(s.episode_seed); !r.ok()) return r;
+      s.actions.clear();
+      for (const auto& a : j.at("actions")) {
+        Action act{a[0].get<double>(), a[1].get<double>()};
+        if (env.Done()) return Status::Error("vector env state: more actions than the episode had steps");
+        s.last = env.Step(act);
+        s.actions.push_back(act);
+      }
+      s.rng.SetState(st);
+      s.has_finished = false;
+    }
+  } catch (const std::exception& e) {
+    return Status::Error(std::string("vector env state: ") + e.what());
+  }
+  return Status::Ok();
+}
+
+}  // namespace socnav::env

@@ -1,0 +1,64 @@
+#include "core/ped/router.h"
+
+#include <cmath>
+#include <limits>
+
+#include "core/plan/planner.h"
+
+namespace socnav::ped {
+
+PedestrianRouter::PedestrianRouter(std::shared_ptr<const layout::Layout> layout, double clearance, double lookahead)
+    : layout_(std::move(layout)), lookahead_(lookahead) {
+  for (const auto& end : layout_->pedestrian_ends) {
+    fields_.push_back(plan::DistanceField(layout_->grid, plan::CellsInDisc(layout_->grid, end.centre, end.radius),
+                                          clearance));
+  }
+}
+
+int PedestrianRouter::FieldCell(const geom::Vec2& p, int end) const {
+  const layout::Grid& g = layout_->grid;
+  const auto& f = fields_[end];
+  const int cx = g.CellX(p.x()), cy = g.CellY(p.y());
+  if (g.InBounds(cx, cy) && std::isfinite(f[g.Index(cx, cy)])) return g.Index(cx, cy);
+  // Pushed close to a wall (below the field's clearance): the best finite cell nearby.
+  int best = -1;
+  float best_d = std::numeric_limits<float>::infinity();
+  for (int dy = -4; dy <= 4; ++dy) {
+    for (int dx = -4; dx <= 4; ++dx) {
+      const int x = cx + dx, y = cy + dy;
+      if (!g.InBounds(x, y)) continue;
+      const float d = f[g.Index(x, y)] + 0.05f * std::sqrt(float(dx * dx + dy * dy));
+      if (d < best_d) best_d = d, best = g.Index(x, y);
+    }
+  }
+  return best;
+}
+
+double PedestrianRouter::Distance(const geom::Vec2& p, int end) const {
+  const int c = FieldCell(p, end);
+  return c < 0 ? std::numeric_limits<double>::infinity() : fields_[end][c];
+}
+
+geom::Vec2 PedestrianRouter::Carrot(const geom::Vec2& p, int end, const geom::Vec2& goal) const {
+  const layout::Grid& g = layout_->grid;
+  const auto& f = fields_[end];
+  int c = FieldCell(p, end);
+  if (c < 0 || f[c] <= lookahead_) return goal;
+  const float target = f[c] - static_cast<float>(lookahead_);
+  static constexpr int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1};
+  static constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
+  const int max_moves = static_cast<int>(2.0 * lookahead_ / g.resolution);
+  for (int k = 0; k < max_moves && f[c] > target; ++k) {
+    const int cx = c % g.width, cy = c / g.width;
+    int next = c;
+    for (int d = 0; d < 8; ++d) {
+      const int x = cx + kDx[d], y = cy + kDy[d];
+      if (g.InBounds(x, y) && f[g.Index(x, y)] < f[next]) next = g.Index(x, y);
+    }
+    if (next == c) break;
+    c = next;
+  }
+  return g.CellCentre(c % g.width, c / g.width);
+}
+
+}  // namespace socnav::ped
