@@ -1,0 +1,156 @@
+// The dashboard in headless Chromium against the REAL daemon: socnavd is started on a free loopback port
+// with a temporary data folder, a tiny experiment (tests/e2e-experiment.json: two T1 seeds of a few
+// thousand steps and ROS-NAV, evaluated on a couple of cells) is submitted through the API and run to the
+// end by the daemon's own workers, then the pages are checked against what the API stores.
+//
+// Finds the daemon at $SOCNAVD or <repo>/build/server/socnavd, and skips (saying so) only when it is absent.
+// $SOCNAV_E2E_SPEC replaces the experiment spec; $SOCNAV_E2E_TIMEOUT_S (default 900) bounds the wait.
+import assert from "node:assert/strict";
+import { spawn } from "node:child_process";
+import { existsSync, mkdtempSync, readFileSync, rmSync, writeFileSync, mkdirSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { dirname, join, resolve } from "node:path";
+import { fileURLToPath } from "node:url";
+import { after, before, describe, test } from "node:test";
+import { kArtifacts, kChromium, launch, shot } from "./lib/browser.mjs";
+import { api, checkCurves, checkJobs, checkLayouts, checkList, checkReplay, checkResults } from "./lib/checks.mjs";
+
+const here = dirname(fileURLToPath(import.meta.url));
+const repo = resolve(here, "..", "..");
+const daemon = process.env.SOCNAVD ? resolve(process.env.SOCNAVD) : join(repo, "build", "server", "socnavd");
+const dist = join(repo, "web", "dist");
+const specPath = process.env.SOCNAV_E2E_SPEC ? resolve(process.env.SOCNAV_E2E_SPEC) : join(here, "e2e-experiment.json");
+const timeoutS = Number(process.env.SOCNAV_E2E_TIMEOUT_S ?? 900);
+
+const skip = !existsSync(daemon)
+  ? `socnavd not found at ${daemon} (build it with cmake, or set SOCNAVD): the real-daemon checks are skipped`
+  : !existsSync(kChromium) ? `no Chromium at ${kChromium}`
+  : !existsSync(join(dist, "index.html")) ? "web/dist is not built: run npm run build" : false;
+
+if (skip) console.log(`# SKIP dashboard.socnavd: ${skip}`);
+
+/** Starts socnavd on a free loopback port; resolves with its URL once it says it listens. */
+function startDaemon(dataDir) {
+  const args = ["--listen", "127.0.0.1:0", "--data", dataDir, "--static", dist, "--quiet"];
+  if (process.env.SOCNAV_E2E_MAX_PARALLEL) args.push("--max-parallel", process.env.SOCNAV_E2E_MAX_PARALLEL);
+  const proc = spawn(daemon, args, { stdio: ["ignore", "pipe", "pipe"], env: { ...process.env, SOCNAV_TOKEN: "" } });
+  let out = "";
+  const url = new Promise((resolveUrl, reject) => {
+    const timer = setTimeout(() => reject(new Error(`socnavd did not start in 60 s:\n${out}`)), 60000);
+    const onData = (d) => {
+      out += d;
+      const m = /listening on (http:\/\/[^\s)]+)/.exec(out);
+      if (m) {
+        clearTimeout(timer);
+        resolveUrl(m[1]);
+      }
+    };
+    proc.stdout.on("data", onData);
+    proc.stderr.on("data", onData);
+    proc.on("exit", (code) => {
+      clearTimeout(timer);
+      reject(new Error(`socnavd exited with ${code}:\n${out}`));
+    });
+  });
+  return { proc, url, log: () => out };
+}
+
+async function stopDaemon(proc) {
+  if (!proc || proc.exitCode !== null) return;
+  const done = new Promise((r) => proc.once("exit", r));
+  proc.kill("SIGTERM");
+  const t = setTimeout(() => proc.kill("SIGKILL"), 20000);
+  await done;
+  clearTimeout(t);
+}
+
+describe("dashboard against the real socnavd", { skip }, () => {
+  let dataDir, d, base, browser, page, exp;
+
+  before(async () => {
+    dataDir = mkdtempSync(join(tmpdir(), "socnav-e2e-data-"));
+    d = startDaemon(dataDir);
+    base = await d.url;
+    const health = await api(base, "/healthz");
+    assert.equal(health.status, "ok");
+
+    const spec = JSON.parse(readFileSync(specPath, "utf8"));
+    const res = await fetch(`${base}/v1/experiments`, {
+      method: "POST",
+      headers: { "Content-Type": "application/json", Accept: "application/json", "Idempotency-Key": "web-e2e-1" },
+      body: JSON.stringify(spec),
+    });
+    const body = await res.text();
+    assert.ok(res.status === 201 || res.status === 200, `submit: HTTP ${res.status} ${body}`);
+    exp = JSON.parse(body);
+
+    // Wait for the daemon's workers to finish it.
+    const deadline = Date.now() + timeoutS * 1000;
+    let last = "";
+    for (;;) {
+      exp = await api(base, `/v1/experiments/${exp.id}`);
+      const states = exp.jobs.map((j) => `${j.id}:${j.kind}:${j.state}`).join(" ");
+      if (states !== last) {
+        console.log(`# ${exp.id} ${exp.status} ${(exp.progress * 100).toFixed(0)}% ${states}`);
+        last = states;
+      }
+      if (!["queued", "running"].includes(exp.status)) break;
+      if (Date.now() > deadline) throw new Error(`${exp.id} not finished after ${timeoutS} s: ${states}`);
+      await new Promise((r) => setTimeout(r, 1000));
+    }
+    if (exp.status !== "succeeded") {
+      const failed = exp.jobs.filter((j) => j.state === "failed");
+      const logs = await Promise.all(failed.slice(0, 3).map((j) => api(base, `/v1/jobs/${j.id}/log`, "text/plain").catch((e) => String(e))));
+      throw new Error(`${exp.id} ended ${exp.status}; failed jobs:\n` + failed.map((j, i) => `${j.id} (${j.kind} ${j.policy}):\n${logs[i] ?? ""}`).join("\n"));
+    }
+    browser = await launch();
+    page = browser.page;
+  });
+
+  after(async () => {
+    await browser?.close();
+    await stopDaemon(d?.proc);
+    if (d) {
+      mkdirSync(kArtifacts, { recursive: true });
+      writeFileSync(join(kArtifacts, "socnavd.log"), d.log());
+    }
+    if (dataDir) rmSync(dataDir, { recursive: true, force: true });
+  });
+
+  test("experiments list shows the finished experiment", async () => {
+    await checkList(page, base, exp.id, "socnavd");
+    assert.equal(await page.locator(`tr[data-id="${exp.id}"]`).getAttribute("data-status"), "succeeded");
+  });
+
+  test("curves carry every stored point", async () => {
+    const n = await checkCurves(page, base, exp.id, "socnavd");
+    console.log(`# compared ${n} stored curve points with the chart data`);
+  });
+
+  test("result table holds the stored numbers", async () => {
+    const { rows } = await checkResults(page, base, exp.id, "socnavd");
+    console.log(`# ${rows.length} result rows checked`);
+  });
+
+  test("jobs show state and log", async () => {
+    await checkJobs(page, base, exp.id);
+    await shot(page, "socnavd-jobs");
+  });
+
+  test("replay of a recorded episode advances frames", async () => {
+    const { rows } = await api(base, `/v1/experiments/${exp.id}/results`);
+    const id = rows.flatMap((r) => r.episodes_recorded ?? [])[0];
+    assert.ok(id, "the experiment recorded an episode");
+    const ep = await checkReplay(page, base, id, "socnavd");
+    console.log(`# replayed ${id}: ${ep.layout}, ${ep.frames.length} frames, ${ep.outcome}`);
+  });
+
+  test("layout gallery draws every layout the daemon has", async () => {
+    const n = await checkLayouts(page, base, "socnavd");
+    assert.ok(n >= 1, "the daemon serves layouts");
+  });
+
+  test("no page errors", () => {
+    assert.deepEqual(browser.errors, []);
+  });
+});
