@@ -50,7 +50,8 @@ export function resultTable(rows: ResultRow[], experiment: string): HTMLElement 
         });
         if (m === "S" && ours !== undefined && ours < kLowSuccess) td.classList.add("low");
         const ci = r ? (r[`${m}_ci`] as [number, number] | undefined) : undefined;
-        td.append(h("span", { class: "ours", title: ci ? `95% CI ${fmt(m, ci[0])}–${fmt(m, ci[1])}` : null }, fmt(m, ours)));
+        const about = r ? `${r.episodes} episodes, ${r.runs} runs${r.seeds?.length ? `, seeds ${r.seeds.join(",")}` : ""}` : "";
+        td.append(h("span", { class: "ours", title: r ? `${m} ${fmt(m, ours)}${ci ? ` (95% CI ${fmt(m, ci[0])}–${fmt(m, ci[1])})` : ""}; ${about}` : null }, fmt(m, ours)));
         // Distinct paper values only (T1 on WALLS-H/6 is in Tables II and III with the same numbers).
         const seen = new Map<string, string[]>();
         for (const pr of paper) {

@@ -164,6 +164,15 @@ export async function checkReplay(page, base, episodeId, tag) {
     assert.equal(await page.evaluate(() => window.socnav.replay.frame), paused, "pause stops the animation");
     await shot(page, `${tag}-replay-mid`);
   }
+  // A frame where the robot is inside a pedestrian's personal space lights that ring.
+  const reach = ep.robot_radius + ep.pedestrian_radius + ep.personal_space;
+  const close = ep.frames.findIndex((f) => f.pedestrians.some(([x, y]) => Math.hypot(x - f.robot[0], y - f.robot[1]) < reach));
+  if (close >= 0) {
+    await page.locator("input.scrub").fill(String(close));
+    await page.waitForFunction((n) => window.socnav.replay.frame === n, close);
+    assert.match(await page.locator("#app").innerText(), /inside \d+ personal space/);
+    await shot(page, `${tag}-replay-personal-space`);
+  }
   await page.locator("input.scrub").fill(String(ep.frames.length - 1));
   await page.waitForFunction((n) => window.socnav.replay.frame === n - 1, ep.frames.length);
   assert.equal(await page.locator("#replay").getAttribute("data-frame"), String(ep.frames.length - 1));
