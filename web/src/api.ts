@@ -32,6 +32,10 @@ export interface Experiment {
   created_at: string;
   progress: number;
   eta_seconds?: number | null;
+  /** Not in docs/api.md but sent by socnavd: jobs per state, start and end of the experiment. */
+  job_counts?: Record<string, number>;
+  started_at?: string | null;
+  finished_at?: string | null;
   spec?: unknown;
   jobs?: Job[];
 }
@@ -48,12 +52,16 @@ export interface ResultRow {
   runs: number;
   episodes: number;
   seeds?: number[];
-  S: number;
-  C: number;
-  PC: number;
-  OC: number;
-  TO: number;
-  PSO: number;
+  /** null while the cell's evaluation jobs have not finished (complete: false). */
+  S: number | null;
+  C: number | null;
+  PC: number | null;
+  OC: number | null;
+  TO: number | null;
+  PSO: number | null;
+  complete?: boolean;
+  jobs_done?: number;
+  jobs_total?: number;
   S_ci?: [number, number];
   path_length?: number;
   time_to_goal?: number;
@@ -71,7 +79,8 @@ export type CurvePoint = [number, number, number];
 
 export interface CurveSeries {
   policy: string;
-  seed: number;
+  /** null for a job without a seed. */
+  seed: number | null;
   job: string;
   name: string;
   points: CurvePoint[];

@@ -87,7 +87,7 @@ export class CurveChart {
     this.t0 = t0;
     this.series = all;
     const mine = all.filter((s) => s.name === this.metric && s.points.length);
-    const lines: Line[] = mine.map((s) => toLine(s.policy, s.seed, s.points, this.opts.xAxis));
+    const lines: Line[] = mine.map((s) => toLine(s.policy, s.seed ?? 0, s.points, this.opts.xAxis));
     if (!lines.length) {
       this.u?.destroy();
       this.u = null;

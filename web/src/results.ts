@@ -42,15 +42,18 @@ export function resultTable(rows: ResultRow[], experiment: string): HTMLElement 
       const paper: PaperRow[] = r ? paperMatches(p, c.layout, c.pedestrians) : [];
       if (paper.length) anyPaper = true;
       for (const m of kMetrics) {
-        const ours = r ? (r[m] as number) : undefined;
+        // A cell whose evaluation jobs have not finished has null metrics (socnavd sends it with complete: false).
+        const raw = r ? r[m] : undefined;
+        const ours = typeof raw === "number" ? raw : undefined;
         const td = h("td", {
-          class: `num ${m === "PSO" ? "group-end" : ""}`,
+          class: `num ${m === "PSO" ? "group-end" : ""} ${r && r.complete === false ? "partial" : ""}`,
           "data-policy": p, "data-layout": c.layout, "data-pedestrians": c.pedestrians, "data-metric": m,
           "data-value": ours ?? "",
         });
         if (m === "S" && ours !== undefined && ours < kLowSuccess) td.classList.add("low");
         const ci = r ? (r[`${m}_ci`] as [number, number] | undefined) : undefined;
-        const about = r ? `${r.episodes} episodes, ${r.runs} runs${r.seeds?.length ? `, seeds ${r.seeds.join(",")}` : ""}` : "";
+        const about = r ? `${r.episodes} episodes, ${r.runs} runs${r.seeds?.length ? `, seeds ${r.seeds.join(",")}` : ""}` +
+          (r.complete === false ? `; partial: ${r.jobs_done ?? "?"} of ${r.jobs_total ?? "?"} evaluation jobs done` : "") : "";
         td.append(h("span", { class: "ours", title: r ? `${m} ${fmt(m, ours)}${ci ? ` (95% CI ${fmt(m, ci[0])}–${fmt(m, ci[1])})` : ""}; ${about}` : null }, fmt(m, ours)));
         // Distinct paper values only (T1 on WALLS-H/6 is in Tables II and III with the same numbers).
         const seen = new Map<string, string[]>();
@@ -144,7 +147,10 @@ export function sweepChart(rows: ResultRow[], layout: string, colours: PolicyCol
   const probeSeries: { label: string; policy: string; seed: null; kind: "mean" | "paper"; y: (number | null)[] }[] = [];
   for (const p of policies) {
     const c = colours.get(p);
-    const y = xs.map((n) => mine.find((r) => r.policy === p && r.pedestrians === n)?.S ?? null);
+    const y = xs.map((n) => {
+      const v = mine.find((r) => r.policy === p && r.pedestrians === n)?.S;
+      return typeof v === "number" ? v : null;
+    });
     data.push(y);
     series.push({ label: p, stroke: c, width: 2.5, spanGaps: true, points: { show: true, size: 7, fill: c } });
     probeSeries.push({ label: p, policy: p, seed: null, kind: "mean", y });

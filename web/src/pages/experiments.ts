@@ -4,6 +4,19 @@ import { PageContext, clear, errorBox, fmtDate, fmtDuration, h, pollInterval, pr
 
 const kLive = new Set(["queued", "running"]);
 
+function countStates(jobs: { state: string }[]): Record<string, number> {
+  const c: Record<string, number> = {};
+  for (const j of jobs) c[j.state] = (c[j.state] ?? 0) + 1;
+  return c;
+}
+
+/** "took 4m 10s" for a finished experiment whose start and end the daemon reports. */
+function took(e: Experiment): string {
+  if (!e.started_at || !e.finished_at) return "—";
+  const s = (Date.parse(e.finished_at) - Date.parse(e.started_at)) / 1000;
+  return isFinite(s) ? `took ${fmtDuration(s)}` : "—";
+}
+
 export async function renderExperiments(root: HTMLElement, ctx: PageContext): Promise<void> {
   const status = h("p", { class: "muted" }, "Loading…");
   const tbody = h("tbody");
@@ -15,7 +28,7 @@ export async function renderExperiments(root: HTMLElement, ctx: PageContext): Pr
       "thead",
       null,
       h("tr", null, h("th", null, "Name"), h("th", null, "ID"), h("th", null, "Status"),
-        h("th", { class: "w-progress" }, "Progress"), h("th", null, "ETA"), h("th", null, "Jobs"), h("th", null, "Created")),
+        h("th", { class: "w-progress" }, "Progress"), h("th", null, "ETA / took"), h("th", null, "Jobs"), h("th", null, "Created")),
     ),
     tbody,
   );
@@ -46,9 +59,10 @@ export async function renderExperiments(root: HTMLElement, ctx: PageContext): Pr
       tbody.append(h("tr", null, h("td", { colspan: 7, class: "muted" }, "No experiments yet.")));
     }
     for (const e of items) {
-      const jobs = e.jobs ?? [];
-      const done = jobs.filter((j) => j.state === "succeeded").length;
-      const failed = jobs.filter((j) => j.state === "failed").length;
+      const counts = e.job_counts ?? countStates(e.jobs ?? []);
+      const total = Object.values(counts).reduce((a, n) => a + n, 0);
+      const done = counts.succeeded ?? 0;
+      const failed = counts.failed ?? 0;
       tbody.append(
         h(
           "tr",
@@ -57,8 +71,8 @@ export async function renderExperiments(root: HTMLElement, ctx: PageContext): Pr
           h("td", { class: "mono" }, e.id),
           h("td", null, statusBadge(e.status)),
           h("td", null, progressBar(e.progress, e.status)),
-          h("td", { class: "eta" }, kLive.has(e.status) ? fmtDuration(e.eta_seconds) : "—"),
-          h("td", null, jobs.length ? `${done}/${jobs.length}${failed ? `, ${failed} failed` : ""}` : ""),
+          h("td", { class: "eta" }, kLive.has(e.status) ? fmtDuration(e.eta_seconds) : took(e)),
+          h("td", null, total ? `${done}/${total}${failed ? `, ${failed} failed` : ""}${counts.running ? `, ${counts.running} running` : ""}` : ""),
           h("td", { class: "mono" }, fmtDate(e.created_at)),
         ),
       );

@@ -118,6 +118,11 @@ export async function checkResults(page, base, expId, tag) {
     for (const m of ["S", "C", "PC", "OC", "TO", "PSO"]) {
       const c = cells.find((x) => x.policy === r.policy && x.layout === r.layout && x.pedestrians === r.pedestrians && x.metric === m);
       assert.ok(c, `cell ${r.policy}/${r.layout}/${r.pedestrians}/${m}`);
+      if (r[m] === null) {
+        assert.equal(c.value, "");
+        assert.equal(c.text, "—");
+        continue;
+      }
       assert.ok(close(Number(c.value), r[m], 1e-12), `${r.policy}/${r.layout}/${r.pedestrians} ${m}: ${c.value} vs ${r[m]}`);
       assert.equal(c.text, m === "PSO" ? r[m].toFixed(2) : r[m].toFixed(1));
       if (m === "S") assert.equal(c.low, r.S < 90, `S ${r.S} highlighted iff below 90`);
