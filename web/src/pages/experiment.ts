@@ -1,5 +1,5 @@
 // One experiment: training curves, the paper-style result table, the pedestrian sweep, and the jobs.
-import { api, Curves, Experiment, Job, JobDetail, Results } from "../api";
+import { api, ApiError, Curves, Experiment, Job, JobDetail, Results } from "../api";
 import { CurveChart, CurveOptions, PolicyColours } from "../curves";
 import { probe } from "../probe";
 import { resultTable, resultsCsv, sweepChart, sweepLayouts } from "../results";
@@ -35,8 +35,18 @@ export async function renderExperiment(root: HTMLElement, ctx: PageContext, id: 
           onclick: async () => {
             if (!confirm(`Cancel ${exp.name || exp.id}?`)) return;
             try {
-              const e = await api.cancel(exp.id);
-              if (e) exp = e;
+              let e;
+              try {
+                e = await api.cancel(exp.id);
+              } catch (err) {
+                // A daemon with a token configured answers 401: ask for it once, keep it for this browser.
+                if (!(err instanceof ApiError && err.status === 401)) throw err;
+                const token = prompt("This daemon needs its bearer token for changes:");
+                if (!token) throw err;
+                localStorage.setItem("socnav.token", token);
+                e = await api.cancel(exp.id);
+              }
+              if (e) exp = { ...exp, ...e };
               drawHead();
             } catch (err) {
               head.append(errorBox(err));
