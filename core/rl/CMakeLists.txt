@@ -25,3 +25,7 @@ if(TARGET socnav_env)
   endif()
   socnav_test(trainer_test SOURCES trainer_test.cc LIBS socnav_rl)
 endif()
+
+# bench_sac: update and actor-forward timings behind the network choice (results in bench/results/).
+add_executable(bench_sac sac_bench.cc)
+target_link_libraries(bench_sac PRIVATE socnav_rl_torch socnav_eval_actor)

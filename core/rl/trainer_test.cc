@@ -1,0 +1,161 @@
+#include "core/rl/trainer.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "core/rl/train_job.h"
+
+namespace socnav::rl {
+namespace {
+
+// Files under a temp folder; StopRequested() turns true on its (stop_after + 1)-th call.
+class TestSink : public JobSink {
+ public:
+  explicit TestSink(std::string dir, bool verbose = false) : dir_(std::move(dir)), verbose_(verbose) {
+    std::filesystem::create_directories(dir_);
+  }
+  void Progress(double fraction, const std::string& message) override {
+    if (verbose_) std::printf("[%3.0f%%] %s\n", 100 * fraction, message.c_str());
+  }
+  Status Metrics(const nlohmann::json& batch) override {
+    for (const auto& p : batch) metrics.push_back(p);
+    return Status::Ok();
+  }
+  Status Artifact(const std::string& name, const std::string& path) override {
+    artifacts.push_back(name);
+    return std::filesystem::exists(path) ? Status::Ok() : Status::Error("no file " + path);
+  }
+  void Log(const std::string& line) override {
+    if (verbose_) std::printf("%s\n", line.c_str());
+  }
+  bool StopRequested() override { return stop_after >= 0 && ++calls > stop_after; }
+  std::string WorkDir() override { return dir_; }
+
+  long stop_after = -1;
+  long calls = 0;
+  std::vector<nlohmann::json> metrics;
+  std::vector<std::string> artifacts;
+
+ private:
+  std::string dir_;
+  bool verbose_;
+};
+
+std::string TempDir(const std::string& name) {
+  const std::string d = ::testing::TempDir() + "/socnav_trainer_test_" + name;
+  std::filesystem::remove_all(d);
+  return d;
+}
+
+// Small enough for CI: 2 envs, a 32-wide network, 600 steps of which 200 are warm-up.
+nlohmann::json SmallSpec() {
+  return nlohmann::json::parse(R"({
+    "kind": "train", "name": "resume-test", "seed": 5, "layouts": ["WALLS-A"], "pedestrians": 1,
+    "env_steps": 600, "num_envs": 2, "eval_every": 0, "checkpoint_every": 0, "log_every": 100,
+    "sac": {"batch_size": 32, "hidden": 32, "warmup_steps": 200, "updates_per_step": 0.5, "buffer_size": 1000,
+            "threads": 1}})");
+}
+
+TEST(Trainer, ResumedRunEndsWithTheWeightsOfAnUninterruptedOne) {
+  const nlohmann::json spec = SmallSpec();
+  auto config = TrainConfig::FromJson(spec);
+  ASSERT_TRUE(config.ok()) << config.status().message();
+
+  TestSink sink_a(TempDir("a"));
+  auto a = Trainer::Create(*config, &sink_a);
+  ASSERT_TRUE(a.ok()) << a.status().message();
+  ASSERT_TRUE((*a)->Run().ok());
+  EXPECT_EQ((*a)->env_steps(), 600);
+  EXPECT_EQ((*a)->updates(), 200);  // 0.5 per step after 200 steps of warm-up
+  const std::vector<float> uninterrupted = (*a)->FlatParameters();
+
+  // The job is stopped at step 300 (150 vector steps), after learning began; it checkpoints and returns.
+  TestSink sink_b(TempDir("b"));
+  sink_b.stop_after = 150;
+  Status first = RunTrainJob(spec, sink_b);
+  ASSERT_FALSE(first.ok());
+  EXPECT_EQ(first.message().rfind("stopped", 0), 0u) << first.message();
+  ASSERT_TRUE(std::filesystem::exists(sink_b.WorkDir() + "/checkpoint"));
+  EXPECT_FALSE(std::filesystem::exists(sink_b.WorkDir() + "/checkpoint.tmp"));
+  // A second attempt finds the checkpoint and finishes.
+  sink_b.stop_after = -1;
+  Status second = RunTrainJob(spec, sink_b);
+  ASSERT_TRUE(second.ok()) << second.message();
+  for (const char* name : {"policy.json", "policy.pt", "policy_weights.pt", "checkpoint"}) {
+    EXPECT_NE(std::find(sink_b.artifacts.begin(), sink_b.artifacts.end(), name), sink_b.artifacts.end()) << name;
+  }
+  auto b = Trainer::Create(*config, nullptr);
+  ASSERT_TRUE(b.ok());
+  ASSERT_TRUE((*b)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint").ok());
+  EXPECT_EQ((*b)->env_steps(), 600);
+  EXPECT_EQ((*b)->updates(), 200);
+  const std::vector<float> resumed = (*b)->FlatParameters();
+  ASSERT_EQ(resumed.size(), uninterrupted.size());
+  EXPECT_TRUE(resumed == uninterrupted) << "resumed weights differ from the uninterrupted run";
+
+  // A checkpoint of another config is refused with a message, never silently used.
+  nlohmann::json other = spec;
+  other["sac"]["hidden"] = 16;
+  auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
+  ASSERT_TRUE(c.ok());
+  Status refused = (*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint");
+  EXPECT_FALSE(refused.ok());
+  EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
+
+  // Metrics were reported with the documented series names.
+  bool has_loss = false, has_return = false;
+  for (const auto& p : sink_a.metrics) {
+    has_loss = has_loss || p["series"] == "loss/critic";
+    has_return = has_return || p["series"] == "train/return";
+  }
+  EXPECT_TRUE(has_loss);
+  EXPECT_TRUE(has_return);
+}
+
+TEST(Trainer, BadSpecsGetErrorsNamingTheField) {
+  nlohmann::json spec = SmallSpec();
+  spec["sac"]["batch_sise"] = 3;
+  Status s = ValidateTrainJob(spec);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("sac.batch_sise"), std::string::npos) << s.message();
+  spec = SmallSpec();
+  spec["layouts"] = {"WALLS-A", "NO-SUCH-LAYOUT"};
+  s = ValidateTrainJob(spec);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("layouts[1]"), std::string::npos) << s.message();
+  spec = SmallSpec();
+  spec["env"] = {{"reward", {{"potental", 1}}}};
+  s = ValidateTrainJob(spec);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("potental"), std::string::npos) << s.message();
+  spec = SmallSpec();
+  spec["pedestrians"] = {3, 2};
+  EXPECT_FALSE(ValidateTrainJob(spec).ok());
+  EXPECT_TRUE(ValidateTrainJob(SmallSpec()).ok());
+}
+
+// The easy task: the straight corridor WALLS-A without pedestrians. SAC must reach >= 90% success on the
+// fixed evaluation episodes within a few thousand environment steps.
+TEST(Trainer, LearnsToDriveAnEmptyCorridor) {
+  nlohmann::json spec = nlohmann::json::parse(R"({
+    "kind": "train", "name": "easy", "seed": 1, "layouts": ["WALLS-A"], "pedestrians": 0,
+    "env_steps": 6000, "num_envs": 4, "eval_every": 0, "eval_episodes": 20, "checkpoint_every": 0,
+    "log_every": 1000,
+    "sac": {"batch_size": 64, "hidden": 64, "warmup_steps": 1000, "updates_per_step": 0.5, "threads": 1}})");
+  auto config = TrainConfig::FromJson(spec);
+  ASSERT_TRUE(config.ok()) << config.status().message();
+  TestSink sink(TempDir("easy"), std::getenv("SOCNAV_VERBOSE") != nullptr);
+  auto t = Trainer::Create(*config, &sink);
+  ASSERT_TRUE(t.ok()) << t.status().message();
+  ASSERT_TRUE((*t)->Run().ok());
+  nlohmann::json e = (*t)->Evaluate();
+  std::printf("easy task after %ld steps: %s\nperf: %s\n", (*t)->env_steps(), e.dump().c_str(),
+              (*t)->PerfSummary().dump().c_str());
+  EXPECT_GE(e["success_rate"].get<double>(), 0.9);
+}
+
+}  // namespace
+}  // namespace socnav::rl
