@@ -15,6 +15,9 @@ export interface Job {
   attempts: number;
   progress: number;
   depends_on?: string[];
+  /** socnavd extras: the worker's last progress line ("retrying after: ..."), attempts lost to crashes. */
+  message?: string;
+  failures?: number;
 }
 
 export interface JobDetail extends Job {

@@ -114,10 +114,11 @@ export function resultsCsv(rows: ResultRow[]): string {
   return lines.join("\n") + "\n";
 }
 
-/** Layouts evaluated at more than one pedestrian count. */
+/** Layouts with results at more than one pedestrian count. */
 export function sweepLayouts(rows: ResultRow[]): string[] {
   const counts = new Map<string, Set<number>>();
   for (const r of rows) {
+    if (typeof r.S !== "number") continue; // a cell still being evaluated
     if (!counts.has(r.layout)) counts.set(r.layout, new Set());
     counts.get(r.layout)!.add(r.pedestrians);
   }

@@ -164,7 +164,7 @@ export async function renderExperiment(root: HTMLElement, ctx: PageContext, id: 
   root.append(h("section", { id: "jobs" }, h("h2", null, "Jobs ", jobsNote),
     h("div", { class: "controls" }, h("label", null, "show ", stateSel)),
     h("table", { class: "list jobs" },
-      h("thead", null, h("tr", null, ...["Job", "Kind", "Policy", "Seed", "Layout", "Ped.", "State", "Attempts", "Progress"].map((t) => h("th", null, t)))),
+      h("thead", null, h("tr", null, ...["Job", "Kind", "Policy", "Seed", "Layout", "Ped.", "State", "Attempts", "Progress", "Message"].map((t) => h("th", null, t)))),
       jobsBody),
     jobDetail));
   stateSel.addEventListener("change", () => drawJobs());
@@ -176,12 +176,13 @@ export async function renderExperiment(root: HTMLElement, ctx: PageContext, id: 
     for (const j of jobs) counts.set(j.state, (counts.get(j.state) ?? 0) + 1);
     jobsNote.textContent = [...counts].map(([s, n]) => `${n} ${s}`).join(" · ");
     const shown = jobs.filter((j) => !stateSel.value || j.state === stateSel.value);
-    if (!shown.length) jobsBody.append(h("tr", null, h("td", { colspan: 9, class: "muted" }, "No jobs.")));
+    if (!shown.length) jobsBody.append(h("tr", null, h("td", { colspan: 10, class: "muted" }, "No jobs.")));
     for (const j of allJobs ? shown : shown.slice(0, kJobRows)) {
       const tr = h("tr", { class: `clickable ${openJob === j.id ? "open" : ""}`, "data-job": j.id, "data-state": j.state },
         h("td", { class: "mono" }, j.id), h("td", null, j.kind), h("td", null, j.policy),
         h("td", null, j.seed ?? ""), h("td", null, j.layout ?? ""), h("td", null, j.pedestrians ?? ""),
-        h("td", null, statusBadge(j.state)), h("td", null, j.attempts), h("td", null, progressBar(j.progress, j.state)));
+        h("td", null, statusBadge(j.state)), h("td", null, j.attempts), h("td", null, progressBar(j.progress, j.state)),
+        h("td", { class: "message small", title: j.message ?? "" }, j.message ?? ""));
       tr.addEventListener("click", () => showJob(j.id));
       jobsBody.append(tr);
     }
@@ -192,7 +193,7 @@ export async function renderExperiment(root: HTMLElement, ctx: PageContext, id: 
         allJobs = true;
         drawJobs();
       });
-      jobsBody.append(h("tr", null, h("td", { colspan: 9 }, btn)));
+      jobsBody.append(h("tr", null, h("td", { colspan: 10 }, btn)));
     }
   };
   const showJob = async (jid: string) => {
@@ -218,7 +219,7 @@ export async function renderExperiment(root: HTMLElement, ctx: PageContext, id: 
     jobDetail.replaceChildren(...([
       h("h3", null, `${j.id} · ${j.kind} · ${j.policy}`, " ", statusBadge(j.state),
         h("button", { class: "small-btn", onclick: () => { openJob = null; jobDetail.replaceChildren(); drawJobs(); } }, "close")),
-      h("p", { class: "small" }, `attempts ${j.attempts} · started ${fmtDate(j.started_at)} · finished ${fmtDate(j.finished_at)}` +
+      h("p", { class: "small" }, `attempts ${j.attempts}${j.failures ? ` (${j.failures} lost)` : ""} · started ${fmtDate(j.started_at)} · finished ${fmtDate(j.finished_at)}` +
         (j.depends_on?.length ? ` · after ${j.depends_on.join(", ")}` : "")),
       j.error ? h("div", { class: "error" }, j.error) : null,
       j.artifacts?.length ? h("p", { class: "small" }, "artifacts: ",
