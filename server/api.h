@@ -1,0 +1,52 @@
+// The REST API of docs/api.md on a cpp-httplib server: routes, auth, body caps, problem+json errors.
+#pragma once
+
+#include <atomic>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include <httplib.h>
+
+#include "server/job_validator.h"
+#include "server/options.h"
+#include "server/scheduler.h"
+#include "server/spec.h"
+#include "server/store.h"
+
+namespace socnav::server {
+
+struct LayoutInfo {
+  Json summary;  // {"name", "description", "default_pedestrians", "max_pedestrians", "test"}
+  Json drawing;  // GET /v1/layouts/{name}
+};
+
+// What the handlers share. Everything referenced must outlive the HTTP server.
+struct Service {
+  ServerOptions options;
+  Store* store = nullptr;
+  Scheduler* scheduler = nullptr;
+  JobValidator* validator = nullptr;
+  LayoutCatalog catalog;
+  std::map<std::string, LayoutInfo> layouts;
+  double started_at = 0;
+
+  // Submits with the same Idempotency-Key are serialised, so that concurrent retries validate once and all
+  // find the one experiment the first created.
+  std::mutex keys_mutex;
+  std::map<std::string, std::weak_ptr<std::mutex>> key_locks;
+
+  std::mutex counters_mutex;
+  std::map<int, int64_t> responses_by_status;
+};
+
+// Reads the shipped layouts into the catalog and the drawing cache (socnav_layout).
+void LoadLayouts(Service& service);
+
+void RegisterRoutes(httplib::Server& server, Service& service);
+
+// The OpenAPI 3 document of the whole API (GET /v1/openapi.json).
+const std::string& OpenApiDocument();
+
+}  // namespace socnav::server

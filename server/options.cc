@@ -1,0 +1,175 @@
+#include "server/options.h"
+
+#include <fstream>
+#include <sstream>
+
+namespace socnav::server {
+
+namespace {
+
+Status ParseListen(const std::string& text, std::string* host, int* port) {
+  const size_t colon = text.rfind(':');
+  if (colon == std::string::npos) return Status::Error("listen: expected HOST:PORT, got \"" + text + "\"");
+  *host = text.substr(0, colon);
+  try {
+    size_t used = 0;
+    *port = std::stoi(text.substr(colon + 1), &used);
+    if (used != text.size() - colon - 1) throw std::invalid_argument("port");
+  } catch (...) {
+    return Status::Error("listen: bad port in \"" + text + "\"");
+  }
+  if (host->empty()) return Status::Error("listen: empty host in \"" + text + "\"");
+  return Status::Ok();
+}
+
+}  // namespace
+
+std::string ServerOptions::Usage() {
+  return R"(usage: socnavd [options]
+  --listen HOST:PORT      address to serve on (default 127.0.0.1:8080; port 0 picks a free one)
+  --data DIR              data folder: socnav.db, artifacts, logs (default ./data)
+  --config FILE           JSON config file (configs/server.json); flags given after it override it
+  --token TOKEN           require "Authorization: Bearer TOKEN" on mutating calls (also $SOCNAV_TOKEN)
+  --static DIR            dashboard files served at / and /ui/ (default <repo>/web/dist)
+  --worker PATH           socnav-worker executable (default: next to socnavd)
+  --public-url URL        URL the workers report to (default http://HOST:PORT)
+  --max-parallel N        workers at once (default: number of cores)
+  --lease-timeout S       seconds without heartbeat before a job's attempt is lost (default 30)
+  --start-timeout S       seconds a started worker has to claim its job (default 120)
+  --max-failures N        lost attempts before a job fails (default 3)
+  --retry-backoff S       first retry delay, doubling per failure (default 5)
+  --kill-grace S          SIGTERM -> SIGKILL delay on cancel (default 10)
+  --max-body BYTES        JSON body size cap, larger bodies get 413 (default 1048576)
+  --http-threads N        request threads (default 8)
+  --quiet                 no request log
+)";
+}
+
+Status ServerOptions::MergeFile(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) return Status::Error(path + ": cannot read");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(f);
+  } catch (const std::exception& e) {
+    return Status::Error(path + ": " + e.what());
+  }
+  if (!j.is_object()) return Status::Error(path + ": expected an object");
+  try {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      const std::string& k = it.key();
+      const auto& v = it.value();
+      if (k == "listen") {
+        if (Status s = ParseListen(v.get<std::string>(), &host, &port); !s.ok()) return s.Context(path);
+      } else if (k == "data") {
+        data_dir = v.get<std::string>();
+      } else if (k == "token") {
+        token = v.get<std::string>();
+      } else if (k == "static") {
+        static_dir = v.get<std::string>();
+      } else if (k == "worker") {
+        worker_path = v.get<std::string>();
+      } else if (k == "public_url") {
+        public_url = v.get<std::string>();
+      } else if (k == "max_parallel") {
+        max_parallel = v.get<int>();
+      } else if (k == "lease_timeout_s") {
+        lease_timeout_s = v.get<double>();
+      } else if (k == "start_timeout_s") {
+        start_timeout_s = v.get<double>();
+      } else if (k == "max_failures") {
+        max_failures = v.get<int>();
+      } else if (k == "retry_backoff_s") {
+        retry_backoff_s = v.get<double>();
+      } else if (k == "kill_grace_s") {
+        kill_grace_s = v.get<double>();
+      } else if (k == "max_body_bytes") {
+        max_body_bytes = v.get<size_t>();
+      } else if (k == "http_threads") {
+        http_threads = v.get<int>();
+      } else if (k == "comment") {
+      } else {
+        return Status::Error(path + ": " + k + ": unknown key");
+      }
+    }
+  } catch (const nlohmann::json::exception& e) {
+    return Status::Error(path + ": " + e.what());
+  }
+  return Status::Ok();
+}
+
+Status ServerOptions::MergeArgs(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](std::string* out) -> Status {
+      if (i + 1 >= argc) return Status::Error(a + ": needs a value");
+      *out = argv[++i];
+      return Status::Ok();
+    };
+    std::string v;
+    auto number = [&](double* out) -> Status {
+      if (Status s = value(&v); !s.ok()) return s;
+      try {
+        *out = std::stod(v);
+      } catch (...) {
+        return Status::Error(a + ": expected a number, got \"" + v + "\"");
+      }
+      return Status::Ok();
+    };
+    double d = 0;
+    Status s;
+    if (a == "--help" || a == "-h") return Status::Error(Usage());
+    if (a == "--listen") {
+      if (s = value(&v); s.ok()) s = ParseListen(v, &host, &port);
+    } else if (a == "--data") {
+      s = value(&data_dir);
+    } else if (a == "--config") {
+      if (s = value(&v); s.ok()) s = MergeFile(v);
+    } else if (a == "--token") {
+      s = value(&token);
+    } else if (a == "--static") {
+      s = value(&static_dir);
+    } else if (a == "--worker") {
+      s = value(&worker_path);
+    } else if (a == "--public-url") {
+      s = value(&public_url);
+    } else if (a == "--max-parallel") {
+      if (s = number(&d); s.ok()) max_parallel = static_cast<int>(d);
+    } else if (a == "--lease-timeout") {
+      s = number(&lease_timeout_s);
+    } else if (a == "--start-timeout") {
+      s = number(&start_timeout_s);
+    } else if (a == "--max-failures") {
+      if (s = number(&d); s.ok()) max_failures = static_cast<int>(d);
+    } else if (a == "--retry-backoff") {
+      s = number(&retry_backoff_s);
+    } else if (a == "--kill-grace") {
+      s = number(&kill_grace_s);
+    } else if (a == "--max-body") {
+      if (s = number(&d); s.ok()) max_body_bytes = static_cast<size_t>(d);
+    } else if (a == "--http-threads") {
+      if (s = number(&d); s.ok()) http_threads = static_cast<int>(d);
+    } else if (a == "--quiet") {
+      quiet = true;
+    } else {
+      return Status::Error("unknown option " + a + "\n" + Usage());
+    }
+    if (!s.ok()) return s;
+  }
+  return Status::Ok();
+}
+
+Status ServerOptions::Validate() const {
+  if (port < 0 || port > 65535) return Status::Error("listen: port must be in [0, 65535]");
+  if (max_parallel < 0 || max_parallel > 256) return Status::Error("max-parallel must be in [0, 256]");
+  if (!(lease_timeout_s >= 1 && lease_timeout_s <= 3600)) return Status::Error("lease-timeout must be in [1, 3600] s");
+  if (!(start_timeout_s >= 1)) return Status::Error("start-timeout must be >= 1 s");
+  if (max_failures < 1 || max_failures > 100) return Status::Error("max-failures must be in [1, 100]");
+  if (!(retry_backoff_s >= 0)) return Status::Error("retry-backoff must be >= 0 s");
+  if (!(kill_grace_s >= 0)) return Status::Error("kill-grace must be >= 0 s");
+  if (max_body_bytes < 1024) return Status::Error("max-body must be at least 1024 bytes");
+  if (http_threads < 2 || http_threads > 256) return Status::Error("http-threads must be in [2, 256]");
+  return Status::Ok();
+}
+
+}  // namespace socnav::server

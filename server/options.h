@@ -1,0 +1,39 @@
+// ServerOptions: everything socnavd can be configured with (flags, a JSON config file, environment).
+#pragma once
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/status.h"
+
+namespace socnav::server {
+
+struct ServerOptions {
+  std::string host = "127.0.0.1";   // listen address; loopback by default
+  int port = 8080;                  // 0: any free port (printed on start)
+  std::string data_dir = "data";    // SQLite database, artifacts, work folders, logs
+  std::string token;                // bearer token for mutating calls; empty: auth off (also SOCNAV_TOKEN)
+  std::string static_dir;           // dashboard files; default <repo>/web/dist
+  std::string worker_path;          // socnav-worker; default next to socnavd (../worker/socnav-worker)
+  std::string public_url;           // URL workers report to; default http://HOST:PORT
+  int max_parallel = 0;             // workers at once; 0: the number of cores
+  double lease_timeout_s = 30.0;    // a running job without a heartbeat for this long loses its attempt
+  double start_timeout_s = 120.0;   // a started worker must claim its job within this time
+  int max_failures = 3;             // attempts lost to crashes / expired leases before the job fails
+  double retry_backoff_s = 5.0;     // delay before retry k: backoff * 2^(k-1), at most 10 minutes
+  double kill_grace_s = 10.0;       // SIGTERM -> SIGKILL delay when cancelling
+  size_t max_body_bytes = 1 << 20;          // JSON request bodies (specs, metric batches); larger: 413
+  size_t max_artifact_bytes = size_t{1} << 30;  // one uploaded artifact
+  int http_threads = 8;             // request handler threads
+  bool quiet = false;               // no request log on stderr
+
+  // Reads a JSON config file {"listen": "127.0.0.1:8080", "data": ..., ...}; unknown keys are errors.
+  Status MergeFile(const std::string& path);
+  // Parses --flags (argv[1..]); "--help" returns an error carrying the usage text.
+  Status MergeArgs(int argc, char** argv);
+  Status Validate() const;
+  static std::string Usage();
+};
+
+}  // namespace socnav::server

@@ -1,0 +1,140 @@
+#include "server/results.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <map>
+#include <sstream>
+
+#include "core/eval/stats.h"
+
+namespace socnav::server {
+
+namespace {
+
+const char* kMetrics[] = {"S", "C", "PC", "OC", "TO", "PSO"};
+
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+std::string Num(const Json& v) {
+  if (v.is_null()) return "";
+  if (v.is_number_integer()) return std::to_string(v.get<long long>());
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.6g", v.get<double>());
+  return buf;
+}
+
+}  // namespace
+
+Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vector<JobRow>& jobs) {
+  struct CellKey {
+    std::string layout;
+    int64_t pedestrians;
+    bool operator<(const CellKey& o) const {
+      return std::tie(layout, pedestrians) < std::tie(o.layout, o.pedestrians);
+    }
+  };
+  // Cells in the order the spec lists them (the eval jobs were created in that order).
+  std::vector<CellKey> cells;
+  for (const auto& j : jobs) {
+    if (j.kind != "eval" || !j.layout || !j.pedestrians) continue;
+    CellKey k{*j.layout, *j.pedestrians};
+    if (std::find_if(cells.begin(), cells.end(), [&](const CellKey& c) { return !(c < k) && !(k < c); }) ==
+        cells.end()) {
+      cells.push_back(k);
+    }
+  }
+  Json rows = Json::array();
+  for (const auto& p : experiment.spec["policies"]) {
+    const std::string policy = p["name"];
+    for (const CellKey& cell : cells) {
+      std::vector<eval::RunCounts> runs;
+      std::vector<int64_t> seeds;
+      Json episodes = Json::array();
+      int done = 0, total = 0;
+      for (const auto& j : jobs) {
+        if (j.kind != "eval" || !j.layout || *j.layout != cell.layout || *j.pedestrians != cell.pedestrians) continue;
+        const auto& ps = j.policies;
+        if (std::find(ps.begin(), ps.end(), policy) == ps.end()) continue;
+        ++total;
+        if (j.state != "succeeded" || !j.result.is_object()) continue;
+        ++done;
+        if (j.seed) seeds.push_back(*j.seed);
+        for (const auto& row : j.result.value("rows", Json::array())) {
+          if (row.value("layout", "") != cell.layout || row.value("pedestrians", -1) != cell.pedestrians) continue;
+          for (const auto& r : row.value("runs", Json::array())) {
+            auto rc = eval::RunCounts::FromJson(r);
+            if (rc.ok()) runs.push_back(*rc);
+          }
+        }
+        for (const auto& [id, name] : store.JobEpisodes(j.id)) episodes.push_back(EpisodeName(id));
+      }
+      std::sort(seeds.begin(), seeds.end());
+      Json row = {{"policy", policy},          {"layout", cell.layout}, {"pedestrians", cell.pedestrians},
+                  {"seeds", seeds},            {"jobs_done", done},     {"jobs_total", total},
+                  {"complete", done == total}, {"episodes_recorded", episodes}};
+      if (runs.empty()) {
+        row["runs"] = 0;
+        row["episodes"] = 0;
+        for (const char* m : kMetrics) {
+          row[m] = nullptr;
+          row[std::string(m) + "_ci"] = nullptr;
+        }
+        row["path_length"] = nullptr;
+        row["time_to_goal"] = nullptr;
+      } else {
+        const Json s = eval::Summarize(runs).ToJson();
+        for (auto it = s.begin(); it != s.end(); ++it) row[it.key()] = it.value();
+        row["runs"] = static_cast<int>(runs.size());
+      }
+      rows.push_back(std::move(row));
+    }
+  }
+  return {{"experiment", ExperimentName(experiment.id)}, {"rows", rows}};
+}
+
+std::string ResultsCsv(const Json& table) {
+  std::ostringstream os;
+  os << "policy,layout,pedestrians,runs,episodes";
+  for (const char* m : kMetrics) os << ',' << m;
+  for (const char* m : kMetrics) os << ',' << m << "_lo," << m << "_hi";
+  os << ",path_length,time_to_goal\n";
+  for (const auto& r : table["rows"]) {
+    os << CsvField(r["policy"].get<std::string>()) << ',' << CsvField(r["layout"].get<std::string>()) << ','
+       << r["pedestrians"].get<int64_t>() << ',' << Num(r["runs"]) << ',' << Num(r["episodes"]);
+    for (const char* m : kMetrics) os << ',' << Num(r.value(m, Json()));
+    for (const char* m : kMetrics) {
+      const Json ci = r.value(std::string(m) + "_ci", Json());
+      os << ',' << (ci.is_array() ? Num(ci[0]) : "") << ',' << (ci.is_array() ? Num(ci[1]) : "");
+    }
+    os << ',' << Num(r.value("path_length", Json())) << ',' << Num(r.value("time_to_goal", Json())) << '\n';
+  }
+  return os.str();
+}
+
+Json CurvesJson(Store& store, const ExperimentRow& experiment, const std::vector<JobRow>& jobs, int max_points,
+                const std::string& series_filter) {
+  std::map<int64_t, const JobRow*> by_id;
+  for (const auto& j : jobs) by_id[j.id] = &j;
+  Json series = Json::array();
+  for (auto& s : store.Curves(experiment.id, max_points, series_filter)) {
+    auto it = by_id.find(s.job_id);
+    if (it == by_id.end()) continue;
+    Json points = Json::array();
+    for (const auto& p : s.points) points.push_back({p[0], p[1], p[2]});
+    for (const auto& policy : it->second->policies) {
+      series.push_back({{"policy", policy},
+                        {"seed", it->second->seed ? Json(*it->second->seed) : Json()},
+                        {"job", JobName(s.job_id)},
+                        {"name", s.name},
+                        {"points", points}});
+    }
+  }
+  return {{"experiment", ExperimentName(experiment.id)}, {"series", series}};
+}
+
+}  // namespace socnav::server

@@ -1,0 +1,483 @@
+#include "server/spec.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <cstdio>
+#include <set>
+
+namespace socnav::server {
+
+namespace {
+
+const char* TypeName(const Json& v) {
+  switch (v.type()) {
+    case Json::value_t::null: return "null";
+    case Json::value_t::object: return "an object";
+    case Json::value_t::array: return "an array";
+    case Json::value_t::string: return "a string";
+    case Json::value_t::boolean: return "a boolean";
+    case Json::value_t::number_integer:
+    case Json::value_t::number_unsigned:
+    case Json::value_t::number_float: return "a number";
+    default: return "an unsupported value";
+  }
+}
+
+std::string At(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
+std::string At(const std::string& path, size_t i) { return path + "[" + std::to_string(i) + "]"; }
+
+// Accumulates field errors; every check reports and continues.
+class Checker {
+ public:
+  std::vector<FieldError> errors;
+
+  void Error(const std::string& field, const std::string& message) { errors.push_back({field, message}); }
+
+  // Reports unknown keys (each one). Returns false when `v` is not an object.
+  bool Keys(const Json& v, const std::string& path, std::initializer_list<const char*> allowed) {
+    if (!v.is_object()) {
+      Error(path.empty() ? "$" : path, std::string("expected an object, got ") + TypeName(v));
+      return false;
+    }
+    for (auto it = v.begin(); it != v.end(); ++it) {
+      bool known = false;
+      for (const char* a : allowed) known = known || it.key() == a;
+      if (!known) {
+        std::string list;
+        for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
+        Error(At(path, it.key()), "unknown key (allowed: " + list + ")");
+      }
+    }
+    return true;
+  }
+
+  // An integer in [lo, hi]; nullopt (reported) when missing-and-required, of the wrong type or out of range.
+  std::optional<long> Int(const Json& v, const std::string& field, long lo, long hi) {
+    if (!v.is_number_integer()) {
+      Error(field, std::string("expected an integer, got ") + TypeName(v));
+      return std::nullopt;
+    }
+    const long x = v.get<long>();
+    if (x < lo || x > hi) {
+      Error(field, std::to_string(x) + " is out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+      return std::nullopt;
+    }
+    return x;
+  }
+  std::optional<long> IntKey(const Json& obj, const char* key, const std::string& path, long lo, long hi,
+                             bool required) {
+    auto it = obj.find(key);
+    if (it == obj.end()) {
+      if (required) Error(At(path, key), "required");
+      return std::nullopt;
+    }
+    return Int(*it, At(path, key), lo, hi);
+  }
+  std::optional<std::string> StringKey(const Json& obj, const char* key, const std::string& path, size_t max_len,
+                                       bool required) {
+    auto it = obj.find(key);
+    if (it == obj.end()) {
+      if (required) Error(At(path, key), "required");
+      return std::nullopt;
+    }
+    if (!it->is_string()) {
+      Error(At(path, key), std::string("expected a string, got ") + TypeName(*it));
+      return std::nullopt;
+    }
+    const std::string s = it->get<std::string>();
+    if (s.empty() || s.size() > max_len) {
+      Error(At(path, key), "must be 1 to " + std::to_string(max_len) + " characters");
+      return std::nullopt;
+    }
+    for (unsigned char c : s) {
+      if (c < 0x20 || c == 0x7f) {
+        Error(At(path, key), "must not contain control characters");
+        return std::nullopt;
+      }
+    }
+    return s;
+  }
+  void ObjectKey(const Json& obj, const char* key, const std::string& path) {
+    auto it = obj.find(key);
+    if (it != obj.end() && !it->is_object()) {
+      Error(At(path, key), std::string("expected an object, got ") + TypeName(*it));
+    }
+  }
+};
+
+// Pedestrians of a training policy: a count or [min, max].
+void CheckPedestrianRange(Checker& c, const Json& v, const std::string& field, int max_peds) {
+  if (v.is_array()) {
+    if (v.size() != 2) {
+      c.Error(field, "expected a count or a [min, max] range");
+      return;
+    }
+    auto lo = c.Int(v[0], At(field, size_t{0}), 0, max_peds);
+    auto hi = c.Int(v[1], At(field, size_t{1}), 0, max_peds);
+    if (lo && hi && *lo > *hi) c.Error(field, "min must not exceed max");
+    return;
+  }
+  c.Int(v, field, 0, max_peds);
+}
+
+// Pedestrian counts of an evaluation layout: a count, a list of counts, or a sweep {"from", "to", "step"}.
+std::vector<int> ReadCounts(Checker& c, const Json& v, const std::string& field, int max_peds) {
+  std::vector<int> out;
+  if (v.is_number_integer()) {
+    if (auto n = c.Int(v, field, 0, max_peds)) out.push_back(static_cast<int>(*n));
+  } else if (v.is_array()) {
+    if (v.empty()) c.Error(field, "expected at least one pedestrian count");
+    if (v.size() > 64) c.Error(field, "at most 64 counts");
+    for (size_t i = 0; i < v.size() && i < 64; ++i) {
+      if (auto n = c.Int(v[i], At(field, i), 0, max_peds)) out.push_back(static_cast<int>(*n));
+    }
+  } else if (v.is_object()) {
+    if (!c.Keys(v, field, {"from", "to", "step"})) return out;
+    auto from = c.IntKey(v, "from", field, 0, max_peds, true);
+    auto to = c.IntKey(v, "to", field, 0, max_peds, true);
+    auto step = c.IntKey(v, "step", field, 1, 64, false);
+    if (from && to) {
+      if (*from > *to) {
+        c.Error(At(field, "to"), "must not be less than from");
+      } else {
+        for (long n = *from; n <= *to; n += step.value_or(1)) out.push_back(static_cast<int>(n));
+      }
+    }
+  } else {
+    c.Error(field, std::string("expected a count, a list of counts or {\"from\", \"to\", \"step\"}, got ") +
+                       TypeName(v));
+  }
+  std::sort(out.begin(), out.end());
+  if (std::adjacent_find(out.begin(), out.end()) != out.end()) c.Error(field, "counts must be distinct");
+  return out;
+}
+
+const std::set<std::string>& Baselines() {
+  static const std::set<std::string> names = {"ros-nav", "orca"};
+  return names;
+}
+
+// The train layouts of a policy (after a training set is expanded), validated.
+std::vector<std::string> TrainLayouts(Checker& c, const Json& train, const std::string& path,
+                                      const LayoutCatalog& layouts) {
+  std::vector<std::string> out;
+  const bool has_set = train.contains("set"), has_layouts = train.contains("layouts");
+  if (has_set == has_layouts) {
+    c.Error(path, "give exactly one of \"set\" (T1..T4) or \"layouts\" (a list of layout names)");
+    return out;
+  }
+  if (has_set) {
+    const Json& s = train["set"];
+    auto it = s.is_string() ? layouts.training_sets.find(s.get<std::string>()) : layouts.training_sets.end();
+    if (it == layouts.training_sets.end()) {
+      std::string names;
+      for (const auto& [n, _] : layouts.training_sets) names += (names.empty() ? "" : ", ") + n;
+      c.Error(At(path, "set"), "unknown training set (known: " + names + ")");
+      return out;
+    }
+    for (const auto& l : it->second) {
+      if (!layouts.Has(l)) c.Error(At(path, "set"), "training set needs layout " + l + ", which is not installed");
+    }
+    return it->second;
+  }
+  const Json& l = train["layouts"];
+  const std::string field = At(path, "layouts");
+  if (!l.is_array() || l.empty()) {
+    c.Error(field, "expected a non-empty list of layout names");
+    return out;
+  }
+  for (size_t i = 0; i < l.size(); ++i) {
+    if (!l[i].is_string()) {
+      c.Error(At(field, i), std::string("expected a layout name, got ") + TypeName(l[i]));
+    } else if (!layouts.Has(l[i].get<std::string>())) {
+      c.Error(At(field, i), "unknown layout \"" + l[i].get<std::string>() + "\" (GET /v1/layouts lists them)");
+    } else if (std::find(out.begin(), out.end(), l[i].get<std::string>()) != out.end()) {
+      c.Error(At(field, i), "layout listed twice");
+    } else {
+      out.push_back(l[i].get<std::string>());
+    }
+  }
+  return out;
+}
+
+int MaxPedestrians(const LayoutCatalog& layouts, const std::vector<std::string>& names) {
+  int m = 64;
+  for (const auto& n : names) {
+    auto it = layouts.max_pedestrians.find(n);
+    if (it != layouts.max_pedestrians.end()) m = std::min(m, it->second);
+  }
+  return m;
+}
+
+void CheckTrain(Checker& c, const Json& train, const std::string& path, const LayoutCatalog& layouts,
+                const SpecLimits& limits) {
+  if (!c.Keys(train, path,
+              {"set", "layouts", "pedestrians", "env_steps", "seeds", "num_envs", "eval_every", "eval_episodes",
+               "checkpoint_every", "sac", "env"})) {
+    return;
+  }
+  const auto names = TrainLayouts(c, train, path, layouts);
+  if (!train.contains("pedestrians")) {
+    c.Error(At(path, "pedestrians"), "required");
+  } else {
+    CheckPedestrianRange(c, train["pedestrians"], At(path, "pedestrians"), MaxPedestrians(layouts, names));
+  }
+  c.IntKey(train, "env_steps", path, 100, limits.max_env_steps, true);
+  if (auto it = train.find("seeds"); it != train.end()) {
+    const std::string field = At(path, "seeds");
+    if (!it->is_array() || it->empty()) {
+      c.Error(field, "expected a non-empty list of integer seeds");
+    } else if (static_cast<int>(it->size()) > limits.max_seeds) {
+      c.Error(field, "at most " + std::to_string(limits.max_seeds) + " seeds");
+    } else {
+      std::set<long> seen;
+      for (size_t i = 0; i < it->size(); ++i) {
+        auto s = c.Int((*it)[i], At(field, i), 0, INT32_MAX);
+        if (s && !seen.insert(*s).second) c.Error(At(field, i), "seed listed twice");
+      }
+    }
+  }
+  c.IntKey(train, "num_envs", path, 1, 64, false);
+  c.IntKey(train, "eval_every", path, 0, limits.max_env_steps, false);
+  c.IntKey(train, "eval_episodes", path, 0, 10000, false);
+  c.IntKey(train, "checkpoint_every", path, 0, limits.max_env_steps, false);
+  c.ObjectKey(train, "sac", path);
+  c.ObjectKey(train, "env", path);
+}
+
+struct Cell {
+  std::string layout;
+  int pedestrians;
+};
+
+std::vector<Cell> CheckEvaluate(Checker& c, const Json& ev, const LayoutCatalog& layouts, const SpecLimits& limits) {
+  std::vector<Cell> cells;
+  const std::string path = "evaluate";
+  if (!c.Keys(ev, path, {"layouts", "runs", "episodes", "record", "seed", "env"})) return cells;
+  auto it = ev.find("layouts");
+  if (it == ev.end()) {
+    c.Error(At(path, "layouts"), "required");
+  } else if (!it->is_object() || it->empty()) {
+    c.Error(At(path, "layouts"), "expected an object {\"LAYOUT\": pedestrian counts, ...}");
+  } else {
+    for (auto l = it->begin(); l != it->end(); ++l) {
+      const std::string field = At(At(path, "layouts"), l.key());
+      if (!layouts.Has(l.key())) {
+        c.Error(field, "unknown layout \"" + l.key() + "\" (GET /v1/layouts lists them)");
+        continue;
+      }
+      for (int n : ReadCounts(c, l.value(), field, MaxPedestrians(layouts, {l.key()}))) cells.push_back({l.key(), n});
+    }
+  }
+  c.IntKey(ev, "runs", path, 1, limits.max_runs, false);
+  auto episodes = c.IntKey(ev, "episodes", path, 1, limits.max_episodes, false);
+  if (auto record = c.IntKey(ev, "record", path, 0, 1000, false); record && *record > episodes.value_or(100)) {
+    c.Error(At(path, "record"), "must not exceed episodes");
+  }
+  c.IntKey(ev, "seed", path, 0, INT32_MAX, false);
+  c.ObjectKey(ev, "env", path);
+  return cells;
+}
+
+std::vector<Cell> Cells(const Json& spec, const LayoutCatalog& layouts) {
+  Checker unused;
+  if (!spec.contains("evaluate")) return {};
+  return CheckEvaluate(unused, spec["evaluate"], layouts, SpecLimits{});
+}
+
+}  // namespace
+
+std::vector<FieldError> ValidateExperiment(const Json& spec, const LayoutCatalog& layouts, const SpecLimits& limits) {
+  Checker c;
+  if (!c.Keys(spec, "", {"name", "description", "policies", "evaluate"})) return c.errors;
+  c.StringKey(spec, "name", "", 200, true);
+  if (auto it = spec.find("description"); it != spec.end() && !it->is_string()) {
+    c.Error("description", std::string("expected a string, got ") + TypeName(*it));
+  }
+  std::vector<Cell> cells;
+  const bool has_eval = spec.contains("evaluate");
+  if (has_eval) cells = CheckEvaluate(c, spec["evaluate"], layouts, limits);
+
+  long jobs = 0;
+  auto pit = spec.find("policies");
+  if (pit == spec.end()) {
+    c.Error("policies", "required");
+  } else if (!pit->is_array() || pit->empty()) {
+    c.Error("policies", "expected a non-empty list of policies");
+  } else if (static_cast<int>(pit->size()) > limits.max_policies) {
+    c.Error("policies", "at most " + std::to_string(limits.max_policies) + " policies");
+  } else {
+    std::set<std::string> names;
+    for (size_t i = 0; i < pit->size(); ++i) {
+      const Json& p = (*pit)[i];
+      const std::string path = At("policies", i);
+      if (!c.Keys(p, path, {"name", "train", "baseline"})) continue;
+      if (auto name = c.StringKey(p, "name", path, 100, true); name && !names.insert(*name).second) {
+        c.Error(At(path, "name"), "policy name \"" + *name + "\" used twice");
+      }
+      const bool has_train = p.contains("train"), has_baseline = p.contains("baseline");
+      if (has_train == has_baseline) {
+        c.Error(path, "give exactly one of \"train\" or \"baseline\"");
+        continue;
+      }
+      long seeds = 1;
+      if (has_train) {
+        CheckTrain(c, p["train"], At(path, "train"), layouts, limits);
+        if (p["train"].is_object() && p["train"].contains("seeds") && p["train"]["seeds"].is_array()) {
+          seeds = static_cast<long>(p["train"]["seeds"].size());
+        }
+        jobs += seeds;
+      } else {
+        const Json& b = p["baseline"];
+        if (!b.is_string() || !Baselines().count(b.get<std::string>())) {
+          c.Error(At(path, "baseline"), "unknown baseline (known: orca, ros-nav)");
+        }
+        if (!has_eval) c.Error(At(path, "baseline"), "a baseline needs an \"evaluate\" section to run in");
+      }
+      jobs += seeds * static_cast<long>(cells.size());
+    }
+  }
+  if (jobs > limits.max_jobs) {
+    c.Error("policies", "the experiment expands to " + std::to_string(jobs) + " jobs, more than the limit of " +
+                            std::to_string(limits.max_jobs));
+  }
+  return c.errors;
+}
+
+Expansion Expand(const Json& spec, const LayoutCatalog& layouts) {
+  Expansion out;
+  const std::vector<Cell> cells = Cells(spec, layouts);
+  const Json ev = spec.value("evaluate", Json::object());
+  const long runs = ev.value("runs", 1L), episodes = ev.value("episodes", 100L), record = ev.value("record", 0L);
+  const long eval_seed = ev.value("seed", 1L);
+
+  std::map<std::string, int> by_key;  // dedupe: canonical job work -> index
+  auto add = [&](ExpandedJob job, const std::string& key, const std::string& policy) -> int {
+    auto it = by_key.find(key);
+    if (it != by_key.end()) {
+      auto& p = out.jobs[it->second].policies;
+      if (std::find(p.begin(), p.end(), policy) == p.end()) p.push_back(policy);
+      return it->second;
+    }
+    job.policies = {policy};
+    out.jobs.push_back(std::move(job));
+    by_key[key] = static_cast<int>(out.jobs.size()) - 1;
+    return static_cast<int>(out.jobs.size()) - 1;
+  };
+
+  const Json& policies = spec["policies"];
+  for (size_t i = 0; i < policies.size(); ++i) {
+    const Json& p = policies[i];
+    const std::string name = p["name"];
+    const std::string path = At("policies", i);
+    // (train job index or -1 for a baseline, seed)
+    std::vector<std::pair<int, std::optional<long>>> sources;
+    if (p.contains("train")) {
+      const Json& t = p["train"];
+      std::vector<std::string> names;
+      if (t.contains("set")) {
+        names = layouts.training_sets.at(t["set"].get<std::string>());
+      } else {
+        names = t["layouts"].get<std::vector<std::string>>();
+      }
+      const std::vector<long> seeds = t.value("seeds", std::vector<long>{1});
+      for (long seed : seeds) {
+        Json js = {{"kind", "train"}, {"seed", seed}, {"layouts", names}, {"pedestrians", t["pedestrians"]},
+                   {"env_steps", t["env_steps"]}};
+        for (const char* k : {"num_envs", "eval_every", "eval_episodes", "checkpoint_every", "sac", "env"}) {
+          if (t.contains(k)) js[k] = t[k];
+        }
+        const std::string key = js.dump();
+        js["name"] = name + "/seed-" + std::to_string(seed);
+        ExpandedJob job;
+        job.kind = "train";
+        job.seed = seed;
+        job.spec = std::move(js);
+        job.weight = static_cast<double>(t["env_steps"].get<long>());
+        job.origin = At(path, "train");
+        sources.emplace_back(add(std::move(job), "train " + key, name), seed);
+      }
+    } else {
+      sources.emplace_back(-1, std::nullopt);
+    }
+    for (const auto& [train_index, seed] : sources) {
+      for (const Cell& cell : cells) {
+        Json js = {{"kind", "eval"},
+                   {"seed", eval_seed},
+                   {"cells", Json::array({{{"layout", cell.layout}, {"pedestrians", cell.pedestrians}}})},
+                   {"runs", runs},
+                   {"episodes", episodes},
+                   {"record", record}};
+        if (ev.contains("env")) js["env"] = ev["env"];
+        ExpandedJob job;
+        job.kind = "eval";
+        job.seed = seed;
+        job.layout = cell.layout;
+        job.pedestrians = cell.pedestrians;
+        job.weight = static_cast<double>(runs * episodes) * 60.0;  // ~ an episode's steps, no updates
+        job.origin = "evaluate";
+        std::string who;
+        if (train_index >= 0) {
+          js["policy"] = {{"type", "sac"}, {"path", "policy.json"}};
+          job.depends_on = {train_index};
+          job.inputs["/policy/path"] = {{"job", train_index}, {"artifact", "policy.json"}};
+          who = "job" + std::to_string(train_index);
+        } else {
+          js["policy"] = {{"type", "baseline"}, {"name", p["baseline"]}};
+          who = "baseline " + p["baseline"].get<std::string>();
+        }
+        const std::string key = "eval " + who + " " + js.dump();
+        js["name"] = name + (seed ? "/seed-" + std::to_string(*seed) : "") + " on " + cell.layout + "/" +
+                     std::to_string(cell.pedestrians);
+        job.spec = std::move(js);
+        add(std::move(job), key, name);
+      }
+    }
+  }
+  return out;
+}
+
+std::vector<FieldError> ValidateJobs(const Expansion& expansion,
+                                     const std::function<Status(const Json& job_spec)>& validate) {
+  std::vector<FieldError> errors;
+  std::set<std::string> checked;  // origin + kind + policy: one job each
+  for (const auto& job : expansion.jobs) {
+    const std::string key = job.origin + " " + job.kind + " " + job.policies.front() +
+                            (job.layout ? " " + *job.layout : "");
+    if (!checked.insert(key).second) continue;
+    Json spec = job.spec;
+    // The policy file of a SAC eval job exists only once its train job ran: check the rest of the job with a
+    // baseline in its place (the daemon wrote the policy part itself).
+    if (job.kind == "eval" && spec["policy"].value("type", "") == "sac") {
+      spec["policy"] = {{"type", "baseline"}, {"name", "orca"}};
+    }
+    Status s = validate(spec);
+    if (s.ok()) continue;
+    const std::string& m = s.message();
+    // "sac.batch_size: must be ..." -> field origin.sac.batch_size
+    const size_t colon = m.find(": ");
+    const std::string head = colon == std::string::npos ? "" : m.substr(0, colon);
+    const bool is_path = !head.empty() && head.find(' ') == std::string::npos;
+    if (is_path) {
+      errors.push_back({At(job.origin, head), m.substr(colon + 2)});
+    } else {
+      errors.push_back({job.origin, m});
+    }
+  }
+  return errors;
+}
+
+std::string BodyHash(const std::string& body) {
+  // FNV-1a 64, twice with different offsets: collisions are irrelevant for a same-key comparison.
+  uint64_t a = 1469598103934665603ull, b = 1099511628211ull * 7;
+  for (unsigned char ch : body) {
+    a = (a ^ ch) * 1099511628211ull;
+    b = (b ^ ch) * 1099511628211ull + 0x9e3779b97f4a7c15ull;
+  }
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%016llx%016llx", static_cast<unsigned long long>(a),
+                static_cast<unsigned long long>(b));
+  return buf;
+}
+
+}  // namespace socnav::server

@@ -1,0 +1,83 @@
+// Experiment specs: validation in full (every bad field named) and expansion into jobs.
+//
+// An experiment spec (docs/api.md, "Experiment spec") names policies to train or baselines to run and the
+// evaluation grid. Validation collects every error it finds, each with the JSON path of the field, so that a
+// client can fix a spec in one round trip. Expansion is a pure function of a valid spec: a training job per
+// (policy, seed), an evaluation job per (trained policy seed or baseline, layout, pedestrian count) depending
+// on its training job; byte-identical training (or evaluation) work within one experiment becomes one job
+// shared by the policies that asked for it.
+#pragma once
+
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/status.h"
+
+namespace socnav::server {
+
+using Json = nlohmann::json;
+
+struct FieldError {
+  std::string field;    // JSON path in the submitted document, e.g. "policies[0].train.seeds[2]"
+  std::string message;  // what is wrong with it
+};
+
+// What the daemon knows about layouts, for validation. Names only: layouts are never paths.
+struct LayoutCatalog {
+  std::map<std::string, int> max_pedestrians;        // name -> most pedestrians the layout supports
+  std::map<std::string, std::vector<std::string>> training_sets;  // "T1" -> {"WALLS-A", ...}
+  bool Has(const std::string& name) const { return max_pedestrians.count(name) > 0; }
+};
+
+// Limits of one experiment, so that one submit cannot flood the queue.
+struct SpecLimits {
+  int max_policies = 64;
+  int max_seeds = 64;
+  int max_jobs = 5000;
+  long max_env_steps = 100'000'000;
+  int max_episodes = 100'000;
+  int max_runs = 100;
+};
+
+struct ExpandedJob {
+  std::string kind;                   // "train" | "eval"
+  std::vector<std::string> policies;  // experiment policy names served by this job (>= 1)
+  std::optional<long> seed;           // training seed (eval jobs: of the train job they evaluate)
+  std::optional<std::string> layout;  // eval jobs: the cell
+  std::optional<int> pedestrians;     // eval jobs: the cell
+  Json spec;                          // the job spec the worker runs (docs/jobs.md)
+  std::vector<int> depends_on;        // indices into Expansion::jobs (always earlier ones)
+  // JSON pointer into `spec` -> {"job": index into Expansion::jobs, "artifact": name}: the worker downloads
+  // the artifact and writes its local path at the pointer before running (e.g. "/policy/path").
+  Json inputs = Json::object();
+  double weight = 1.0;                // relative cost, for the experiment's progress and ETA
+  std::string origin;                 // path in the experiment spec it came from, for job-level errors
+};
+
+struct Expansion {
+  std::vector<ExpandedJob> jobs;
+};
+
+// Checks everything the daemon can check itself. An empty vector means valid.
+std::vector<FieldError> ValidateExperiment(const Json& spec, const LayoutCatalog& layouts,
+                                           const SpecLimits& limits = {});
+
+// Expands a spec that ValidateExperiment accepted.
+Expansion Expand(const Json& spec, const LayoutCatalog& layouts);
+
+// Checks the expanded job specs with a job validator (the worker's, which knows the SAC and environment
+// options the daemon passes through). One train job per policy and one eval job per policy are enough: the
+// others differ only in values the daemon has validated. A message "sac.batch_size: ..." of a job that came
+// from "policies[0].train" is reported as field "policies[0].train.sac.batch_size".
+std::vector<FieldError> ValidateJobs(const Expansion& expansion,
+                                     const std::function<Status(const Json& job_spec)>& validate);
+
+// A stable hash of a request body, for Idempotency-Key comparison (hex).
+std::string BodyHash(const std::string& body);
+
+}  // namespace socnav::server

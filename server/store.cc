@@ -1,0 +1,773 @@
+#include "server/store.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <stdexcept>
+
+namespace socnav::server {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kSchema = R"sql(
+CREATE TABLE IF NOT EXISTS experiments(
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  name TEXT NOT NULL,
+  spec TEXT NOT NULL,
+  created_at REAL NOT NULL,
+  idempotency_key TEXT UNIQUE,
+  body_hash TEXT,
+  cancel_requested INTEGER NOT NULL DEFAULT 0);
+CREATE TABLE IF NOT EXISTS jobs(
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  experiment_id INTEGER NOT NULL REFERENCES experiments(id) ON DELETE CASCADE,
+  kind TEXT NOT NULL,
+  policies TEXT NOT NULL,
+  seed INTEGER, layout TEXT, pedestrians INTEGER,
+  spec TEXT NOT NULL,
+  depends_on TEXT NOT NULL DEFAULT '[]',
+  inputs TEXT NOT NULL DEFAULT '{}',
+  state TEXT NOT NULL,
+  attempts INTEGER NOT NULL DEFAULT 0,
+  failures INTEGER NOT NULL DEFAULT 0,
+  progress REAL NOT NULL DEFAULT 0,
+  message TEXT NOT NULL DEFAULT '',
+  lease TEXT NOT NULL DEFAULT '',
+  lease_expires REAL NOT NULL DEFAULT 0,
+  not_before REAL NOT NULL DEFAULT 0,
+  pid INTEGER NOT NULL DEFAULT 0,
+  cancel_requested INTEGER NOT NULL DEFAULT 0,
+  weight REAL NOT NULL DEFAULT 1,
+  started_at REAL, finished_at REAL,
+  error TEXT NOT NULL DEFAULT '',
+  result TEXT);
+CREATE INDEX IF NOT EXISTS jobs_by_experiment ON jobs(experiment_id);
+CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs(state, not_before);
+CREATE TABLE IF NOT EXISTS series(
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  job_id INTEGER NOT NULL REFERENCES jobs(id) ON DELETE CASCADE,
+  name TEXT NOT NULL,
+  n INTEGER NOT NULL DEFAULT 0,
+  next_seq INTEGER NOT NULL DEFAULT 0,
+  min_step INTEGER, max_step INTEGER,
+  UNIQUE(job_id, name));
+CREATE TABLE IF NOT EXISTS metrics(
+  series_id INTEGER NOT NULL,
+  step INTEGER NOT NULL,
+  seq INTEGER NOT NULL,
+  value REAL NOT NULL,
+  wall_time REAL NOT NULL,
+  c_n INTEGER NOT NULL, c_step REAL NOT NULL, c_value REAL NOT NULL, c_wall REAL NOT NULL,
+  PRIMARY KEY(series_id, step, seq)) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS artifacts(
+  job_id INTEGER NOT NULL REFERENCES jobs(id) ON DELETE CASCADE,
+  name TEXT NOT NULL,
+  path TEXT NOT NULL,
+  bytes INTEGER NOT NULL,
+  created_at REAL NOT NULL,
+  PRIMARY KEY(job_id, name));
+CREATE TABLE IF NOT EXISTS episodes(
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  job_id INTEGER NOT NULL REFERENCES jobs(id) ON DELETE CASCADE,
+  artifact TEXT NOT NULL,
+  UNIQUE(job_id, artifact));
+)sql";
+
+constexpr const char* kJobColumns =
+    "id, experiment_id, kind, policies, seed, layout, pedestrians, spec, depends_on, inputs, state, attempts, "
+    "failures, progress, message, lease, lease_expires, not_before, pid, cancel_requested, weight, started_at, "
+    "finished_at, error, result";
+
+JobRow ReadJob(const Stmt& s) {
+  JobRow j;
+  j.id = s.Int(0);
+  j.experiment_id = s.Int(1);
+  j.kind = s.Text(2);
+  j.policies = Json::parse(s.Text(3));
+  if (!s.IsNull(4)) j.seed = s.Int(4);
+  if (!s.IsNull(5)) j.layout = s.Text(5);
+  if (!s.IsNull(6)) j.pedestrians = s.Int(6);
+  j.spec = Json::parse(s.Text(7));
+  j.depends_on = Json::parse(s.Text(8)).get<std::vector<int64_t>>();
+  j.inputs = Json::parse(s.Text(9));
+  j.state = s.Text(10);
+  j.attempts = static_cast<int>(s.Int(11));
+  j.failures = static_cast<int>(s.Int(12));
+  j.progress = s.Real(13);
+  j.message = s.Text(14);
+  j.lease = s.Text(15);
+  j.lease_expires = s.Real(16);
+  j.not_before = s.Real(17);
+  j.pid = s.Int(18);
+  j.cancel_requested = s.Int(19) != 0;
+  j.weight = s.Real(20);
+  if (!s.IsNull(21)) j.started_at = s.Real(21);
+  if (!s.IsNull(22)) j.finished_at = s.Real(22);
+  j.error = s.Text(23);
+  if (!s.IsNull(24)) j.result = Json::parse(s.Text(24));
+  return j;
+}
+
+std::string Named(const char* prefix, int64_t id) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%s-%06lld", prefix, static_cast<long long>(id));
+  return buf;
+}
+
+}  // namespace
+
+std::string ExperimentName(int64_t id) { return Named("exp", id); }
+std::string JobName(int64_t id) { return Named("job", id); }
+std::string EpisodeName(int64_t id) { return Named("ep", id); }
+
+std::optional<int64_t> ParseId(const std::string& text, const std::string& prefix) {
+  std::string digits = text;
+  if (digits.rfind(prefix + "-", 0) == 0) digits = digits.substr(prefix.size() + 1);
+  if (digits.empty() || digits.size() > 15) return std::nullopt;
+  for (char c : digits) {
+    if (c < '0' || c > '9') return std::nullopt;
+  }
+  const int64_t id = std::stoll(digits);
+  if (id <= 0) return std::nullopt;
+  return id;
+}
+
+double Now() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// A reader connection borrowed from the pool for one call.
+class Store::ReaderLease {
+ public:
+  ReaderLease(Store& store, std::unique_ptr<Db> db) : store_(store), db_(std::move(db)) {}
+  ReaderLease(ReaderLease&&) = default;
+  ~ReaderLease() {
+    if (!db_) return;
+    std::lock_guard lock(store_.pool_mutex_);
+    if (store_.readers_.size() < 32) store_.readers_.push_back(std::move(db_));
+  }
+  Db& operator*() { return *db_; }
+  Db* operator->() { return db_.get(); }
+
+ private:
+  Store& store_;
+  std::unique_ptr<Db> db_;
+};
+
+Store::ReaderLease Store::Reader() {
+  {
+    std::lock_guard lock(pool_mutex_);
+    if (!readers_.empty()) {
+      auto db = std::move(readers_.back());
+      readers_.pop_back();
+      return ReaderLease(*this, std::move(db));
+    }
+  }
+  return ReaderLease(*this, std::make_unique<Db>(db_path_));
+}
+
+Store::Store(const std::string& data_dir) : data_dir_(fs::absolute(data_dir).lexically_normal().string()) {
+  fs::create_directories(data_dir_);
+  fs::create_directories(data_dir_ + "/artifacts");
+  fs::create_directories(data_dir_ + "/work");
+  fs::create_directories(data_dir_ + "/logs");
+  db_path_ = data_dir_ + "/socnav.db";
+  writer_ = std::make_unique<Db>(db_path_);
+  writer_->Exec(kSchema);
+}
+
+std::string Store::ArtifactDir(int64_t job_id) const { return data_dir_ + "/artifacts/" + JobName(job_id); }
+std::string Store::WorkDir(int64_t job_id) const { return data_dir_ + "/work/" + JobName(job_id); }
+std::string Store::LogPath(int64_t job_id) const { return data_dir_ + "/logs/" + JobName(job_id) + ".log"; }
+
+CreateResult Store::CreateExperiment(const Json& spec, const Expansion& expansion, const std::string& key,
+                                     const std::string& body_hash) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  if (!key.empty()) {
+    Stmt q(db.get(), "SELECT id, body_hash FROM experiments WHERE idempotency_key = ?");
+    q.Bind(1, key);
+    if (q.Step()) {
+      CreateResult r;
+      r.id = q.Int(0);
+      r.kind = q.Text(1) == body_hash ? CreateResult::kExisting : CreateResult::kKeyConflict;
+      return r;
+    }
+  }
+  Stmt ins(db.get(),
+           "INSERT INTO experiments(name, spec, created_at, idempotency_key, body_hash) VALUES(?, ?, ?, ?, ?)");
+  ins.Bind(1, spec.value("name", std::string()))
+      .Bind(2, spec.dump())
+      .Bind(3, Now())
+      .Bind(4, key.empty() ? std::optional<std::string>() : std::optional<std::string>(key))
+      .Bind(5, body_hash);
+  ins.Exec();
+  const int64_t exp_id = db.LastInsertId();
+  std::vector<int64_t> ids;
+  Stmt job(db.get(),
+           "INSERT INTO jobs(experiment_id, kind, policies, seed, layout, pedestrians, spec, depends_on, inputs, "
+           "state, weight) VALUES(?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+  for (const auto& j : expansion.jobs) {
+    std::vector<int64_t> deps;
+    for (int d : j.depends_on) deps.push_back(ids.at(d));
+    Json inputs = Json::object();
+    for (auto it = j.inputs.begin(); it != j.inputs.end(); ++it) {
+      inputs[it.key()] = {{"job", ids.at(it.value()["job"].get<int>())}, {"artifact", it.value()["artifact"]}};
+    }
+    job.Bind(1, exp_id).Bind(2, j.kind).Bind(3, Json(j.policies).dump());
+    if (j.seed) job.Bind(4, static_cast<int64_t>(*j.seed)); else job.BindNull(4);
+    job.Bind(5, j.layout);
+    if (j.pedestrians) job.Bind(6, *j.pedestrians); else job.BindNull(6);
+    job.Bind(7, j.spec.dump()).Bind(8, Json(deps).dump()).Bind(9, inputs.dump());
+    job.Bind(10, deps.empty() ? "queued" : "pending").Bind(11, j.weight);
+    job.Exec();
+    ids.push_back(db.LastInsertId());
+  }
+  tx.Commit();
+  return {CreateResult::kCreated, exp_id};
+}
+
+std::optional<std::pair<int64_t, std::string>> Store::FindByIdempotencyKey(const std::string& key) {
+  auto db = Reader();
+  Stmt q(db->get(), "SELECT id, body_hash FROM experiments WHERE idempotency_key = ?");
+  q.Bind(1, key);
+  if (!q.Step()) return std::nullopt;
+  return std::make_pair(q.Int(0), q.Text(1));
+}
+
+std::optional<ExperimentRow> Store::GetExperiment(int64_t id) {
+  auto db = Reader();
+  Stmt q(db->get(), "SELECT id, name, spec, created_at, cancel_requested FROM experiments WHERE id = ?");
+  q.Bind(1, id);
+  if (!q.Step()) return std::nullopt;
+  return ExperimentRow{q.Int(0), q.Text(1), Json::parse(q.Text(2)), q.Real(3), q.Int(4) != 0};
+}
+
+std::vector<ExperimentRow> Store::ListExperiments(int limit, int64_t before) {
+  auto db = Reader();
+  Stmt q(db->get(),
+         "SELECT id, name, spec, created_at, cancel_requested FROM experiments WHERE id < ? ORDER BY id DESC "
+         "LIMIT ?");
+  q.Bind(1, before > 0 ? before : INT64_MAX).Bind(2, limit);
+  std::vector<ExperimentRow> out;
+  while (q.Step()) out.push_back({q.Int(0), q.Text(1), Json::parse(q.Text(2)), q.Real(3), q.Int(4) != 0});
+  return out;
+}
+
+std::vector<JobRow> Store::ExperimentJobs(int64_t experiment_id) {
+  auto db = Reader();
+  Stmt q(db->get(), std::string("SELECT ") + kJobColumns + " FROM jobs WHERE experiment_id = ? ORDER BY id");
+  q.Bind(1, experiment_id);
+  std::vector<JobRow> out;
+  while (q.Step()) out.push_back(ReadJob(q));
+  return out;
+}
+
+bool Store::RequestCancel(int64_t experiment_id) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  Stmt e(db.get(), "UPDATE experiments SET cancel_requested = 1 WHERE id = ?");
+  e.Bind(1, experiment_id).Exec();
+  if (db.Changes() == 0) return false;
+  const double now = Now();
+  Stmt j(db.get(),
+         "UPDATE jobs SET state = 'cancelled', finished_at = ?, error = 'cancelled' WHERE experiment_id = ? AND "
+         "state IN ('pending', 'queued')");
+  j.Bind(1, now).Bind(2, experiment_id).Exec();
+  Stmt r(db.get(), "UPDATE jobs SET cancel_requested = 1 WHERE experiment_id = ? AND state = 'running'");
+  r.Bind(1, experiment_id).Exec();
+  tx.Commit();
+  return true;
+}
+
+bool Store::RequestCancelJob(int64_t job_id) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  Stmt j(db.get(),
+         "UPDATE jobs SET state = 'cancelled', finished_at = ?, error = 'cancelled' WHERE id = ? AND "
+         "state IN ('pending', 'queued')");
+  j.Bind(1, Now()).Bind(2, job_id).Exec();
+  Stmt r(db.get(), "UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND state = 'running'");
+  r.Bind(1, job_id).Exec();
+  Stmt c(db.get(), "SELECT 1 FROM jobs WHERE id = ?");
+  c.Bind(1, job_id);
+  const bool exists = c.Step();
+  c.Reset();
+  tx.Commit();
+  return exists;
+}
+
+void Store::DeleteExperiment(int64_t experiment_id) {
+  std::vector<int64_t> jobs;
+  {
+    std::lock_guard lock(write_mutex_);
+    Db& db = *writer_;
+    Transaction tx(db);
+    Stmt q(db.get(), "SELECT id FROM jobs WHERE experiment_id = ?");
+    q.Bind(1, experiment_id);
+    while (q.Step()) jobs.push_back(q.Int(0));
+    q.Reset();
+    for (int64_t id : jobs) {
+      Stmt m(db.get(), "DELETE FROM metrics WHERE series_id IN (SELECT id FROM series WHERE job_id = ?)");
+      m.Bind(1, id).Exec();
+    }
+    Stmt d(db.get(), "DELETE FROM experiments WHERE id = ?");
+    d.Bind(1, experiment_id).Exec();
+    tx.Commit();
+  }
+  std::error_code ec;
+  for (int64_t id : jobs) {
+    fs::remove_all(ArtifactDir(id), ec);
+    fs::remove_all(WorkDir(id), ec);
+    fs::remove(LogPath(id), ec);
+  }
+}
+
+std::optional<JobRow> Store::GetJob(int64_t id) {
+  auto db = Reader();
+  Stmt q(db->get(), std::string("SELECT ") + kJobColumns + " FROM jobs WHERE id = ?");
+  q.Bind(1, id);
+  if (!q.Step()) return std::nullopt;
+  return ReadJob(q);
+}
+
+std::vector<JobRow> Store::JobsInState(const std::string& state) {
+  auto db = Reader();
+  Stmt q(db->get(), std::string("SELECT ") + kJobColumns + " FROM jobs WHERE state = ? ORDER BY id");
+  q.Bind(1, state);
+  std::vector<JobRow> out;
+  while (q.Step()) out.push_back(ReadJob(q));
+  return out;
+}
+
+std::vector<ArtifactRow> Store::Artifacts(int64_t job_id) {
+  auto db = Reader();
+  Stmt q(db->get(), "SELECT name, path, bytes FROM artifacts WHERE job_id = ? ORDER BY name");
+  q.Bind(1, job_id);
+  std::vector<ArtifactRow> out;
+  while (q.Step()) out.push_back({q.Text(0), q.Text(1), q.Int(2)});
+  return out;
+}
+
+std::optional<ArtifactRow> Store::Artifact(int64_t job_id, const std::string& name) {
+  auto db = Reader();
+  Stmt q(db->get(), "SELECT name, path, bytes FROM artifacts WHERE job_id = ? AND name = ?");
+  q.Bind(1, job_id).Bind(2, name);
+  if (!q.Step()) return std::nullopt;
+  return ArtifactRow{q.Text(0), q.Text(1), q.Int(2)};
+}
+
+int Store::PromotePending() {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  Stmt q(db.get(), "SELECT id, depends_on FROM jobs WHERE state = 'pending'");
+  std::vector<std::pair<int64_t, std::vector<int64_t>>> pending;
+  while (q.Step()) pending.emplace_back(q.Int(0), Json::parse(q.Text(1)).get<std::vector<int64_t>>());
+  q.Reset();
+  int changed = 0;
+  const double now = Now();
+  Stmt st(db.get(), "SELECT state FROM jobs WHERE id = ?");
+  Stmt up(db.get(), "UPDATE jobs SET state = ?, error = ?, finished_at = ? WHERE id = ?");
+  for (const auto& [id, deps] : pending) {
+    bool all_ok = true;
+    std::string end_state, why;
+    for (int64_t d : deps) {
+      st.Bind(1, d);
+      const std::string s = st.Step() ? st.Text(0) : std::string("failed");
+      st.Reset();
+      if (s != "succeeded") all_ok = false;
+      if (s == "failed" || s == "cancelled") {
+        end_state = s;
+        why = "dependency " + JobName(d) + " " + s;
+      }
+    }
+    if (!end_state.empty()) {
+      up.Bind(1, end_state).Bind(2, why).Bind(3, now).Bind(4, id).Exec();
+      ++changed;
+    } else if (all_ok) {
+      up.Bind(1, "queued").Bind(2, "").BindNull(3).Bind(4, id).Exec();
+      ++changed;
+    }
+  }
+  tx.Commit();
+  return changed;
+}
+
+std::vector<JobRow> Store::ReadyJobs(int limit, double now) {
+  auto db = Reader();
+  Stmt q(db->get(), std::string("SELECT ") + kJobColumns +
+                        " FROM jobs WHERE state = 'queued' AND not_before <= ? ORDER BY id LIMIT ?");
+  q.Bind(1, now).Bind(2, limit);
+  std::vector<JobRow> out;
+  while (q.Step()) out.push_back(ReadJob(q));
+  return out;
+}
+
+bool Store::StartAttempt(int64_t job_id, const std::string& lease, double lease_expires, double now) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Stmt up(db.get(),
+          "UPDATE jobs SET state = 'running', attempts = attempts + 1, lease = ?, lease_expires = ?, pid = 0, "
+          "started_at = COALESCE(started_at, ?), message = 'starting' WHERE id = ? AND state = 'queued'");
+  up.Bind(1, lease).Bind(2, lease_expires).Bind(3, now).Bind(4, job_id).Exec();
+  return db.Changes() > 0;
+}
+
+void Store::SetPid(int64_t job_id, const std::string& lease, int64_t pid) {
+  std::lock_guard lock(write_mutex_);
+  Stmt up(writer_->get(), "UPDATE jobs SET pid = ? WHERE id = ? AND lease = ?");
+  up.Bind(1, pid).Bind(2, job_id).Bind(3, lease).Exec();
+}
+
+std::string Store::EndAttemptWithoutResult(int64_t job_id, const std::string& lease, const std::string& reason,
+                                           bool count_failure, int max_failures, double backoff_s, double now) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  Stmt q(db.get(), "SELECT state, failures, cancel_requested, lease FROM jobs WHERE id = ?");
+  q.Bind(1, job_id);
+  if (!q.Step()) return "";
+  const std::string state = q.Text(0);
+  const int failures = static_cast<int>(q.Int(1)) + (count_failure ? 1 : 0);
+  const bool cancel = q.Int(2) != 0;
+  const std::string current = q.Text(3);
+  q.Reset();
+  if (state != "running" || (!lease.empty() && current != lease)) return state;
+  std::string next;
+  double not_before = 0;
+  if (cancel) {
+    next = "cancelled";
+  } else if (failures >= max_failures) {
+    next = "failed";
+  } else {
+    next = "queued";
+    not_before = count_failure ? now + backoff_s * std::pow(2.0, std::max(0, failures - 1)) : now;
+  }
+  Stmt up(db.get(),
+          "UPDATE jobs SET state = ?, failures = ?, lease = '', pid = 0, not_before = ?, error = ?, "
+          "message = ?, finished_at = ? WHERE id = ?");
+  up.Bind(1, next).Bind(2, failures).Bind(3, not_before).Bind(4, reason);
+  up.Bind(5, next == "queued" ? "retrying after: " + reason : reason);
+  if (next == "queued") up.BindNull(6); else up.Bind(6, now);
+  up.Bind(7, job_id).Exec();
+  tx.Commit();
+  return next;
+}
+
+bool Store::LeaseIsCurrent(Db& db, int64_t job_id, const std::string& lease) {
+  Stmt q(db.get(), "SELECT 1 FROM jobs WHERE id = ? AND state = 'running' AND lease = ? AND lease <> ''");
+  q.Bind(1, job_id).Bind(2, lease);
+  return q.Step();
+}
+
+std::optional<JobRow> Store::Claim(int64_t job_id, const std::string& lease, const std::string& new_lease,
+                                   double lease_expires, double now) {
+  {
+    std::lock_guard lock(write_mutex_);
+    Db& db = *writer_;
+    Transaction tx(db);
+    Stmt q(db.get(), "SELECT state, lease FROM jobs WHERE id = ?");
+    q.Bind(1, job_id);
+    if (!q.Step()) return std::nullopt;
+    const std::string state = q.Text(0), current = q.Text(1);
+    q.Reset();
+    if (state == "queued" && lease.empty()) {
+      Stmt up(db.get(),
+              "UPDATE jobs SET state = 'running', attempts = attempts + 1, lease = ?, lease_expires = ?, "
+              "started_at = COALESCE(started_at, ?), pid = 0 WHERE id = ?");
+      up.Bind(1, new_lease).Bind(2, lease_expires).Bind(3, now).Bind(4, job_id).Exec();
+    } else if (state == "running" && !lease.empty() && lease == current) {
+      Stmt up(db.get(), "UPDATE jobs SET lease_expires = ?, message = 'claimed' WHERE id = ?");
+      up.Bind(1, lease_expires).Bind(2, job_id).Exec();
+    } else {
+      return std::nullopt;
+    }
+    tx.Commit();
+  }
+  return GetJob(job_id);
+}
+
+std::optional<JobRow> Store::Heartbeat(int64_t job_id, const std::string& lease, double progress,
+                                       const std::string& message, double lease_expires) {
+  {
+    std::lock_guard lock(write_mutex_);
+    Stmt up(writer_->get(),
+            "UPDATE jobs SET lease_expires = ?, progress = ?, message = ? WHERE id = ? AND state = 'running' AND "
+            "lease = ? AND lease <> ''");
+    up.Bind(1, lease_expires).Bind(2, std::clamp(progress, 0.0, 1.0)).Bind(3, message).Bind(4, job_id);
+    up.Bind(5, lease).Exec();
+    if (writer_->Changes() == 0) return std::nullopt;
+  }
+  return GetJob(job_id);
+}
+
+void Store::InsertMetrics(Db& db, int64_t job_id, const Json& points) {
+  if (!points.is_array()) throw std::invalid_argument("points: expected an array");
+  // Group by series, keeping arrival order within a series.
+  std::map<std::string, std::vector<std::array<double, 3>>> by_series;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Json& p = points[i];
+    const std::string where = "points[" + std::to_string(i) + "]";
+    if (!p.is_object() || !p.contains("series") || !p["series"].is_string() || !p.contains("step") ||
+        !p["step"].is_number() || !p.contains("value") || !p["value"].is_number()) {
+      throw std::invalid_argument(where + ": expected {\"series\": string, \"step\": number, \"value\": number, "
+                                          "\"wall_time\": number}");
+    }
+    const double value = p["value"].get<double>();
+    const double wall = p.contains("wall_time") && p["wall_time"].is_number() ? p["wall_time"].get<double>() : 0.0;
+    const std::string name = p["series"];
+    if (name.empty() || name.size() > 100) throw std::invalid_argument(where + ".series: 1 to 100 characters");
+    if (!std::isfinite(value)) continue;  // numerical trouble is the job's to count; a curve skips it
+    by_series[name].push_back({std::floor(p["step"].get<double>()), value, wall});
+  }
+  Stmt find(db.get(), "SELECT id, n, next_seq, max_step FROM series WHERE job_id = ? AND name = ?");
+  Stmt create(db.get(), "INSERT INTO series(job_id, name) VALUES(?, ?)");
+  Stmt last(db.get(),
+            "SELECT c_n, c_step, c_value, c_wall FROM metrics WHERE series_id = ? AND step < ? ORDER BY step DESC, "
+            "seq DESC LIMIT 1");
+  Stmt ins(db.get(),
+           "INSERT INTO metrics(series_id, step, seq, value, wall_time, c_n, c_step, c_value, c_wall) "
+           "VALUES(?, ?, ?, ?, ?, ?, ?, ?, ?)");
+  Stmt upd(db.get(),
+           "UPDATE series SET n = n + ?, next_seq = ?, min_step = MIN(COALESCE(min_step, ?), ?), "
+           "max_step = MAX(COALESCE(max_step, ?), ?) WHERE id = ?");
+  for (auto& [name, pts] : by_series) {
+    find.Bind(1, job_id).Bind(2, name);
+    int64_t sid, seq;
+    std::optional<int64_t> max_step;
+    if (find.Step()) {
+      sid = find.Int(0);
+      seq = find.Int(2);
+      if (!find.IsNull(3)) max_step = find.Int(3);
+      find.Reset();
+    } else {
+      find.Reset();
+      create.Bind(1, job_id).Bind(2, name).Exec();
+      sid = db.LastInsertId();
+      seq = 0;
+    }
+    std::stable_sort(pts.begin(), pts.end(), [](const auto& a, const auto& b) { return a[0] < b[0]; });
+    const int64_t first_step = static_cast<int64_t>(pts.front()[0]);
+    const bool append = !max_step || first_step >= *max_step;
+    // Running sums before the first new point.
+    double cn = 0, cs = 0, cv = 0, cw = 0;
+    last.Bind(1, sid).Bind(2, append ? first_step + 1 : first_step);
+    if (last.Step()) {
+      cn = static_cast<double>(last.Int(0));
+      cs = last.Real(1);
+      cv = last.Real(2);
+      cw = last.Real(3);
+    }
+    last.Reset();
+    int64_t min_s = first_step, max_s = first_step;
+    for (const auto& pt : pts) {
+      const int64_t step = static_cast<int64_t>(pt[0]);
+      min_s = std::min(min_s, step);
+      max_s = std::max(max_s, step);
+      cn += 1;
+      cs += pt[0];
+      cv += pt[1];
+      cw += pt[2];
+      ins.Bind(1, sid).Bind(2, step).Bind(3, seq++).Bind(4, pt[1]).Bind(5, pt[2]);
+      ins.Bind(6, static_cast<int64_t>(cn)).Bind(7, cs).Bind(8, cv).Bind(9, cw).Exec();
+    }
+    upd.Bind(1, static_cast<int64_t>(pts.size())).Bind(2, seq).Bind(3, min_s).Bind(4, min_s).Bind(5, max_s);
+    upd.Bind(6, max_s).Bind(7, sid).Exec();
+    if (!append) {
+      // Points arrived behind the series' end (a retried attempt resumed from an older checkpoint): recompute
+      // the running sums from the first new step on. Rare, and bounded by the points since the checkpoint.
+      double rn = 0, rs = 0, rv = 0, rw = 0;
+      last.Bind(1, sid).Bind(2, first_step);
+      if (last.Step()) {
+        rn = static_cast<double>(last.Int(0));
+        rs = last.Real(1);
+        rv = last.Real(2);
+        rw = last.Real(3);
+      }
+      last.Reset();
+      Stmt rows(db.get(),
+                "SELECT step, seq, value, wall_time FROM metrics WHERE series_id = ? AND step >= ? ORDER BY step, seq");
+      rows.Bind(1, sid).Bind(2, first_step);
+      std::vector<std::array<double, 4>> tail;
+      while (rows.Step()) tail.push_back({rows.Real(0), rows.Real(1), rows.Real(2), rows.Real(3)});
+      rows.Reset();
+      Stmt fix(db.get(),
+               "UPDATE metrics SET c_n = ?, c_step = ?, c_value = ?, c_wall = ? WHERE series_id = ? AND step = ? "
+               "AND seq = ?");
+      for (const auto& r : tail) {
+        rn += 1;
+        rs += r[0];
+        rv += r[2];
+        rw += r[3];
+        fix.Bind(1, static_cast<int64_t>(rn)).Bind(2, rs).Bind(3, rv).Bind(4, rw).Bind(5, sid);
+        fix.Bind(6, static_cast<int64_t>(r[0])).Bind(7, static_cast<int64_t>(r[1])).Exec();
+      }
+    }
+  }
+}
+
+bool Store::AddMetrics(int64_t job_id, const std::string& lease, const Json& points) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  if (!LeaseIsCurrent(db, job_id, lease)) return false;
+  InsertMetrics(db, job_id, points);
+  tx.Commit();
+  return true;
+}
+
+void Store::AddMetricsUnchecked(int64_t job_id, const Json& points) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  InsertMetrics(db, job_id, points);
+  tx.Commit();
+}
+
+bool Store::AddArtifact(int64_t job_id, const std::string& lease, const std::string& name, const std::string& path,
+                        int64_t bytes) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  if (!LeaseIsCurrent(db, job_id, lease)) return false;
+  Stmt up(db.get(),
+          "INSERT INTO artifacts(job_id, name, path, bytes, created_at) VALUES(?, ?, ?, ?, ?) "
+          "ON CONFLICT(job_id, name) DO UPDATE SET path = excluded.path, bytes = excluded.bytes, "
+          "created_at = excluded.created_at");
+  up.Bind(1, job_id).Bind(2, name).Bind(3, path).Bind(4, bytes).Bind(5, Now()).Exec();
+  if (name.rfind("episodes/", 0) == 0) {
+    Stmt ep(db.get(), "INSERT OR IGNORE INTO episodes(job_id, artifact) VALUES(?, ?)");
+    ep.Bind(1, job_id).Bind(2, name).Exec();
+  }
+  tx.Commit();
+  return true;
+}
+
+std::optional<std::string> Store::Finish(int64_t job_id, const std::string& lease, const std::string& outcome,
+                                         const Json& result, const std::string& error, double now) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  if (!LeaseIsCurrent(db, job_id, lease)) return std::nullopt;
+  Stmt q(db.get(), "SELECT cancel_requested FROM jobs WHERE id = ?");
+  q.Bind(1, job_id);
+  q.Step();
+  const bool cancel = q.Int(0) != 0;
+  q.Reset();
+  std::string next;
+  if (outcome == "succeeded") {
+    next = "succeeded";
+  } else if (outcome == "stopped") {
+    next = cancel ? "cancelled" : "queued";
+  } else {
+    next = cancel ? "cancelled" : "failed";
+  }
+  Stmt up(db.get(),
+          "UPDATE jobs SET state = ?, lease = '', pid = 0, result = ?, error = ?, finished_at = ?, progress = ?, "
+          "message = ?, not_before = ? WHERE id = ?");
+  up.Bind(1, next);
+  if (result.is_null()) up.BindNull(2); else up.Bind(2, result.dump());
+  up.Bind(3, error);
+  if (next == "queued") up.BindNull(4); else up.Bind(4, now);
+  if (next == "succeeded") up.Bind(5, 1.0); else up.Bind(5, 0.0);
+  up.Bind(6, next == "queued" ? std::string("requeued: the worker stopped") : next);
+  up.Bind(7, now).Bind(8, job_id).Exec();
+  tx.Commit();
+  return next;
+}
+
+std::optional<std::pair<int64_t, std::string>> Store::Episode(int64_t episode_id) {
+  auto db = Reader();
+  Stmt q(db->get(), "SELECT job_id, artifact FROM episodes WHERE id = ?");
+  q.Bind(1, episode_id);
+  if (!q.Step()) return std::nullopt;
+  return std::make_pair(q.Int(0), q.Text(1));
+}
+
+std::vector<std::pair<int64_t, std::string>> Store::JobEpisodes(int64_t job_id) {
+  auto db = Reader();
+  Stmt q(db->get(), "SELECT id, artifact FROM episodes WHERE job_id = ? ORDER BY id");
+  q.Bind(1, job_id);
+  std::vector<std::pair<int64_t, std::string>> out;
+  while (q.Step()) out.emplace_back(q.Int(0), q.Text(1));
+  return out;
+}
+
+std::vector<SeriesPoints> Store::Curves(int64_t experiment_id, int max_points, const std::string& series_filter) {
+  auto db = Reader();
+  Stmt q(db->get(),
+         "SELECT s.id, s.job_id, s.name, s.n, s.min_step, s.max_step FROM series s JOIN jobs j ON j.id = s.job_id "
+         "WHERE j.experiment_id = ? AND j.kind = 'train' AND s.n > 0 ORDER BY s.job_id, s.name");
+  q.Bind(1, experiment_id);
+  struct S {
+    int64_t id, job, n, lo, hi;
+    std::string name;
+  };
+  std::vector<S> list;
+  while (q.Step()) {
+    if (!series_filter.empty() && q.Text(2) != series_filter) continue;
+    list.push_back({q.Int(0), q.Int(1), q.Int(3), q.Int(4), q.Int(5), q.Text(2)});
+  }
+  Stmt all(db->get(), "SELECT step, value, wall_time FROM metrics WHERE series_id = ? ORDER BY step, seq");
+  Stmt before(db->get(),
+              "SELECT c_n, c_step, c_value, c_wall FROM metrics WHERE series_id = ? AND step < ? ORDER BY step DESC, "
+              "seq DESC LIMIT 1");
+  std::vector<SeriesPoints> out;
+  for (const S& s : list) {
+    SeriesPoints sp{s.job, s.name, {}};
+    if (s.n <= max_points) {
+      all.Bind(1, s.id);
+      while (all.Step()) sp.points.push_back({all.Real(0), all.Real(1), all.Real(2)});
+      all.Reset();
+    } else {
+      // Buckets of equal step width over [lo, hi]; each bucket's mean is a difference of running sums.
+      const double span = static_cast<double>(s.hi - s.lo + 1);
+      std::array<double, 4> prev{0, 0, 0, 0};
+      for (int k = 1; k <= max_points; ++k) {
+        std::array<double, 4> cur{0, 0, 0, 0};
+        const int64_t edge = s.lo + static_cast<int64_t>(std::ceil(span * k / max_points));
+        before.Bind(1, s.id).Bind(2, edge);
+        if (before.Step()) cur = {static_cast<double>(before.Int(0)), before.Real(1), before.Real(2), before.Real(3)};
+        before.Reset();
+        const double n = cur[0] - prev[0];
+        if (n > 0) sp.points.push_back({(cur[1] - prev[1]) / n, (cur[2] - prev[2]) / n, (cur[3] - prev[3]) / n});
+        prev = cur;
+      }
+    }
+    out.push_back(std::move(sp));
+  }
+  return out;
+}
+
+std::vector<std::pair<std::string, int64_t>> Store::JobCountsByState() {
+  auto db = Reader();
+  Stmt q(db->get(), "SELECT state, COUNT(*) FROM jobs GROUP BY state");
+  std::vector<std::pair<std::string, int64_t>> out;
+  while (q.Step()) out.emplace_back(q.Text(0), q.Int(1));
+  return out;
+}
+
+int64_t Store::MetricPointCount() {
+  auto db = Reader();
+  Stmt q(db->get(), "SELECT COALESCE(SUM(n), 0) FROM series");
+  q.Step();
+  return q.Int(0);
+}
+
+int64_t Store::ExperimentCount() {
+  auto db = Reader();
+  Stmt q(db->get(), "SELECT COUNT(*) FROM experiments");
+  q.Step();
+  return q.Int(0);
+}
+
+}  // namespace socnav::server

@@ -1,0 +1,182 @@
+// Store: the daemon's durable state in one SQLite file (DATA/socnav.db): experiments, jobs and their
+// attempts' leases, metric series, artifacts and recorded episodes.
+//
+// Every mutating call is one transaction on the single writer connection (serialised by a mutex); a call
+// that returned has committed with synchronous=FULL, so what the API acknowledged survives a SIGKILL of the
+// daemon or a power cut. Reads go through a pool of reader connections and never wait for the writer (WAL).
+// All methods are thread-safe. Times are seconds since the Unix epoch (wall clock: leases survive a restart).
+//
+// Metric series keep running sums (count, step, value, wall time) in every row, in step order, so that the
+// mean of any step range is the difference of two rows found by index: downsampling a series to N points
+// costs N index look-ups, whatever the number of stored points.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "server/spec.h"
+#include "server/sqlite.h"
+
+namespace socnav::server {
+
+std::string ExperimentName(int64_t id);  // "exp-000001"
+std::string JobName(int64_t id);         // "job-000003"
+std::string EpisodeName(int64_t id);     // "ep-000012"
+// Parses "exp-000001" (prefix given) or "1"; nullopt when malformed.
+std::optional<int64_t> ParseId(const std::string& text, const std::string& prefix);
+
+double Now();
+
+struct JobRow {
+  int64_t id = 0;
+  int64_t experiment_id = 0;
+  std::string kind;
+  Json policies = Json::array();
+  std::optional<int64_t> seed;
+  std::optional<std::string> layout;
+  std::optional<int64_t> pedestrians;
+  Json spec;
+  std::vector<int64_t> depends_on;
+  Json inputs = Json::object();  // pointer -> {"job": id, "artifact": name}
+  std::string state;             // pending | queued | running | succeeded | failed | cancelled
+  int attempts = 0;              // attempts started
+  int failures = 0;              // attempts lost to a crash or an expired lease
+  double progress = 0;
+  std::string message;
+  std::string lease;             // current attempt's lease token (running only)
+  double lease_expires = 0;
+  double not_before = 0;         // earliest start (retry backoff)
+  int64_t pid = 0;               // local worker process (group leader), 0 if none
+  bool cancel_requested = false;
+  double weight = 1;
+  std::optional<double> started_at, finished_at;
+  std::string error;
+  Json result;                   // null until an eval job succeeded
+};
+
+struct ExperimentRow {
+  int64_t id = 0;
+  std::string name;
+  Json spec;
+  double created_at = 0;
+  bool cancel_requested = false;
+};
+
+struct ArtifactRow {
+  std::string name;
+  std::string path;  // absolute file path
+  int64_t bytes = 0;
+};
+
+struct CreateResult {
+  enum Kind { kCreated, kExisting, kKeyConflict } kind = kCreated;
+  int64_t id = 0;
+};
+
+struct SeriesPoints {
+  int64_t job_id;
+  std::string name;
+  std::vector<std::array<double, 3>> points;  // [step, value, wall_time]
+};
+
+class Store {
+ public:
+  // Opens or creates DATA/socnav.db. Throws SqliteError when the file cannot be opened.
+  explicit Store(const std::string& data_dir);
+
+  const std::string& data_dir() const { return data_dir_; }
+  std::string ArtifactDir(int64_t job_id) const;  // DATA/artifacts/job-000001
+  std::string WorkDir(int64_t job_id) const;      // DATA/work/job-000001 (a local worker's checkpoints)
+  std::string LogPath(int64_t job_id) const;      // DATA/logs/job-000001.log
+
+  // Stores the experiment and its jobs in one transaction. With an idempotency key already used: the same
+  // body hash gives kExisting with its id, another gives kKeyConflict.
+  CreateResult CreateExperiment(const Json& spec, const Expansion& expansion, const std::string& idempotency_key,
+                                const std::string& body_hash);
+  // (experiment id, body hash) stored under an idempotency key.
+  std::optional<std::pair<int64_t, std::string>> FindByIdempotencyKey(const std::string& key);
+  std::optional<ExperimentRow> GetExperiment(int64_t id);
+  // Newest first, ids below `before` (0: from the newest).
+  std::vector<ExperimentRow> ListExperiments(int limit, int64_t before);
+  std::vector<JobRow> ExperimentJobs(int64_t experiment_id);
+  // Marks the experiment cancelled: pending and queued jobs become cancelled; running ones get
+  // cancel_requested (the scheduler stops their workers). Returns false when there is no such experiment.
+  bool RequestCancel(int64_t experiment_id);
+  bool RequestCancelJob(int64_t job_id);
+  // Deletes a finished experiment with its jobs, metrics, artifacts and episodes (the files too).
+  void DeleteExperiment(int64_t experiment_id);
+
+  std::optional<JobRow> GetJob(int64_t id);
+  std::vector<JobRow> JobsInState(const std::string& state);
+  std::vector<ArtifactRow> Artifacts(int64_t job_id);
+  std::optional<ArtifactRow> Artifact(int64_t job_id, const std::string& name);
+
+  // Scheduler transitions. Promote: pending jobs whose dependencies all succeeded become queued, those with
+  // a failed or cancelled dependency end the same way. Returns the number of jobs changed.
+  int PromotePending();
+  // Queued jobs ready to start (not_before <= now), oldest first.
+  std::vector<JobRow> ReadyJobs(int limit, double now);
+  // queued -> running with a new attempt and lease; false if the job was no longer queued.
+  bool StartAttempt(int64_t job_id, const std::string& lease, double lease_expires, double now);
+  void SetPid(int64_t job_id, const std::string& lease, int64_t pid);
+  // The current attempt ended without a result. `count_failure`: a crash or an expired lease (counts against
+  // max_failures; the job fails when reached), otherwise (daemon restart, worker asked to stop) the job is
+  // simply requeued. A cancel_requested job becomes cancelled. Returns the new state.
+  std::string EndAttemptWithoutResult(int64_t job_id, const std::string& lease, const std::string& reason,
+                                      bool count_failure, int max_failures, double backoff_s, double now);
+
+  // Worker calls, checked against the job's current lease: false (409 for the API) when it is not current.
+  // Claim: a queued job starts a new attempt with `new_lease`; a running one is claimed with its own lease.
+  std::optional<JobRow> Claim(int64_t job_id, const std::string& lease, const std::string& new_lease,
+                              double lease_expires, double now);
+  // Renews the lease; returns the job (for cancel_requested) or nullopt when the lease is not current.
+  std::optional<JobRow> Heartbeat(int64_t job_id, const std::string& lease, double progress,
+                                  const std::string& message, double lease_expires);
+  // Stores a batch of points {"series", "step", "value", "wall_time"}; false if the lease is not current.
+  // Throws std::invalid_argument on a malformed point (nothing stored).
+  bool AddMetrics(int64_t job_id, const std::string& lease, const Json& points);
+  bool AddArtifact(int64_t job_id, const std::string& lease, const std::string& name, const std::string& path,
+                   int64_t bytes);
+  // Ends the attempt: "succeeded" (with the job's result, null for train jobs), "failed" (error), "stopped"
+  // (the job honoured a stop request: cancelled if cancel was requested, else requeued).
+  std::optional<std::string> Finish(int64_t job_id, const std::string& lease, const std::string& outcome,
+                                    const Json& result, const std::string& error, double now);
+
+  // Episodes recorded by an eval job (artifacts episodes/...), registered when the artifact arrives.
+  std::optional<std::pair<int64_t, std::string>> Episode(int64_t episode_id);  // (job, artifact name)
+  std::vector<std::pair<int64_t, std::string>> JobEpisodes(int64_t job_id);    // (episode id, artifact)
+
+  // Training curves of the experiment's train jobs, each series downsampled to at most max_points bucket
+  // means. `series_filter` empty: all series.
+  std::vector<SeriesPoints> Curves(int64_t experiment_id, int max_points, const std::string& series_filter);
+
+  // For /metrics: job counts by state, stored metric points, experiments.
+  std::vector<std::pair<std::string, int64_t>> JobCountsByState();
+  int64_t MetricPointCount();
+  int64_t ExperimentCount();
+
+  // Bulk load for benchmarks: appends points to a job's series without a lease check.
+  void AddMetricsUnchecked(int64_t job_id, const Json& points);
+
+ private:
+  class ReaderLease;
+  ReaderLease Reader();
+  bool LeaseIsCurrent(Db& db, int64_t job_id, const std::string& lease);
+  void InsertMetrics(Db& db, int64_t job_id, const Json& points);
+
+  std::string data_dir_;
+  std::string db_path_;
+  std::mutex write_mutex_;
+  std::unique_ptr<Db> writer_;
+  std::mutex pool_mutex_;
+  std::vector<std::unique_ptr<Db>> readers_;
+};
+
+}  // namespace socnav::server

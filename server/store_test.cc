@@ -1,0 +1,85 @@
+#include "server/store.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+namespace socnav::server {
+namespace {
+
+class StoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() / ("socnav_store_test_" + std::to_string(getpid()));
+    std::filesystem::remove_all(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  int64_t OneTrainJob(Store& store) {
+    Expansion e;
+    ExpandedJob j;
+    j.kind = "train";
+    j.policies = {"p"};
+    j.seed = 1;
+    j.spec = {{"kind", "train"}};
+    e.jobs.push_back(j);
+    const auto r = store.CreateExperiment({{"name", "t"}, {"policies", Json::array()}}, e, "", "h");
+    return store.ExperimentJobs(r.id).at(0).id;
+  }
+  std::filesystem::path dir_;
+};
+
+TEST_F(StoreTest, LeaseGuardsWorkerCallsAndStateSurvivesReopen) {
+  int64_t job;
+  {
+    Store store(dir_.string());
+    job = OneTrainJob(store);
+    ASSERT_TRUE(store.StartAttempt(job, "L1", Now() + 10, Now()));
+    EXPECT_FALSE(store.AddMetrics(job, "stale", Json::array()));
+    EXPECT_TRUE(store.AddMetrics(job, "L1", Json::parse(R"([{"series": "train/return", "step": 10, "value": 1.5}])")));
+    // A lost attempt is requeued with its failure counted; the old lease is dead.
+    EXPECT_EQ(store.EndAttemptWithoutResult(job, "L1", "crash", true, 3, 0, Now()), "queued");
+    EXPECT_FALSE(store.AddMetrics(job, "L1", Json::array()));
+  }
+  Store reopened(dir_.string());
+  const auto j = reopened.GetJob(job);
+  ASSERT_TRUE(j);
+  EXPECT_EQ(j->state, "queued");
+  EXPECT_EQ(j->failures, 1);
+  EXPECT_EQ(reopened.MetricPointCount(), 1);
+}
+
+TEST_F(StoreTest, CurvesAreBucketMeansAndHandleOutOfOrderBatches) {
+  Store store(dir_.string());
+  const int64_t job = OneTrainJob(store);
+  ASSERT_TRUE(store.StartAttempt(job, "L", Now() + 10, Now()));
+  Json batch = Json::array();
+  for (int s = 0; s < 1000; ++s) batch.push_back({{"series", "x"}, {"step", s}, {"value", s % 10}, {"wall_time", 0}});
+  ASSERT_TRUE(store.AddMetrics(job, "L", batch));
+  // A retried attempt re-sends steps 500..599 (value 100): the sums are recomputed behind it.
+  Json again = Json::array();
+  for (int s = 500; s < 600; ++s) again.push_back({{"series", "x"}, {"step", s}, {"value", 100}, {"wall_time", 0}});
+  ASSERT_TRUE(store.AddMetrics(job, "L", again));
+  const auto curves = store.Curves(store.GetJob(job)->experiment_id, 10, "");
+  ASSERT_EQ(curves.size(), 1u);
+  ASSERT_EQ(curves[0].points.size(), 10u);
+  EXPECT_NEAR(curves[0].points[0][1], 4.5, 1e-9);          // steps 0..99: mean of 0..9
+  EXPECT_NEAR(curves[0].points[0][0], 49.5, 1e-9);         // mean step
+  EXPECT_NEAR(curves[0].points[5][1], (4.5 * 100 + 100 * 100) / 200.0, 1e-9);  // steps 500..599, both attempts
+  EXPECT_NEAR(curves[0].points[9][1], 4.5, 1e-9);
+}
+
+TEST_F(StoreTest, IdempotencyKeyReturnsSameExperimentOrConflict) {
+  Store store(dir_.string());
+  const auto a = store.CreateExperiment({{"name", "a"}}, {}, "k", "h1");
+  const auto b = store.CreateExperiment({{"name", "a"}}, {}, "k", "h1");
+  const auto c = store.CreateExperiment({{"name", "a"}}, {}, "k", "h2");
+  EXPECT_EQ(a.kind, CreateResult::kCreated);
+  EXPECT_EQ(b.kind, CreateResult::kExisting);
+  EXPECT_EQ(b.id, a.id);
+  EXPECT_EQ(c.kind, CreateResult::kKeyConflict);
+  EXPECT_EQ(store.ExperimentCount(), 1);
+}
+
+}  // namespace
+}  // namespace socnav::server

@@ -1,0 +1,240 @@
+#include "worker/sinks.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+namespace socnav::worker {
+
+namespace fs = std::filesystem;
+
+std::atomic<bool> g_stop_signal{false};
+
+namespace {
+
+// Copies src to dst through a temporary file and a rename, fsync'ed: dst is either old or complete.
+Status CopyDurably(const std::string& src, const std::string& dst) {
+  std::error_code ec;
+  fs::create_directories(fs::path(dst).parent_path(), ec);
+  const std::string tmp = dst + ".tmp";
+  fs::copy_file(src, tmp, fs::copy_options::overwrite_existing, ec);
+  if (ec) return Status::Error("copy " + src + " -> " + tmp + ": " + ec.message());
+  const int fd = open(tmp.c_str(), O_RDONLY);
+  if (fd >= 0) {
+    fsync(fd);
+    close(fd);
+  }
+  fs::rename(tmp, dst, ec);
+  if (ec) return Status::Error("rename " + tmp + " -> " + dst + ": " + ec.message());
+  return Status::Ok();
+}
+
+}  // namespace
+
+FileSink::FileSink(const std::string& out_dir, ProgressDisplay& display)
+    : out_dir_(fs::absolute(out_dir).lexically_normal().string()), display_(display) {
+  work_dir_ = out_dir_ + "/work";
+  fs::create_directories(work_dir_);
+  log_.open(out_dir_ + "/log.txt", std::ios::app);
+}
+
+void FileSink::Progress(double fraction, const std::string& message) { display_.Update(fraction, message); }
+
+Status FileSink::Metrics(const nlohmann::json& batch) {
+  if (!batch.is_array()) return Status::Error("metrics: expected an array of points");
+  std::string text;
+  for (const auto& p : batch) text += p.dump() + "\n";
+  std::lock_guard lock(mutex_);
+  const std::string path = out_dir_ + "/metrics.jsonl";
+  const int fd = open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  if (fd < 0) return Status::Error("cannot open " + path);
+  const ssize_t n = write(fd, text.data(), text.size());
+  const bool ok = n == static_cast<ssize_t>(text.size()) && fsync(fd) == 0;
+  close(fd);
+  return ok ? Status::Ok() : Status::Error("cannot write " + path);
+}
+
+Status FileSink::Artifact(const std::string& name, const std::string& local_path) {
+  if (name.empty() || name.find("..") != std::string::npos || name.front() == '/') {
+    return Status::Error("artifact name \"" + name + "\" is not a relative path");
+  }
+  const std::string dst = out_dir_ + "/" + name;
+  std::error_code ec;
+  if (fs::exists(dst) && fs::equivalent(local_path, dst, ec)) return Status::Ok();
+  return CopyDurably(local_path, dst);
+}
+
+void FileSink::Log(const std::string& line) {
+  {
+    std::lock_guard lock(mutex_);
+    log_ << line << "\n";
+    log_.flush();
+  }
+  display_.Line(line);
+}
+
+DaemonClient::DaemonClient(const std::string& server_url, std::string token)
+    : url_(server_url), token_(std::move(token)) {
+  while (!url_.empty() && url_.back() == '/') url_.pop_back();
+}
+
+httplib::Headers DaemonClient::Headers() const {
+  httplib::Headers h;
+  if (!token_.empty()) h.emplace("Authorization", "Bearer " + token_);
+  if (!lease_.empty()) h.emplace("X-Socnav-Lease", lease_);
+  return h;
+}
+
+DaemonClient::Reply DaemonClient::Call(const std::string& method, const std::string& path, const std::string& body,
+                                       const std::string& content_type) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(retry_window_s_);
+  double backoff = 0.1;
+  Reply reply;
+  while (true) {
+    httplib::Client cli(url_);
+    cli.set_connection_timeout(5);
+    cli.set_read_timeout(60);
+    cli.set_write_timeout(60);
+    httplib::Result r = method == "GET"   ? cli.Get(path, Headers())
+                        : method == "PUT" ? cli.Put(path, Headers(), body, content_type)
+                                          : cli.Post(path, Headers(), body, content_type);
+    if (r && r->status < 500) {
+      reply.status = r->status;
+      reply.body = r->body;
+      return reply;
+    }
+    reply.error = r ? "HTTP " + std::to_string(r->status) + ": " + r->body : "no answer (" + httplib::to_string(r.error()) + ")";
+    if (std::chrono::steady_clock::now() + std::chrono::duration<double>(backoff) > deadline) break;
+    if (g_stop_signal && method != "POST" && method != "PUT") break;
+    std::this_thread::sleep_for(std::chrono::duration<double>(backoff));
+    backoff = std::min(backoff * 2, 2.0);
+  }
+  reply.status = 0;
+  return reply;
+}
+
+bool DaemonClient::Download(const std::string& path, const std::string& file, std::string* error) {
+  std::error_code ec;
+  fs::create_directories(fs::path(file).parent_path(), ec);
+  const std::string tmp = file + ".download";
+  for (int attempt = 0; attempt < 5; ++attempt) {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    httplib::Client cli(url_);
+    cli.set_connection_timeout(5);
+    cli.set_read_timeout(120);
+    int status = 0;
+    auto r = cli.Get(path, Headers(),
+                     [&](const httplib::Response& res) {
+                       status = res.status;
+                       return true;
+                     },
+                     [&](const char* data, size_t len) {
+                       if (status == 200) out.write(data, static_cast<std::streamsize>(len));
+                       return true;
+                     });
+    out.close();
+    if (r && status == 200 && out) {
+      fs::rename(tmp, file, ec);
+      if (!ec) return true;
+      *error = "rename: " + ec.message();
+      return false;
+    }
+    *error = r ? "HTTP " + std::to_string(status) + " for " + path : "no answer for " + path;
+    if (r && status < 500) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200 << attempt));
+  }
+  fs::remove(tmp, ec);
+  return false;
+}
+
+HttpSink::HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s)
+    : client_(client), job_(std::move(job)), work_dir_(std::move(work_dir)), interval_s_(heartbeat_interval_s) {
+  heartbeat_ = std::thread([this] { HeartbeatLoop(); });
+}
+
+HttpSink::~HttpSink() { StopHeartbeat(); }
+
+void HttpSink::StopHeartbeat() {
+  stop_heartbeat_ = true;
+  cv_.notify_all();
+  if (heartbeat_.joinable()) heartbeat_.join();
+}
+
+void HttpSink::HeartbeatLoop() {
+  while (!stop_heartbeat_) {
+    nlohmann::json body;
+    {
+      std::lock_guard lock(mutex_);
+      body = {{"progress", fraction_}, {"message", message_}};
+    }
+    const auto r = client_.Call("POST", "/v1/jobs/" + job_ + "/heartbeat", body.dump());
+    if (r.status == 409 || r.status == 404) {
+      lost_ = true;
+    } else if (r.status == 200) {
+      try {
+        if (nlohmann::json::parse(r.body).value("cancel", false)) cancel_ = true;
+      } catch (...) {
+      }
+    }
+    FlushLog();
+    std::unique_lock lock(mutex_);
+    cv_.wait_for(lock, std::chrono::duration<double>(interval_s_), [this] { return stop_heartbeat_.load(); });
+  }
+}
+
+Status HttpSink::Check(const DaemonClient::Reply& r, int expected, const std::string& what) {
+  if (r.status == expected) return Status::Ok();
+  if (r.status == 409 || r.status == 404) {
+    lost_ = true;
+    return Status::Error(what + ": the daemon no longer leases this job to this worker");
+  }
+  return Status::Error(what + ": " + (r.status ? "HTTP " + std::to_string(r.status) + " " + r.body : r.error));
+}
+
+void HttpSink::Progress(double fraction, const std::string& message) {
+  std::lock_guard lock(mutex_);
+  fraction_ = fraction;
+  message_ = message;
+}
+
+Status HttpSink::Metrics(const nlohmann::json& batch) {
+  if (lost_) return Status::Error("metrics: lease lost");
+  nlohmann::json body = {{"points", batch}};
+  return Check(client_.Call("POST", "/v1/jobs/" + job_ + "/metrics", body.dump()), 200, "metrics");
+}
+
+Status HttpSink::Artifact(const std::string& name, const std::string& local_path) {
+  if (lost_) return Status::Error("artifact " + name + ": lease lost");
+  std::ifstream f(local_path, std::ios::binary);
+  if (!f) return Status::Error("artifact " + name + ": cannot read " + local_path);
+  std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  return Check(client_.Call("PUT", "/v1/jobs/" + job_ + "/artifacts/" + name, data, "application/octet-stream"), 201,
+               "artifact " + name);
+}
+
+void HttpSink::Log(const std::string& line) {
+  bool flush = false;
+  {
+    std::lock_guard lock(mutex_);
+    log_lines_.push_back(line);
+    flush = log_lines_.size() >= 200;
+  }
+  if (flush) FlushLog();
+}
+
+void HttpSink::FlushLog() {
+  std::vector<std::string> lines;
+  {
+    std::lock_guard lock(mutex_);
+    lines.swap(log_lines_);
+  }
+  if (lines.empty() || lost_) return;
+  nlohmann::json body = {{"lines", lines}};
+  client_.Call("POST", "/v1/jobs/" + job_ + "/log", body.dump());
+}
+
+}  // namespace socnav::worker

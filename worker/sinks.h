@@ -1,0 +1,102 @@
+// The worker's two JobSinks: files under --out (standalone) and the daemon over HTTP (serve mode).
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <httplib.h>
+
+#include "core/base/job_sink.h"
+#include "worker/progress.h"
+
+namespace socnav::worker {
+
+// Set by SIGTERM / SIGINT; every sink's StopRequested() reads it.
+extern std::atomic<bool> g_stop_signal;
+
+// Standalone: OUT/metrics.jsonl (one point per line, fsync'ed per batch), OUT/log.txt, artifacts copied to
+// OUT/NAME, checkpoints in OUT/work (running the same command again resumes from there).
+class FileSink : public JobSink {
+ public:
+  FileSink(const std::string& out_dir, ProgressDisplay& display);
+  void Progress(double fraction, const std::string& message) override;
+  Status Metrics(const nlohmann::json& batch) override;
+  Status Artifact(const std::string& name, const std::string& local_path) override;
+  void Log(const std::string& line) override;
+  bool StopRequested() override { return g_stop_signal.load(); }
+  std::string WorkDir() override { return work_dir_; }
+
+ private:
+  std::string out_dir_, work_dir_;
+  ProgressDisplay& display_;
+  std::mutex mutex_;
+  std::ofstream log_;
+};
+
+// A minimal HTTP client for the daemon: base URL, bearer token, lease header; retries connection failures
+// and 5xx answers with backoff for up to `retry_window_s`. Thread-safe (one connection per call site).
+class DaemonClient {
+ public:
+  DaemonClient(const std::string& server_url, std::string token);
+  void set_lease(const std::string& lease) { lease_ = lease; }
+  void set_retry_window(double seconds) { retry_window_s_ = seconds; }
+
+  struct Reply {
+    int status = 0;  // 0: no answer within the retry window
+    std::string body;
+    std::string error;
+  };
+  Reply Call(const std::string& method, const std::string& path, const std::string& body,
+             const std::string& content_type = "application/json");
+  // Streams GET path into a file; false with *error on failure.
+  bool Download(const std::string& path, const std::string& file, std::string* error);
+
+ private:
+  httplib::Headers Headers() const;
+  std::string url_, token_, lease_;
+  double retry_window_s_ = 30;
+};
+
+// Serve mode: reports to the daemon. Metrics and artifacts return OK only once the daemon stored them. A
+// heartbeat thread renews the lease, sends progress and learns of a cancel; a 409 (the attempt was
+// superseded) makes StopRequested() true and every later call fail.
+class HttpSink : public JobSink {
+ public:
+  HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s);
+  ~HttpSink() override;
+
+  void Progress(double fraction, const std::string& message) override;
+  Status Metrics(const nlohmann::json& batch) override;
+  Status Artifact(const std::string& name, const std::string& local_path) override;
+  void Log(const std::string& line) override;
+  bool StopRequested() override { return g_stop_signal || cancel_ || lost_; }
+  std::string WorkDir() override { return work_dir_; }
+
+  void StopHeartbeat();
+  void FlushLog();
+  bool lost() const { return lost_; }
+  bool cancelled() const { return cancel_; }
+
+ private:
+  void HeartbeatLoop();
+  Status Check(const DaemonClient::Reply& r, int expected, const std::string& what);
+
+  DaemonClient& client_;
+  std::string job_, work_dir_;
+  double interval_s_;
+  std::mutex mutex_;
+  double fraction_ = 0;
+  std::string message_;
+  std::vector<std::string> log_lines_;
+  std::atomic<bool> cancel_{false}, lost_{false}, stop_heartbeat_{false};
+  std::condition_variable cv_;
+  std::thread heartbeat_;
+};
+
+}  // namespace socnav::worker
