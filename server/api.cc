@@ -362,6 +362,7 @@ void Routes::JobDetail(const Request& req, Response& res) {
   }
   out["episodes"] = eps;
   out["log_url"] = "/v1/jobs/" + JobName(j->id) + "/log";
+  out["worker_pid"] = j->pid > 0 ? Json(j->pid) : Json();  // local executor only
   SendJson(res, 200, out);
 }
 

@@ -211,9 +211,10 @@ int MaxPedestrians(const LayoutCatalog& layouts, const std::vector<std::string>&
 
 void CheckTrain(Checker& c, const Json& train, const std::string& path, const LayoutCatalog& layouts,
                 const SpecLimits& limits) {
-  if (!c.Keys(train, path,
-              {"set", "layouts", "pedestrians", "env_steps", "seeds", "num_envs", "eval_every", "eval_episodes",
-               "checkpoint_every", "sac", "env"})) {
+  // Keys the daemon does not know (trainer options such as log_every) go into the job spec unchanged and are
+  // checked by the worker's validator (ValidateJobs), which names them.
+  if (!train.is_object()) {
+    c.Error(path, std::string("expected an object, got ") + TypeName(train));
     return;
   }
   const auto names = TrainLayouts(c, train, path, layouts);
@@ -382,10 +383,9 @@ Expansion Expand(const Json& spec, const LayoutCatalog& layouts) {
       }
       const std::vector<long> seeds = t.value("seeds", std::vector<long>{1});
       for (long seed : seeds) {
-        Json js = {{"kind", "train"}, {"seed", seed}, {"layouts", names}, {"pedestrians", t["pedestrians"]},
-                   {"env_steps", t["env_steps"]}};
-        for (const char* k : {"num_envs", "eval_every", "eval_episodes", "checkpoint_every", "sac", "env"}) {
-          if (t.contains(k)) js[k] = t[k];
+        Json js = {{"kind", "train"}, {"seed", seed}, {"layouts", names}};
+        for (auto it = t.begin(); it != t.end(); ++it) {
+          if (it.key() != "set" && it.key() != "layouts" && it.key() != "seeds") js[it.key()] = it.value();
         }
         const std::string key = js.dump();
         js["name"] = name + "/seed-" + std::to_string(seed);
@@ -416,6 +416,7 @@ Expansion Expand(const Json& spec, const LayoutCatalog& layouts) {
         job.pedestrians = cell.pedestrians;
         job.weight = static_cast<double>(runs * episodes) * 60.0;  // ~ an episode's steps, no updates
         job.origin = "evaluate";
+        job.policy_origin = train_index >= 0 ? At(path, "train") : At(path, "baseline");
         std::string who;
         if (train_index >= 0) {
           js["policy"] = {{"type", "sac"}, {"path", "policy.json"}};
@@ -440,29 +441,32 @@ Expansion Expand(const Json& spec, const LayoutCatalog& layouts) {
 std::vector<FieldError> ValidateJobs(const Expansion& expansion,
                                      const std::function<Status(const Json& job_spec)>& validate) {
   std::vector<FieldError> errors;
-  std::set<std::string> checked;  // origin + kind + policy: one job each
+  std::set<std::string> checked;  // one job per origin, kind and policy
+  std::set<std::pair<std::string, std::string>> seen;
   for (const auto& job : expansion.jobs) {
-    const std::string key = job.origin + " " + job.kind + " " + job.policies.front() +
-                            (job.layout ? " " + *job.layout : "");
-    if (!checked.insert(key).second) continue;
+    if (!checked.insert(job.origin + " " + job.kind + " " + job.policies.front()).second) continue;
     Json spec = job.spec;
     // The policy file of a SAC eval job exists only once its train job ran: check the rest of the job with a
-    // baseline in its place (the daemon wrote the policy part itself).
-    if (job.kind == "eval" && spec["policy"].value("type", "") == "sac") {
-      spec["policy"] = {{"type", "baseline"}, {"name", "orca"}};
-    }
+    // baseline in its place, and ignore what the validator says about that stand-in.
+    const bool stand_in = job.kind == "eval" && spec["policy"].value("type", "") == "sac";
+    if (stand_in) spec["policy"] = {{"type", "baseline"}, {"name", "orca"}};
     Status s = validate(spec);
     if (s.ok()) continue;
     const std::string& m = s.message();
     // "sac.batch_size: must be ..." -> field origin.sac.batch_size
     const size_t colon = m.find(": ");
-    const std::string head = colon == std::string::npos ? "" : m.substr(0, colon);
-    const bool is_path = !head.empty() && head.find(' ') == std::string::npos;
-    if (is_path) {
-      errors.push_back({At(job.origin, head), m.substr(colon + 2)});
+    std::string head = colon == std::string::npos ? "" : m.substr(0, colon);
+    if (head.find(' ') != std::string::npos) head.clear();
+    FieldError e;
+    if (head.rfind("policy", 0) == 0 && (head.size() == 6 || head[6] == '.' || head[6] == '[')) {
+      if (stand_in) continue;
+      e = {job.policy_origin.empty() ? job.origin : job.policy_origin, m.substr(colon + 2)};
+    } else if (!head.empty()) {
+      e = {At(job.origin, head), m.substr(colon + 2)};
     } else {
-      errors.push_back({job.origin, m});
+      e = {job.origin, m};
     }
+    if (seen.insert({e.field, e.message}).second) errors.push_back(e);
   }
   return errors;
 }

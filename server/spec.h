@@ -57,6 +57,7 @@ struct ExpandedJob {
   Json inputs = Json::object();
   double weight = 1.0;                // relative cost, for the experiment's progress and ETA
   std::string origin;                 // path in the experiment spec it came from, for job-level errors
+  std::string policy_origin;          // eval jobs: where the policy came from ("policies[1].baseline")
 };
 
 struct Expansion {
