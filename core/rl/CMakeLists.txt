@@ -29,3 +29,4 @@ endif()
 # bench_sac: update and actor-forward timings behind the network choice (results in bench/results/).
 add_executable(bench_sac sac_bench.cc)
 target_link_libraries(bench_sac PRIVATE socnav_rl_torch socnav_eval_actor)
+

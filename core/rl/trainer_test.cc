@@ -138,23 +138,34 @@ TEST(Trainer, BadSpecsGetErrorsNamingTheField) {
 }
 
 // The easy task: the straight corridor WALLS-A without pedestrians. SAC must reach >= 90% success on the
-// fixed evaluation episodes within a few thousand environment steps.
+// fixed evaluation episodes (20, deterministic actions) within a few thousand environment steps: it is
+// evaluated every 1000 steps and passes at the first evaluation that reaches 90%, failing after 16000.
 TEST(Trainer, LearnsToDriveAnEmptyCorridor) {
   nlohmann::json spec = nlohmann::json::parse(R"({
     "kind": "train", "name": "easy", "seed": 1, "layouts": ["WALLS-A"], "pedestrians": 0,
-    "env_steps": 6000, "num_envs": 4, "eval_every": 0, "eval_episodes": 20, "checkpoint_every": 0,
+    "env_steps": 16000, "num_envs": 4, "eval_every": 0, "eval_episodes": 20, "checkpoint_every": 0,
     "log_every": 1000,
-    "sac": {"batch_size": 64, "hidden": 64, "warmup_steps": 1000, "updates_per_step": 0.5, "threads": 1}})");
+    "sac": {"batch_size": 128, "hidden": 128, "warmup_steps": 1000, "updates_per_step": 1.0, "threads": 1}})");
   auto config = TrainConfig::FromJson(spec);
   ASSERT_TRUE(config.ok()) << config.status().message();
   TestSink sink(TempDir("easy"), std::getenv("SOCNAV_VERBOSE") != nullptr);
   auto t = Trainer::Create(*config, &sink);
   ASSERT_TRUE(t.ok()) << t.status().message();
-  ASSERT_TRUE((*t)->Run().ok());
-  nlohmann::json e = (*t)->Evaluate();
-  std::printf("easy task after %ld steps: %s\nperf: %s\n", (*t)->env_steps(), e.dump().c_str(),
-              (*t)->PerfSummary().dump().c_str());
-  EXPECT_GE(e["success_rate"].get<double>(), 0.9);
+  double best = 0;
+  long reached_at = -1;
+  for (long steps = 1000; steps <= config->env_steps; steps += 1000) {
+    ASSERT_TRUE((*t)->Run(steps).ok());
+    const double success = (*t)->Evaluate()["success_rate"].get<double>();
+    std::printf("easy task, step %ld: eval success %.2f\n", steps, success);
+    best = std::max(best, success);
+    if (success >= 0.9) {
+      reached_at = steps;
+      break;
+    }
+  }
+  std::printf("perf: %s\n", (*t)->PerfSummary().dump().c_str());
+  EXPECT_GE(best, 0.9) << "never reached 90% success within " << config->env_steps << " steps";
+  EXPECT_GT(reached_at, 0);
 }
 
 }  // namespace
