@@ -37,7 +37,7 @@ export async function renderExperiments(root: HTMLElement, ctx: PageContext): Pr
     table,
     more,
     h("p", { class: "hint" }, "Submit an experiment with ",
-      h("code", null, "curl -X POST -H 'Content-Type: application/json' -d @configs/paper/table2.json http://HOST/v1/experiments"),
+      h("code", null, "curl -X POST -H 'Content-Type: application/json' -d @SPEC.json http://HOST/v1/experiments"),
       "; it appears here and updates live."),
   );
 
