@@ -1,0 +1,10 @@
+# Integration tests: the real socnavd and socnav-worker on loopback ports with real short jobs.
+add_library(socnav_daemon_harness STATIC daemon_harness.cc)
+target_include_directories(socnav_daemon_harness PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(socnav_daemon_harness PUBLIC nlohmann_json::nlohmann_json PkgConfig::HTTPLIB Threads::Threads)
+target_compile_definitions(socnav_daemon_harness PUBLIC
+  SOCNAVD_PATH="$<TARGET_FILE:socnavd>" WORKER_PATH="$<TARGET_FILE:socnav-worker>"
+  SOCNAV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+socnav_test(server_integration_test SOURCES server_integration_test.cc LIBS socnav_daemon_harness GTest::gtest)
+add_dependencies(server_integration_test socnavd socnav-worker)

@@ -1,0 +1,332 @@
+// Integration tests of socnavd: the real daemon on a loopback port, real worker processes running short real
+// train and eval jobs, a real SQLite file in a temporary folder.
+#include <signal.h>
+#include <sys/wait.h>
+
+#include <atomic>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "tests/daemon_harness.h"
+
+namespace socnav::test {
+namespace {
+
+using namespace std::chrono_literals;
+
+std::string Submit(Daemon& d, const Json& spec, const httplib::Headers& h = {}) {
+  auto r = d.Post("/v1/experiments", spec.dump(), h);
+  if (!r) ADD_FAILURE() << "no answer to submit";
+  if (!r) return "";
+  EXPECT_EQ(r->status, 201) << r->body;
+  EXPECT_EQ(r->get_header_value("Location").rfind("/v1/experiments/exp-", 0), 0u);
+  return Json::parse(r->body).value("id", "");
+}
+
+Json Job(Daemon& d, const std::string& id) { return d.GetJson("/v1/jobs/" + id); }
+
+bool HasArtifact(const Json& job, const std::string& name) {
+  for (const auto& a : job["artifacts"]) {
+    if (a["name"] == name) return true;
+  }
+  return false;
+}
+
+// All stored points of every series (the store answers raw points while a series has <= N of them).
+std::set<std::tuple<std::string, double, double>> AllPoints(Daemon& d, const std::string& exp) {
+  std::set<std::tuple<std::string, double, double>> out;
+  const Json c = d.GetJson("/v1/experiments/" + exp + "/curves?points=5000");
+  for (const auto& s : c["series"]) {
+    for (const auto& p : s["points"]) out.insert({s["name"].get<std::string>(), p[0].get<double>(), p[1].get<double>()});
+  }
+  return out;
+}
+
+TEST(ServerIntegration, SubmitPollResultsEndToEnd) {
+  Daemon d;
+  d.Start();
+  const std::string exp = Submit(d, TinyExperiment("e2e", 300, true));
+  ASSERT_FALSE(exp.empty());
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+  EXPECT_EQ(done["progress"], 1.0);
+  ASSERT_EQ(done["jobs"].size(), 2u);
+  EXPECT_EQ(done["jobs"][0]["kind"], "train");
+  EXPECT_EQ(done["jobs"][1]["kind"], "eval");
+  EXPECT_EQ(done["jobs"][1]["depends_on"][0], done["jobs"][0]["id"]);
+
+  const Json results = d.GetJson("/v1/experiments/" + exp + "/results");
+  ASSERT_EQ(results["rows"].size(), 1u);
+  const Json& row = results["rows"][0];
+  EXPECT_EQ(row["policy"], "tiny");
+  EXPECT_EQ(row["layout"], "WALLS-A");
+  EXPECT_EQ(row["episodes"], 3);
+  const double total = row["S"].get<double>() + row["C"].get<double>() + row["TO"].get<double>();
+  EXPECT_NEAR(total, 100.0, 1e-6);
+  ASSERT_EQ(row["episodes_recorded"].size(), 1u);
+  const Json episode = d.GetJson("/v1/episodes/" + row["episodes_recorded"][0].get<std::string>());
+  EXPECT_EQ(episode["format"], "socnav-episode/1");
+
+  auto csv = d.Get("/v1/experiments/" + exp + "/results", {{"Accept", "text/csv"}});
+  ASSERT_TRUE(csv);
+  EXPECT_EQ(csv->body.rfind("policy,layout,pedestrians,runs,episodes,S,C,PC,OC,TO,PSO,", 0), 0u) << csv->body;
+
+  const Json curves = d.GetJson("/v1/experiments/" + exp + "/curves?points=3");
+  ASSERT_FALSE(curves["series"].empty());
+  for (const auto& s : curves["series"]) EXPECT_LE(s["points"].size(), 3u) << s["name"];
+
+  const Json train = Job(d, done["jobs"][0]["id"]);
+  EXPECT_TRUE(HasArtifact(train, "policy.json")) << train["artifacts"].dump();
+  auto policy = d.Get("/v1/jobs/" + train["id"].get<std::string>() + "/artifacts/policy.json");
+  ASSERT_TRUE(policy);
+  EXPECT_EQ(policy->status, 200);
+  auto log = d.Get("/v1/jobs/" + train["id"].get<std::string>() + "/log");
+  ASSERT_TRUE(log);
+  EXPECT_NE(log->body.find("claimed"), std::string::npos) << log->body;
+
+  auto metrics = d.Get("/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_NE(metrics->body.find("socnav_job_outcomes_total{outcome=\"succeeded\"} 2"), std::string::npos);
+  EXPECT_NE(metrics->body.find("socnav_queue_depth 0"), std::string::npos);
+
+  auto del = d.Delete("/v1/experiments/" + exp);
+  ASSERT_TRUE(del);
+  EXPECT_EQ(del->status, 204);
+  EXPECT_EQ(d.Get("/v1/experiments/" + exp)->status, 404);
+  EXPECT_FALSE(std::filesystem::exists(d.data_dir() + "/data/artifacts/" + train["id"].get<std::string>()));
+}
+
+TEST(ServerIntegration, InvalidSpecsGetProblemJsonAndNothingIsStored) {
+  Daemon d;
+  d.Start();
+  const Json good = TinyExperiment("bad", 300, true);
+  struct Case {
+    std::string what;
+    std::string body;
+    int status;
+    std::vector<std::string> fields;
+  };
+  auto with = [&](const std::function<void(Json&)>& edit) {
+    Json s = good;
+    edit(s);
+    return s.dump();
+  };
+  const std::vector<Case> cases = {
+      {"not JSON", "{\"name\": ", 400, {"$"}},
+      {"not an object", "[1, 2]", 422, {"$"}},
+      {"unknown top key", with([](Json& s) { s["colour"] = "red"; }), 422, {"colour"}},
+      {"missing name", with([](Json& s) { s.erase("name"); }), 422, {"name"}},
+      {"unknown layout", with([](Json& s) { s["policies"][0]["train"]["layouts"] = {"WALLS-Z"}; }), 422,
+       {"policies[0].train.layouts[0]"}},
+      {"layout as a path", with([](Json& s) { s["evaluate"]["layouts"] = {{"../../etc/passwd", 1}}; }), 422,
+       {"evaluate.layouts.../../etc/passwd"}},
+      {"unknown training set", with([](Json& s) {
+         s["policies"][0]["train"].erase("layouts");
+         s["policies"][0]["train"]["set"] = "T9";
+       }), 422, {"policies[0].train.set"}},
+      {"out of range and wrong types, all named", with([](Json& s) {
+         s["policies"][0]["train"]["env_steps"] = 1;
+         s["policies"][0]["train"]["seeds"] = {1, "two"};
+         s["evaluate"]["runs"] = 0;
+         s["evaluate"]["episodes"] = "many";
+       }), 422, {"policies[0].train.env_steps", "policies[0].train.seeds[1]", "evaluate.runs", "evaluate.episodes"}},
+      {"too many pedestrians for the layout", with([](Json& s) { s["evaluate"]["layouts"]["WALLS-A"] = {99}; }),
+       422, {"evaluate.layouts.WALLS-A[0]"}},
+      {"duplicate policy names", with([](Json& s) { s["policies"].push_back(s["policies"][0]); }), 422,
+       {"policies[1].name"}},
+      {"train and baseline at once", with([](Json& s) { s["policies"][0]["baseline"] = "orca"; }), 422,
+       {"policies[0]"}},
+      {"bad SAC override (worker validator)", with([](Json& s) { s["policies"][0]["train"]["sac"]["batch_size"] = 0; }),
+       422, {"policies[0].train.sac.batch_size"}},
+      {"unknown SAC key (worker validator)", with([](Json& s) { s["policies"][0]["train"]["sac"]["lr_typo"] = 1; }),
+       422, {"policies[0].train.sac.lr_typo"}},
+  };
+  for (const auto& c : cases) {
+    auto r = d.Post("/v1/experiments", c.body);
+    ASSERT_TRUE(r) << c.what;
+    EXPECT_EQ(r->status, c.status) << c.what << ": " << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json") << c.what;
+    const Json p = Json::parse(r->body);
+    EXPECT_EQ(p["status"], c.status) << c.what;
+    std::set<std::string> fields;
+    for (const auto& e : p.value("errors", Json::array())) fields.insert(e["field"].get<std::string>());
+    for (const auto& f : c.fields) EXPECT_TRUE(fields.count(f)) << c.what << ": no error for " << f << " in " << r->body;
+  }
+  EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 0u);
+  std::this_thread::sleep_for(300ms);
+  EXPECT_TRUE(FindProcesses({"socnav-worker serve", d.url()}).empty());
+}
+
+TEST(ServerIntegration, FiftyConcurrentSubmitsWithOneKeyMakeOneExperiment) {
+  Daemon d({"--http-threads", "16"});
+  d.Start();
+  const std::string body = TinyExperiment("idem", 300, false).dump();
+  std::vector<std::thread> threads;
+  std::vector<int> status(50, 0);
+  std::vector<std::string> ids(50);
+  for (int i = 0; i < 50; ++i) {
+    threads.emplace_back([&, i] {
+      auto r = d.Post("/v1/experiments", body, {{"Idempotency-Key", "one-key"}});
+      if (!r) return;
+      status[i] = r->status;
+      ids[i] = Json::parse(r->body).value("id", "");
+    });
+  }
+  for (auto& t : threads) t.join();
+  int created = 0;
+  for (int i = 0; i < 50; ++i) {
+    EXPECT_TRUE(status[i] == 201 || status[i] == 200) << status[i];
+    EXPECT_EQ(ids[i], ids[0]);
+    created += status[i] == 201;
+  }
+  EXPECT_EQ(created, 1);
+  EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 1u);
+  // The same key with another body is refused.
+  auto other = d.Post("/v1/experiments", TinyExperiment("other", 400, false).dump(), {{"Idempotency-Key", "one-key"}});
+  ASSERT_TRUE(other);
+  EXPECT_EQ(other->status, 422);
+  EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 1u);
+  d.Post("/v1/experiments/" + ids[0] + "/cancel", "");
+  d.WaitExperiment(ids[0], {"cancelled", "succeeded"}, 60s);
+}
+
+TEST(ServerIntegration, KilledWorkerIsRetriedAndResumesFromCheckpoint) {
+  Daemon d({"--retry-backoff", "0.5", "--lease-timeout", "10"});
+  d.Start();
+  const std::string exp = Submit(d, TinyExperiment("kill-worker", 3000, false, 200));
+  const Json e = d.GetJson("/v1/experiments/" + exp);
+  const std::string job = e["jobs"][0]["id"];
+  Json j;
+  ASSERT_TRUE(WaitFor([&] {
+    j = Job(d, job);
+    return HasArtifact(j, "checkpoint") && j["worker_pid"].is_number() && j["state"] == "running";
+  }, 180s)) << j.dump(2) << d.LogTail();
+  const pid_t pid = j["worker_pid"].get<pid_t>();
+  ASSERT_EQ(kill(pid, SIGKILL), 0);
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2);
+  j = Job(d, job);
+  if (j["attempts"] == 1) GTEST_SKIP() << "the job finished before the kill landed";
+  EXPECT_EQ(j["attempts"], 2);
+  EXPECT_EQ(j["failures"], 1);
+  auto log = d.Get("/v1/jobs/" + job + "/log");
+  EXPECT_NE(log->body.find("killed by signal 9"), std::string::npos) << log->body;
+  EXPECT_NE(log->body.find("resuming from its checkpoint"), std::string::npos) << log->body;
+  EXPECT_FALSE(Alive(pid));
+}
+
+TEST(ServerIntegration, DaemonKilledMidRunRestartsAndCompletesKeepingMetrics) {
+  Daemon d({"--lease-timeout", "10", "--kill-grace", "5"});
+  d.Start();
+  const std::string exp = Submit(d, TinyExperiment("kill-daemon", 3000, true, 200));
+  const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
+  std::set<std::tuple<std::string, double, double>> before;
+  ASSERT_TRUE(WaitFor([&] {
+    const Json j = Job(d, job);
+    if (j["state"] != "running" || !HasArtifact(j, "checkpoint")) return false;
+    before = AllPoints(d, exp);
+    return before.size() >= 3;
+  }, 180s)) << d.LogTail();
+  d.Kill(SIGKILL);
+  // Its workers are told to stop when the daemon dies; none may be left reporting to the dead port.
+  EXPECT_TRUE(WaitFor([&] { return FindProcesses({"socnav-worker", d.url()}).empty(); }, 30s));
+  d.Restart();
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 300s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+  const auto after = AllPoints(d, exp);
+  for (const auto& p : before) {
+    EXPECT_TRUE(after.count(p)) << "lost metric " << std::get<0>(p) << " at step " << std::get<1>(p);
+  }
+  EXPECT_GE(Job(d, job)["attempts"].get<int>(), 2);
+  EXPECT_EQ(d.GetJson("/v1/experiments/" + exp + "/results")["rows"][0]["episodes"], 3);
+}
+
+TEST(ServerIntegration, CancelLeavesNoProcessOfTheJob) {
+  Daemon d({"--kill-grace", "3"});
+  d.Start();
+  const std::string exp = Submit(d, TinyExperiment("cancel", 1000000, true, 0));
+  const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
+  Json j;
+  ASSERT_TRUE(WaitFor([&] {
+    j = Job(d, job);
+    return j["worker_pid"].is_number() && j["state"] == "running";
+  }, 60s)) << d.LogTail();
+  const pid_t pid = j["worker_pid"].get<pid_t>();
+  auto r = d.Post("/v1/experiments/" + exp + "/cancel", "");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 202);
+  const Json done = d.WaitExperiment(exp, {"cancelled", "succeeded", "failed"}, 60s);
+  EXPECT_EQ(done["status"], "cancelled") << done.dump(2);
+  for (const auto& jj : done["jobs"]) EXPECT_EQ(jj["state"], "cancelled") << jj.dump();
+  EXPECT_FALSE(Alive(pid));
+  EXPECT_TRUE(FindProcesses({"--job " + job, d.url()}).empty());
+  EXPECT_EQ(kill(-pid, 0), -1) << "the job's process group still has members";
+  auto del = d.Delete("/v1/experiments/" + exp);
+  EXPECT_EQ(del->status, 204);
+}
+
+TEST(ServerIntegration, BearerTokenGuardsMutatingCallsOnly) {
+  Daemon d({"--token", "s3cret"});
+  d.Start();
+  const std::string body = TinyExperiment("auth", 300, false).dump();
+  auto none = d.Post("/v1/experiments", body);
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->status, 401);
+  EXPECT_EQ(none->get_header_value("Content-Type"), "application/problem+json");
+  auto wrong = d.Post("/v1/experiments", body, {{"Authorization", "Bearer nope"}});
+  EXPECT_EQ(wrong->status, 401);
+  EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 0u);  // reads stay open
+  const std::string exp = Submit(d, Json::parse(body), {{"Authorization", "Bearer s3cret"}});
+  // The workers carry the token too: the job completes.
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+  EXPECT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+  EXPECT_EQ(d.Delete("/v1/experiments/" + exp)->status, 401);
+  EXPECT_EQ(d.Delete("/v1/experiments/" + exp, {{"Authorization", "Bearer s3cret"}})->status, 204);
+}
+
+TEST(ServerIntegration, AuthOffAcceptsMutatingCallsAndOversizedBodiesGet413) {
+  Daemon d({"--max-body", "4096"});
+  d.Start();
+  Json big = TinyExperiment("big", 300, false);
+  big["description"] = std::string(10000, 'x');
+  auto r = d.Post("/v1/experiments", big.dump());
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 413);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+  EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 0u);
+  // Without a token, a mutating call needs no Authorization.
+  const std::string exp = Submit(d, TinyExperiment("small", 300, false));
+  EXPECT_EQ(d.Post("/v1/experiments/" + exp + "/cancel", "")->status, 202);
+  d.WaitExperiment(exp, {"cancelled", "succeeded"}, 60s);
+  // And the service endpoints.
+  EXPECT_EQ(d.GetJson("/healthz")["status"], "ok");
+  EXPECT_EQ(d.Get("/v1/nothing-here")->status, 404);
+}
+
+TEST(ServerIntegration, OpenApiDocumentPassesTheLinter) {
+  const std::string redocly = RepoRoot() + "/tests/openapi/node_modules/.bin/redocly";
+  if (!std::filesystem::exists(redocly)) {
+    GTEST_SKIP() << "no linter: run `npm ci --prefix tests/openapi` (scripts/setup.sh does)";
+  }
+  Daemon d;
+  d.Start();
+  auto r = d.Get("/v1/openapi.json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200);
+  const std::string file = d.data_dir() + "/openapi.json";
+  std::ofstream(file) << r->body;
+  const std::string cmd = redocly + " lint --format=stylish " + file + " > " + d.data_dir() + "/lint.txt 2>&1";
+  const int rc = std::system(cmd.c_str());
+  std::ifstream f(d.data_dir() + "/lint.txt");
+  std::stringstream out;
+  out << f.rdbuf();
+  EXPECT_EQ(rc, 0) << out.str();
+}
+
+}  // namespace
+}  // namespace socnav::test
