@@ -85,8 +85,9 @@ struct PedestrianConfig {
   double neighbor_dist = 10.0;    // m, ORCA
   int max_neighbors = 10;         // ORCA
   double time_horizon = 5.0;      // s, ORCA agent-agent
-  double time_horizon_obst = 5.0; // s, ORCA agent-obstacle
+  double time_horizon_obst = 1; // s, ORCA agent-obstacle
   double goal_tolerance = 0.5;    // m: within this of its goal a pedestrian takes a new one
+  double patience = 15.0;         // s without progress (a jam) before a pedestrian takes a new goal
   bool robot_visible = true;      // pedestrians see the robot as an ORCA agent
   // Share in [0.5, 1] of the avoidance a pedestrian takes towards the robot. 0.5 is plain ORCA (the paper's:
   // pedestrians expect the robot to reciprocate); 1 has them avoid it alone.

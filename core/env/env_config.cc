@@ -54,6 +54,7 @@ Status EnvConfig::Validate() const {
     return bad("pedestrians.robot_responsibility", pedestrians.robot_responsibility, "must be in [0.5, 1]");
   if (!(pedestrians.robot_margin >= 0 && pedestrians.robot_margin <= 1))
     return bad("pedestrians.robot_margin", pedestrians.robot_margin, "must be in [0, 1] m");
+  if (!(pedestrians.patience > 0)) return bad("pedestrians.patience", pedestrians.patience, "must be positive");
   if (!(pedestrians.goal_tolerance > 0)) return bad("pedestrians.goal_tolerance", pedestrians.goal_tolerance, "must be positive");
   if (lidar.beams != kLidarBeams) return bad("lidar.beams", lidar.beams, "must be 128 (the observation layout)");
   if (!(lidar.fov > 0 && lidar.fov <= 2 * M_PI)) return bad("lidar.fov", lidar.fov, "must be in (0, 2 pi] rad");
@@ -129,6 +130,7 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
                                  {"personal_space", &p.personal_space}, {"neighbor_dist", &p.neighbor_dist},
                                  {"max_neighbors", nullptr, &p.max_neighbors}, {"time_horizon", &p.time_horizon},
                                  {"time_horizon_obst", &p.time_horizon_obst}, {"goal_tolerance", &p.goal_tolerance},
+                                 {"patience", &p.patience},
                                  {"robot_visible", nullptr, nullptr, &p.robot_visible},
                                  {"robot_responsibility", &p.robot_responsibility},
                                  {"robot_margin", &p.robot_margin}});
@@ -172,7 +174,8 @@ Json EnvConfig::ToJson() const {
                            {"max_speed", pedestrians.max_speed}, {"personal_space", pedestrians.personal_space},
                            {"neighbor_dist", pedestrians.neighbor_dist}, {"max_neighbors", pedestrians.max_neighbors},
                            {"time_horizon", pedestrians.time_horizon}, {"time_horizon_obst", pedestrians.time_horizon_obst},
-                           {"goal_tolerance", pedestrians.goal_tolerance}, {"robot_visible", pedestrians.robot_visible},
+                           {"goal_tolerance", pedestrians.goal_tolerance}, {"patience", pedestrians.patience},
+                           {"robot_visible", pedestrians.robot_visible},
                            {"robot_responsibility", pedestrians.robot_responsibility},
                            {"robot_margin", pedestrians.robot_margin}}},
           {"lidar", {{"beams", lidar.beams}, {"fov", lidar.fov}, {"range_max", lidar.range_max}}},

@@ -7,6 +7,7 @@
 #include "core/env/scene.h"
 #include "core/env/vector_env.h"
 #include "core/layout/layout.h"
+#include "core/ped/crowd.h"
 #include "core/plan/planner.h"
 
 namespace socnav::env {
@@ -140,59 +141,32 @@ TEST(Layouts, EveryShippedLayoutHasAPlannedPathFor100Episodes) {
   }
 }
 
-// The pedestrian model alone (routing carrots + ORCA with the walls, goals renewed on arrival), as NavEnv runs
-// it, without a robot that could block a corridor.
+// The pedestrian model alone (as NavEnv runs it), without a robot that could block a corridor.
 TEST(Pedestrians, CrowdOf16InWallsIKeepsMoving) {
   auto scene = SceneOf("WALLS-I");
   const auto& l = *scene->layout;
+  EnvConfig config;
+  ped::Crowd crowd(l, scene->router, scene->obstacles, CrowdParamsOf(config));
   Rng rng(5);
-  const int n = 16;
-  std::vector<geom::Vec2> pos, vel(n, geom::Vec2::Zero()), goal(n);
-  std::vector<int> end(n);
-  auto pick_goal = [&](int i) {
-    do end[i] = static_cast<int>(rng.Index(l.pedestrian_ends.size()));
-    while ((l.pedestrian_ends[end[i]].centre - pos[i]).norm() < 1.0);
-    goal[i] = l.pedestrian_ends[end[i]].centre;
-  };
-  for (int i = 0; i < n; ++i) {
-    pos.push_back(l.pedestrian_starts[i % l.pedestrian_starts.size()].centre);
-    pick_goal(i);
-  }
-  ped::OrcaParams params;
-  std::vector<ped::OrcaAgent> agents(n);
-  std::vector<geom::Vec2> out;
-  std::vector<int> still(n, 0);
-  int worst_still = 0, arrivals = 0;
+  ASSERT_TRUE(crowd.Spawn(16, geom::Vec2(-100, -100), 0.0, rng).ok());
   double min_wall = 1e9, min_gap = 1e9;
   for (int t = 0; t < 2000; ++t) {
-    for (int i = 0; i < n; ++i) {
-      if ((pos[i] - goal[i]).norm() < 0.5) {
-        pick_goal(i);
-        ++arrivals;
-      }
-      const geom::Vec2 to = scene->router.Carrot(pos[i], end[i], goal[i]) - pos[i];
-      agents[i].position = pos[i];
-      agents[i].velocity = vel[i];
-      agents[i].pref_velocity = to.norm() > 1e-9 ? geom::Vec2(to.normalized() * std::min(2.0, to.norm() / 0.25))
-                                                 : geom::Vec2::Zero();
-    }
-    ped::ComputeOrcaVelocities(agents, scene->obstacles, params, 0.25, &out);
-    for (int i = 0; i < n; ++i) {
-      vel[i] = out[i];
-      const geom::Vec2 before = pos[i];
-      pos[i] += 0.25 * vel[i];
-      still[i] = (pos[i] - before).norm() < 0.02 ? still[i] + 1 : 0;
-      worst_still = std::max(worst_still, still[i]);
+    crowd.ComputeVelocities(nullptr, 0.25, rng);
+    crowd.Advance(0.25);
+    const auto& pos = crowd.positions();
+    for (int i = 0; i < 16; ++i) {
       min_wall = std::min(min_wall, l.Clearance(pos[i]));
       for (int j = 0; j < i; ++j) min_gap = std::min(min_gap, (pos[i] - pos[j]).norm());
     }
   }
-  // Nobody stands still for 30 s (120 steps) in a row, traffic keeps flowing, no one walks into a wall, and
-  // pedestrians do not pass through each other (dense crowds may squeeze, never cross).
-  EXPECT_LT(worst_still, 120);
-  EXPECT_GT(arrivals, 100);
+  // In 500 s every pedestrian reaches goal after goal (a permanent deadlock would hold one for ever), goals are
+  // mostly reached rather than abandoned in jams, no one walks into a wall, and pedestrians do not pass through
+  // each other (dense crowds may squeeze, never cross).
+  for (int i = 0; i < 16; ++i) EXPECT_GE(crowd.arrivals()[i], 5) << "pedestrian " << i;
+  EXPECT_LT(crowd.goals_abandoned(), crowd.goals_reached() / 4);
   EXPECT_GT(min_wall, 0.3 - 0.02);
   EXPECT_GT(min_gap, 0.3);
+  std::printf("goals reached %ld, abandoned %ld\n", crowd.goals_reached(), crowd.goals_abandoned());
 }
 
 TEST(VectorEnv, SlotEpisodesDoNotDependOnTheNumberOfEnvs) {

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "core/env/scene.h"
+#include "core/ped/crowd.h"
 #include "core/plan/planner.h"
 #include "core/sim/sim.h"
 
@@ -14,12 +15,9 @@ using geom::Vec2;
 
 namespace {
 
-constexpr int kSampleAttempts = 200;      // per point drawn in an area
 constexpr int kEpisodeAttempts = 50;      // start/goal pairs tried before Reset gives up
 constexpr double kStartMargin = 0.1;      // m of clearance beyond the robot radius at start and goal
-constexpr double kPedSpawnGap = 0.1;      // m between spawned pedestrians
 constexpr double kPedRobotSpawnGap = 1.5; // m between a spawned pedestrian and the robot's start
-constexpr int kCarrotRefresh = 4;         // steps between pedestrian carrot updates
 
 using Clock = std::chrono::steady_clock;
 double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
@@ -31,6 +29,22 @@ Vec2 ToRobotFrame(const Vec2& p, const Vec2& origin, double heading) {
 }
 
 }  // namespace
+
+ped::CrowdParams CrowdParamsOf(const EnvConfig& c) {
+  const PedestrianConfig& p = c.pedestrians;
+  ped::CrowdParams cp;
+  cp.radius = p.radius;
+  cp.pref_speed = p.pref_speed;
+  cp.max_speed = p.max_speed;
+  cp.goal_tolerance = p.goal_tolerance;
+  cp.patience = p.patience;
+  cp.orca.neighbor_dist = p.neighbor_dist;
+  cp.orca.max_neighbors = p.max_neighbors;
+  cp.orca.time_horizon = p.time_horizon;
+  cp.orca.time_horizon_obst = p.time_horizon_obst;
+  cp.orca.unsteered_responsibility = p.robot_responsibility;
+  return cp;
+}
 
 double PsoOverlap(const Vec2& robot, double robot_radius, const std::vector<Vec2>& pedestrians,
                   double pedestrian_radius, double personal_space) {
@@ -58,17 +72,13 @@ struct NavEnv::Impl {
         config(c),
         planner(plan::MakePlanner(c.planner, scene->layout, c.robot.radius + c.planner_clearance)),
         lidar(layout, c.lidar.beams, c.lidar.fov, c.lidar.range_max),
-        contacts(layout, c.robot.radius, c.pedestrians.radius, std::max(1, layout.max_pedestrians)) {
+        contacts(layout, c.robot.radius, c.pedestrians.radius, std::max(1, layout.max_pedestrians)),
+        crowd(layout, scene->router, scene->obstacles, CrowdParamsOf(c)) {
     limits.v_min = c.robot.v_min;
     limits.v_max = c.robot.v_max;
     limits.w_max = c.robot.w_max;
     limits.accel_v = c.robot.accel_v;
     limits.accel_w = c.robot.accel_w;
-    orca.neighbor_dist = c.pedestrians.neighbor_dist;
-    orca.max_neighbors = c.pedestrians.max_neighbors;
-    orca.time_horizon = c.pedestrians.time_horizon;
-    orca.time_horizon_obst = c.pedestrians.time_horizon_obst;
-    orca.unsteered_responsibility = c.pedestrians.robot_responsibility;
     obs.assign(kObsDim, 0.0f);
     ranges.assign(c.lidar.beams, 0.0f);
   }
@@ -80,7 +90,7 @@ struct NavEnv::Impl {
   sim::Lidar lidar;
   sim::ContactWorld contacts;
   sim::DiffDriveLimits limits;
-  ped::OrcaParams orca;
+  ped::Crowd crowd;
 
   Rng rng;
   uint64_t seed = 0;
@@ -90,10 +100,6 @@ struct NavEnv::Impl {
   int next_wp = 0;
   double wp_dist = 0.0;  // distance to path[next_wp] after the last step
 
-  std::vector<Vec2> ped_pos, ped_vel, ped_goal, ped_carrot;
-  std::vector<int> ped_end, ped_carrot_age;
-  std::vector<ped::OrcaAgent> agents;
-  std::vector<Vec2> new_vel;
 
   std::vector<float> obs, ranges;
   EpisodeMetrics metrics;
@@ -105,49 +111,10 @@ struct NavEnv::Impl {
 
   Status Reset(uint64_t episode_seed, int pedestrians);
   StepResult Step(const Action& a);
-  bool SamplePoint(const layout::Area& area, double clearance, Vec2* out);
-  int PickEnd(const Vec2& p);
-  void NewPedestrianGoal(int i);
   void ComputePedestrianVelocities();
   void Observe();
   void Record(double reward);
 };
-
-bool NavEnv::Impl::SamplePoint(const layout::Area& area, double clearance, Vec2* out) {
-  for (int k = 0; k < kSampleAttempts; ++k) {
-    const double r = area.radius * std::sqrt(rng.Uniform());
-    const double a = rng.Uniform(-M_PI, M_PI);
-    const Vec2 p = area.centre + r * Vec2(std::cos(a), std::sin(a));
-    if (p.x() < layout.world_min.x() || p.y() < layout.world_min.y() || p.x() > layout.world_max.x() ||
-        p.y() > layout.world_max.y()) continue;
-    if (layout.Clearance(p) >= clearance) {
-      *out = p;
-      return true;
-    }
-  }
-  return false;
-}
-
-// An end area other than the one the pedestrian stands in (when there is another).
-int NavEnv::Impl::PickEnd(const Vec2& p) {
-  const auto& ends = layout.pedestrian_ends;
-  const int n = static_cast<int>(ends.size());
-  std::vector<int> choices;
-  for (int k = 0; k < n; ++k) {
-    if ((p - ends[k].centre).norm() > ends[k].radius + 0.5) choices.push_back(k);
-  }
-  if (choices.empty()) return static_cast<int>(rng.Index(n));
-  return choices[rng.Index(choices.size())];
-}
-
-void NavEnv::Impl::NewPedestrianGoal(int i) {
-  const int end = PickEnd(ped_pos[i]);
-  Vec2 g;
-  if (!SamplePoint(layout.pedestrian_ends[end], config.pedestrians.radius + 0.05, &g)) g = layout.pedestrian_ends[end].centre;
-  ped_end[i] = end;
-  ped_goal[i] = g;
-  ped_carrot_age[i] = kCarrotRefresh;  // refresh now
-}
 
 Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
   seed = episode_seed;
@@ -162,7 +129,7 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
     const layout::Area& to = swap ? route.start : route.goal;
     Vec2 s, g;
     const double c = config.robot.radius + kStartMargin;
-    if (!SamplePoint(from, c, &s) || !SamplePoint(to, c, &g)) {
+    if (!layout::SampleInArea(layout, from, c, rng, &s) || !layout::SampleInArea(layout, to, c, rng, &g)) {
       last_error = plan::PlanError::kStartOccupied;
       continue;
     }
@@ -197,32 +164,9 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
                          " that " + layout.name + " allows (pedestrians.max of its layout file)");
   }
   if (n > 0 && layout.pedestrian_starts.empty()) return Status::Error(layout.name + ": has no pedestrian areas");
-  ped_pos.clear();
-  ped_vel.assign(n, Vec2::Zero());
-  ped_goal.assign(n, Vec2::Zero());
-  ped_carrot.assign(n, Vec2::Zero());
-  ped_end.assign(n, 0);
-  ped_carrot_age.assign(n, 0);
+  if (Status st = crowd.Spawn(n, robot.position, kPedRobotSpawnGap, rng); !st.ok()) return st;
+  const auto& ped_pos = crowd.positions();
   const double pr = config.pedestrians.radius;
-  for (int i = 0; i < n; ++i) {
-    bool placed = false;
-    for (int k = 0; k < kSampleAttempts && !placed; ++k) {
-      const layout::Area& area = layout.pedestrian_starts[rng.Index(layout.pedestrian_starts.size())];
-      Vec2 p;
-      if (!SamplePoint(area, pr + 0.05, &p)) continue;
-      if ((p - robot.position).norm() < kPedRobotSpawnGap) continue;
-      bool free = true;
-      for (const Vec2& q : ped_pos) free = free && (p - q).norm() >= 2 * pr + kPedSpawnGap;
-      if (!free) continue;
-      ped_pos.push_back(p);
-      placed = true;
-    }
-    if (!placed) {
-      return Status::Error("pedestrians: " + std::to_string(n) + " pedestrians do not fit in " + layout.name +
-                           "'s start areas (placed " + std::to_string(i) + ")");
-    }
-    NewPedestrianGoal(i);
-  }
 
   metrics = EpisodeMetrics();
   pso_sum = 0.0;
@@ -236,29 +180,9 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
 }
 
 void NavEnv::Impl::ComputePedestrianVelocities() {
-  const int n = static_cast<int>(ped_pos.size());
   const auto& pc = config.pedestrians;
-  agents.resize(n + (pc.robot_visible ? 1 : 0));
-  for (int i = 0; i < n; ++i) {
-    if ((ped_pos[i] - ped_goal[i]).norm() < pc.goal_tolerance) NewPedestrianGoal(i);
-    if (++ped_carrot_age[i] >= kCarrotRefresh || (ped_carrot[i] - ped_pos[i]).norm() < 0.6) {
-      ped_carrot[i] = scene->router.Carrot(ped_pos[i], ped_end[i], ped_goal[i]);
-      ped_carrot_age[i] = 0;
-    }
-    Vec2 to = ped_carrot[i] - ped_pos[i];
-    const double d = to.norm();
-    // Slow down on the last stretch so as not to overshoot the goal within a step.
-    const double speed = ped_carrot[i] == ped_goal[i] ? std::min(pc.pref_speed, d / config.dt) : pc.pref_speed;
-    ped::OrcaAgent& a = agents[i];
-    a.position = ped_pos[i];
-    a.velocity = ped_vel[i];
-    a.pref_velocity = d > 1e-9 ? Vec2(to * (speed / d)) : Vec2::Zero();
-    a.radius = pc.radius;
-    a.max_speed = pc.max_speed;
-    a.steered = true;
-  }
+  ped::OrcaAgent r;
   if (pc.robot_visible) {
-    ped::OrcaAgent& r = agents[n];
     r.position = robot.position;
     r.velocity = robot.v * Vec2(std::cos(robot.heading), std::sin(robot.heading));
     r.pref_velocity = r.velocity;
@@ -266,8 +190,7 @@ void NavEnv::Impl::ComputePedestrianVelocities() {
     r.max_speed = std::max(std::abs(config.robot.v_max), std::abs(config.robot.v_min));
     r.steered = false;
   }
-  ped::ComputeOrcaVelocities(agents, scene->obstacles, orca, config.dt, &new_vel);
-  for (int i = 0; i < n; ++i) ped_vel[i] = new_vel[i];
+  crowd.ComputeVelocities(pc.robot_visible ? &r : nullptr, config.dt, rng);
 }
 
 void NavEnv::Impl::Observe() {
@@ -288,7 +211,7 @@ void NavEnv::Impl::Observe() {
 
 void NavEnv::Impl::Record(double reward) {
   nlohmann::json peds = nlohmann::json::array();
-  for (const Vec2& p : ped_pos) peds.push_back({p.x(), p.y()});
+  for (const Vec2& p : crowd.positions()) peds.push_back({p.x(), p.y()});
   nlohmann::json wps = nlohmann::json::array();
   const int last = static_cast<int>(path.size()) - 1;
   for (int k = 0; k < kNumWaypoints; ++k) {
@@ -324,9 +247,9 @@ StepResult NavEnv::Impl::Step(const Action& action) {
   for (int k = 0; k < k_phys && contact == sim::Contact::kNone; ++k) {
     const auto a = profiling ? Clock::now() : Clock::time_point();
     metrics.path_length += sim::StepDiffDrive(&robot, action.v, action.w, limits, h, robot_sub);
-    for (size_t i = 0; i < ped_pos.size(); ++i) ped_pos[i] += ped_vel[i] * h;
+    crowd.Advance(h);
     const auto b = profiling ? Clock::now() : Clock::time_point();
-    contacts.SetPoses(robot.position, robot.heading, ped_pos.data(), static_cast<int>(ped_pos.size()));
+    contacts.SetPoses(robot.position, robot.heading, crowd.positions().data(), crowd.size());
     contact = contacts.Update();
     if (profiling) {
       const auto c = Clock::now();
@@ -336,8 +259,8 @@ StepResult NavEnv::Impl::Step(const Action& action) {
   }
   (void)before;
   const auto t2 = profiling ? Clock::now() : Clock::time_point();
-  lidar.Scan(robot.position, robot.heading, ped_pos.data(), static_cast<int>(ped_pos.size()),
-             config.pedestrians.radius, ranges.data());
+  lidar.Scan(robot.position, robot.heading, crowd.positions().data(), crowd.size(), config.pedestrians.radius,
+             ranges.data());
   const auto t3 = profiling ? Clock::now() : Clock::time_point();
 
   // Reward and termination.
@@ -345,7 +268,7 @@ StepResult NavEnv::Impl::Step(const Action& action) {
   double reward = rw.timestep;
   metrics.steps += 1;
   metrics.time = metrics.steps * config.dt;
-  pso_sum += 100.0 * PsoOverlap(robot.position, config.robot.radius, ped_pos, config.pedestrians.radius,
+  pso_sum += 100.0 * PsoOverlap(robot.position, config.robot.radius, crowd.positions(), config.pedestrians.radius,
                                 config.pedestrians.personal_space);
   if (contact != sim::Contact::kNone) {
     reward += rw.collision;
@@ -406,8 +329,8 @@ Vec2 NavEnv::RobotPosition() const { return impl_->robot.position; }
 double NavEnv::RobotHeading() const { return impl_->robot.heading; }
 double NavEnv::RobotV() const { return impl_->robot.v; }
 double NavEnv::RobotW() const { return impl_->robot.w; }
-const std::vector<Vec2>& NavEnv::PedestrianPositions() const { return impl_->ped_pos; }
-const std::vector<Vec2>& NavEnv::PedestrianVelocities() const { return impl_->ped_vel; }
+const std::vector<Vec2>& NavEnv::PedestrianPositions() const { return impl_->crowd.positions(); }
+const std::vector<Vec2>& NavEnv::PedestrianVelocities() const { return impl_->crowd.velocities(); }
 const std::vector<float>& NavEnv::LidarRanges() const { return impl_->ranges; }
 Vec2 NavEnv::Goal() const { return impl_->goal; }
 const std::vector<Vec2>& NavEnv::Path() const { return impl_->path; }
@@ -423,16 +346,10 @@ void NavEnv::PlaceForTest(const Vec2& robot, double heading, const std::vector<V
   m.robot.position = robot;
   m.robot.heading = heading;
   m.robot.v = m.robot.w = 0.0;
-  m.ped_pos = pedestrians;
-  const size_t n = pedestrians.size();
-  m.ped_vel.assign(n, Vec2::Zero());
-  m.ped_goal.resize(n, Vec2::Zero());
-  m.ped_carrot.resize(n, Vec2::Zero());
-  m.ped_end.resize(n, 0);
-  m.ped_carrot_age.resize(n, 0);
-  for (size_t i = 0; i < n; ++i) m.NewPedestrianGoal(static_cast<int>(i));
+  m.crowd.Place(pedestrians, m.rng);
   m.wp_dist = (m.path[m.next_wp] - robot).norm();
-  m.lidar.Scan(robot, heading, m.ped_pos.data(), static_cast<int>(n), m.config.pedestrians.radius, m.ranges.data());
+  m.lidar.Scan(robot, heading, pedestrians.data(), static_cast<int>(pedestrians.size()), m.config.pedestrians.radius,
+               m.ranges.data());
   m.Observe();
 }
 

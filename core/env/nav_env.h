@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "core/env/env.h"
+#include "core/ped/crowd.h"
 
 namespace socnav::env {
 
@@ -67,6 +68,9 @@ class NavEnv {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The pedestrian model's parameters as the environment configures them.
+ped::CrowdParams CrowdParamsOf(const EnvConfig& config);
 
 // PSO term of one step: sum over pedestrians of the robot's overlap into the pedestrian's personal space,
 //   overlap_j = clamp(r_robot + r_ped + s - |p_robot - p_j|, 0, s),  s = personal_space,

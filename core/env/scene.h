@@ -12,7 +12,7 @@ namespace socnav::env {
 class Scene {
  public:
   Scene(std::shared_ptr<const layout::Layout> layout, double pedestrian_clearance)
-      : layout(layout), obstacles(layout->obstacles), router(layout, pedestrian_clearance) {}
+      : layout(layout), obstacles(layout->outlines, /*as_given=*/true), router(layout, pedestrian_clearance) {}
 
   std::shared_ptr<const layout::Layout> layout;
   ped::OrcaObstacles obstacles;  // the walls as ORCA obstacles

@@ -1,4 +1,4 @@
-add_library(socnav_layout layout.cc grid.cc svg.cc)
+add_library(socnav_layout layout.cc grid.cc outline.cc svg.cc)
 target_include_directories(socnav_layout PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(socnav_layout PUBLIC socnav_base socnav_geom nlohmann_json::nlohmann_json)
 target_compile_definitions(socnav_layout PRIVATE SOCNAV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -57,7 +57,8 @@ geom::Polygon Box(double x0, double y0, double x1, double y1) {
   return {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
 }
 
-Status ReadWalls(const Json& doc, Layout& layout) {
+Status ReadWalls(const Json& doc, Layout& layout, std::vector<geom::Polygon>* boxes,
+                 std::vector<geom::Polygon>* polygons) {
   auto it = doc.find("walls");
   if (it == doc.end()) return Status::Ok();  // an open world (e.g. CIRCLE)
   if (!it->is_array()) return Status::Error("walls: expected an array");
@@ -76,6 +77,7 @@ Status ReadWalls(const Json& doc, Layout& layout) {
       double x0 = b[0], y0 = b[1], x1 = b[2], y1 = b[3];
       if (!(x1 > x0 && y1 > y0)) return Status::Error(path + ".box: needs x1 > x0 and y1 > y0");
       layout.obstacles.push_back(Box(x0, y0, x1, y1));
+      boxes->push_back(layout.obstacles.back());
     } else {
       const Json& p = w["polygon"];
       if (!p.is_array() || p.size() < 3) return Status::Error(path + ".polygon: expected at least 3 points");
@@ -99,6 +101,7 @@ Status ReadWalls(const Json& doc, Layout& layout) {
           }
         }
       }
+      polygons->push_back(poly);
       layout.obstacles.push_back(std::move(poly));
     }
   }
@@ -200,11 +203,18 @@ double Layout::Clearance(const Vec2& p) const {
   return best;
 }
 
-void CollectSegments(Layout& layout) {
-  layout.segments.clear();
-  for (const auto& poly : layout.obstacles) {
-    for (size_t i = 0; i < poly.size(); ++i) layout.segments.push_back({poly[i], poly[(i + 1) % poly.size()]});
+bool SampleInArea(const Layout& l, const Area& area, double clearance, Rng& rng, Vec2* out) {
+  for (int k = 0; k < 200; ++k) {
+    const double r = area.radius * std::sqrt(rng.Uniform());
+    const double a = rng.Uniform(-M_PI, M_PI);
+    const Vec2 p = area.centre + r * Vec2(std::cos(a), std::sin(a));
+    if (p.x() < l.world_min.x() || p.y() < l.world_min.y() || p.x() > l.world_max.x() || p.y() > l.world_max.y()) continue;
+    if (l.Clearance(p) >= clearance) {
+      *out = p;
+      return true;
+    }
   }
+  return false;
 }
 
 void RasteriseObstacles(Layout& layout, double resolution) {
@@ -265,13 +275,15 @@ Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::st
   }
   layout->world_max = size;
 
-  if (Status s = ReadWalls(doc, *layout); !s.ok()) return fail(s);
+  std::vector<geom::Polygon> boxes, polygons;
+  if (Status s = ReadWalls(doc, *layout, &boxes, &polygons); !s.ok()) return fail(s);
   // The world's border: four boxes 1 m thick just outside it.
   const double w = size.x(), h = size.y();
   layout->obstacles.push_back(Box(-1, -1, w + 1, 0));
   layout->obstacles.push_back(Box(-1, h, w + 1, h + 1));
   layout->obstacles.push_back(Box(-1, 0, 0, h));
   layout->obstacles.push_back(Box(w, 0, w + 1, h));
+  for (size_t k = layout->obstacles.size() - 4; k < layout->obstacles.size(); ++k) boxes.push_back(layout->obstacles[k]);
 
   // robot: {"routes": [{"start": area, "goal": area}], "reversible": true}
   auto robot = doc.find("robot");
@@ -310,7 +322,7 @@ Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::st
     if (Status s = ReadAreas(*peds, "ends", "pedestrians", &layout->pedestrian_ends); !s.ok()) return fail(s);
   }
 
-  CollectSegments(*layout);
+  BuildOutlines(*layout, boxes, polygons);
   RasteriseObstacles(*layout, kGridResolution);
   if (Status s = Validate(*layout); !s.ok()) return fail(s);
   return std::shared_ptr<const Layout>(std::move(layout));

@@ -14,6 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/base/rng.h"
 #include "core/base/status.h"
 #include "core/geom/geom.h"
 
@@ -53,8 +54,12 @@ struct Layout {
   std::string source;       // the file it was loaded from
   bool test = false;        // a test layout (never trained on in the paper)
   Vec2 world_min = Vec2::Zero(), world_max = Vec2::Zero();
-  std::vector<geom::Polygon> obstacles;  // counter-clockwise, the world border included
-  std::vector<geom::Segment> segments;   // every obstacle edge
+  std::vector<geom::Polygon> obstacles;  // as written, counter-clockwise, the world border included
+  // The boundary between solid and free space: boxes merged (no hidden or shared edges), each loop with the
+  // solid on the left of every edge (so loops around free space run clockwise). Polygons written as such
+  // keep their own outline. Lidar, ORCA and the contact world use these.
+  std::vector<geom::Polygon> outlines;
+  std::vector<geom::Segment> segments;   // every outline edge; the free side is on the right
   std::vector<Route> robot_routes;
   bool routes_reversible = true;         // a route may be driven goal -> start too
   std::vector<Area> pedestrian_starts, pedestrian_ends;
@@ -65,6 +70,10 @@ struct Layout {
   // Exact distance from p to the nearest wall edge; negative when p is inside an obstacle.
   double Clearance(const Vec2& p) const;
 };
+
+// Draws a point uniformly in `area` that lies in the world with at least `clearance` m to every wall (200
+// tries); false when none was found.
+bool SampleInArea(const Layout& layout, const Area& area, double clearance, Rng& rng, Vec2* out);
 
 // Parses and compiles a layout document. `source` names it in errors ("layouts/WALLS-A.json").
 // `base_dir` resolves relative paths (map files).

@@ -11,7 +11,7 @@ void ComputeClearance(Grid& grid);
 // Rasterises `layout.obstacles` into layout.grid at `resolution` and computes clearance.
 void RasteriseObstacles(Layout& layout, double resolution);
 
-// Fills `layout.segments` from the obstacles' edges.
-void CollectSegments(Layout& layout);
+// Fills `layout.outlines` from `boxes` (merged) and `polygons` (kept), then `layout.segments`.
+void BuildOutlines(Layout& layout, const std::vector<geom::Polygon>& boxes, const std::vector<geom::Polygon>& polygons);
 
 }  // namespace socnav::layout

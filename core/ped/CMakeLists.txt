@@ -2,6 +2,6 @@ add_library(socnav_ped_orca orca.cc)
 target_link_libraries(socnav_ped_orca PUBLIC socnav_geom socnav_base)
 socnav_test(orca_test SOURCES orca_test.cc LIBS socnav_ped_orca)
 
-# Pedestrian routing: geodesic fields to the layout's end areas.
-add_library(socnav_ped_router router.cc)
-target_link_libraries(socnav_ped_router PUBLIC socnav_layout PRIVATE socnav_plan)
+# Pedestrian routing (geodesic fields to the layout's end areas) and the crowd that walks them.
+add_library(socnav_ped_router router.cc crowd.cc)
+target_link_libraries(socnav_ped_router PUBLIC socnav_layout socnav_ped_orca PRIVATE socnav_plan)

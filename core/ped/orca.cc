@@ -29,7 +29,9 @@ Status OrcaParams::Validate() const {
   return Status::Ok();
 }
 
-OrcaObstacles::OrcaObstacles(const std::vector<geom::Polygon>& polygons) {
+OrcaObstacles::OrcaObstacles(const std::vector<geom::Polygon>& polygons) : OrcaObstacles(polygons, false) {}
+
+OrcaObstacles::OrcaObstacles(const std::vector<geom::Polygon>& polygons, bool as_given) {
   constexpr double kMergeDist = 1e-9;  // m: vertices closer than this are one vertex
   geom::Polygon loop;
   for (const geom::Polygon& poly : polygons) {
@@ -43,7 +45,7 @@ OrcaObstacles::OrcaObstacles(const std::vector<geom::Polygon>& polygons) {
       ++num_dropped_;
       continue;
     }
-    if (loop.size() > 2 && geom::SignedArea(loop) < 0.0) std::reverse(loop.begin(), loop.end());
+    if (!as_given && loop.size() > 2 && geom::SignedArea(loop) < 0.0) std::reverse(loop.begin(), loop.end());
 
     const int first = static_cast<int>(vertices_.size());
     const int n = static_cast<int>(loop.size());

@@ -66,6 +66,9 @@ class OrcaObstacles {
 
   OrcaObstacles() = default;  // no obstacles
   explicit OrcaObstacles(const std::vector<geom::Polygon>& polygons);
+  // With `as_given`, every loop keeps its orientation: its solid side is the left of each edge. A loop that
+  // runs clockwise then encloses free space (a room's outline seen from inside).
+  OrcaObstacles(const std::vector<geom::Polygon>& polygons, bool as_given);
 
   const std::vector<Vertex>& vertices() const { return vertices_; }
   size_t num_edges() const { return vertices_.size(); }

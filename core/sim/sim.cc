@@ -50,7 +50,7 @@ ContactWorld::ContactWorld(const layout::Layout& layout, double robot_radius, do
   b2World& world = impl_->world;
   b2BodyDef wall_def;
   b2Body* walls = world.CreateBody(&wall_def);
-  for (const auto& poly : layout.obstacles) {
+  for (const auto& poly : layout.outlines) {
     std::vector<b2Vec2> v;
     for (const auto& p : poly) {
       b2Vec2 q(static_cast<float>(p.x()), static_cast<float>(p.y()));
@@ -59,6 +59,7 @@ ContactWorld::ContactWorld(const layout::Layout& layout, double robot_radius, do
     }
     while (v.size() > 2 && b2Distance(v.back(), v.front()) <= 0.01f) v.pop_back();
     if (v.size() < 3) continue;
+    // Chain edges are one-sided, colliding on their right: the free side of an outline edge.
     b2ChainShape chain;
     chain.CreateLoop(v.data(), static_cast<int32>(v.size()));
     b2FixtureDef fd;

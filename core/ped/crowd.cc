@@ -1,0 +1,131 @@
+#include "core/ped/crowd.h"
+
+#include <cmath>
+
+namespace socnav::ped {
+
+using geom::Vec2;
+
+namespace {
+constexpr int kSpawnAttempts = 200;   // per pedestrian
+constexpr int kCarrotRefresh = 4;     // steps between carrot updates (cheap enough, and smooth)
+constexpr double kProgress = 0.3;     // m towards the goal that counts as progress
+
+}  // namespace
+
+Crowd::Crowd(const layout::Layout& layout, const PedestrianRouter& router, const OrcaObstacles& obstacles,
+             const CrowdParams& params)
+    : layout_(layout), router_(router), obstacles_(obstacles), params_(params) {}
+
+void Crowd::NewGoal(int i, Rng& rng) {
+  const auto& ends = layout_.pedestrian_ends;
+  std::vector<int> choices;
+  for (int k = 0; k < static_cast<int>(ends.size()); ++k) {
+    if ((pos_[i] - ends[k].centre).norm() > ends[k].radius + 0.5) choices.push_back(k);
+  }
+  const int end = choices.empty() ? static_cast<int>(rng.Index(ends.size())) : choices[rng.Index(choices.size())];
+  Vec2 g;
+  if (!layout::SampleInArea(layout_, ends[end], params_.radius + 0.05, rng, &g)) g = ends[end].centre;
+  end_[i] = end;
+  goal_[i] = g;
+  carrot_age_[i] = kCarrotRefresh;  // refresh at the next step
+  stalled_[i] = 0;
+  best_[i] = router_.Distance(pos_[i], end);
+}
+
+Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng) {
+  pos_.clear();
+  const size_t m = static_cast<size_t>(n);
+  vel_.assign(m, Vec2::Zero());
+  goal_.assign(m, Vec2::Zero());
+  carrot_.assign(m, Vec2::Zero());
+  end_.assign(m, 0);
+  carrot_age_.assign(m, 0);
+  stalled_.assign(m, 0);
+  best_.assign(m, 0.0);
+  arrivals_.assign(m, 0);
+  if (n > 0 && (layout_.pedestrian_starts.empty() || layout_.pedestrian_ends.empty())) {
+    return Status::Error(layout_.name + ": has no pedestrian start or end areas");
+  }
+  const double r = params_.radius;
+  for (int i = 0; i < n; ++i) {
+    bool placed = false;
+    for (int k = 0; k < kSpawnAttempts && !placed; ++k) {
+      const layout::Area& area = layout_.pedestrian_starts[rng.Index(layout_.pedestrian_starts.size())];
+      Vec2 p;
+      if (!layout::SampleInArea(layout_, area, r + 0.05, rng, &p)) continue;
+      if ((p - keep_clear).norm() < gap) continue;
+      bool free = true;
+      for (const Vec2& q : pos_) free = free && (p - q).norm() >= 2 * r + 0.1;
+      if (!free) continue;
+      pos_.push_back(p);
+      placed = true;
+    }
+    if (!placed) {
+      return Status::Error("pedestrians: " + std::to_string(n) + " pedestrians do not fit in " + layout_.name +
+                           "'s start areas (placed " + std::to_string(i) + ")");
+    }
+    NewGoal(i, rng);
+  }
+  return Status::Ok();
+}
+
+void Crowd::Place(const std::vector<Vec2>& positions, Rng& rng) {
+  const size_t m = positions.size();
+  pos_ = positions;
+  vel_.assign(m, Vec2::Zero());
+  goal_.assign(m, Vec2::Zero());
+  carrot_.assign(m, Vec2::Zero());
+  end_.assign(m, 0);
+  carrot_age_.assign(m, 0);
+  stalled_.assign(m, 0);
+  best_.assign(m, 0.0);
+  arrivals_.assign(m, 0);
+  for (size_t i = 0; i < m; ++i) NewGoal(static_cast<int>(i), rng);
+}
+
+void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng) {
+  const int n = size();
+  const int patience_steps = static_cast<int>(std::ceil(params_.patience / dt));
+  agents_.resize(n + (robot ? 1 : 0));
+  for (int i = 0; i < n; ++i) {
+    if ((pos_[i] - goal_[i]).norm() < params_.goal_tolerance) {
+      ++goals_reached_;
+      ++arrivals_[i];
+      NewGoal(i, rng);
+    } else {
+      const double d = router_.Distance(pos_[i], end_[i]);
+      if (d < best_[i] - kProgress) {
+        best_[i] = d;
+        stalled_[i] = 0;
+      } else if (++stalled_[i] > patience_steps) {
+        ++goals_abandoned_;
+        NewGoal(i, rng);
+      }
+    }
+    if (++carrot_age_[i] >= kCarrotRefresh || (carrot_[i] - pos_[i]).norm() < 0.6) {
+      carrot_[i] = router_.Carrot(pos_[i], end_[i], goal_[i]);
+      carrot_age_[i] = 0;
+    }
+    const Vec2 to = carrot_[i] - pos_[i];
+    const double d = to.norm();
+    // Slow down on the last stretch so as not to overshoot the goal within a step.
+    const double speed = carrot_[i] == goal_[i] ? std::min(params_.pref_speed, d / dt) : params_.pref_speed;
+    OrcaAgent& a = agents_[i];
+    a.position = pos_[i];
+    a.velocity = vel_[i];
+    a.pref_velocity = d > 1e-9 ? Vec2(to * (speed / d)) : Vec2::Zero();
+    a.radius = params_.radius;
+    a.max_speed = params_.max_speed;
+    a.steered = true;
+  }
+  if (robot) agents_[n] = *robot;
+  ComputeOrcaVelocities(agents_, obstacles_, params_.orca, dt, &new_vel_);
+  for (int i = 0; i < n; ++i) vel_[i] = new_vel_[i];
+}
+
+void Crowd::Advance(double h) {
+  for (int i = 0; i < size(); ++i) pos_[i] += vel_[i] * h;
+}
+
+}  // namespace socnav::ped
