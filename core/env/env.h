@@ -85,7 +85,8 @@ struct PedestrianConfig {
   double neighbor_dist = 10.0;    // m, ORCA
   int max_neighbors = 10;         // ORCA
   double time_horizon = 5.0;      // s, ORCA agent-agent
-  double time_horizon_obst = 1; // s, ORCA agent-obstacle
+  double time_horizon_obst = 2.0; // s, ORCA agent-obstacle (choice: CrowdNav's 5 s, meant for open space,
+                                  // has pedestrians crawl towards every wall ahead)
   double goal_tolerance = 0.5;    // m: within this of its goal a pedestrian takes a new one
   double patience = 15.0;         // s without progress (a jam) before a pedestrian takes a new goal
   bool robot_visible = true;      // pedestrians see the robot as an ORCA agent

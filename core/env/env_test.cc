@@ -90,8 +90,10 @@ TEST(NavEnv, ScriptedPolicyReachesTheGoalInAnEmptyCorridor) {
 }
 
 TEST(NavEnv, CollisionsAreClassified) {
-  auto scene = SceneOf("WALLS-A");
-  NavEnv env(scene, EnvConfig());
+  EnvConfig config;
+  config.pedestrians.pref_speed = 0.0;  // pedestrians stand where they are placed
+  auto scene = SceneOf("WALLS-A", config);
+  NavEnv env(scene, config);
   ASSERT_TRUE(env.Reset(1, 0).ok());
   // Drive straight into the corridor wall: sideways to the path.
   const auto& l = env.Layout();
