@@ -133,7 +133,8 @@ export interface EpisodeFrame {
 export interface Episode {
   format: string;
   layout: string;
-  seed: number;
+  /** A string when the seed does not fit a double exactly. */
+  seed: number | string;
   dt: number;
   robot_radius: number;
   pedestrian_radius: number;
@@ -220,5 +221,11 @@ export const api = {
   jobLog: (id: string) => getText(`/v1/jobs/${enc(id)}/log`),
   layouts: () => getJson<{ items: LayoutSummary[] }>(`/v1/layouts`),
   layout: (name: string) => getJson<Layout>(`/v1/layouts/${enc(name)}`),
-  episode: (id: string) => getJson<Episode>(`/v1/episodes/${enc(id)}`),
+  episode: async (id: string) => {
+    // Episode seeds are 64-bit: keep a seed beyond 2^53 as its exact digits (JSON.parse source access).
+    const text = await getText(`/v1/episodes/${enc(id)}`, "application/json");
+    const reviver = (key: string, value: unknown, context?: { source?: string }) =>
+      key === "seed" && typeof value === "number" && !Number.isSafeInteger(value) && context?.source ? context.source : value;
+    return JSON.parse(text, reviver as (k: string, v: unknown) => unknown) as Episode;
+  },
 };

@@ -112,7 +112,7 @@ export class CurveChart {
         meta.push({ policy: p.policy, seed: s.seed, kind: "seed" });
         series.push({
           label: `${p.policy} seed ${s.seed}`,
-          stroke: alpha(c, p.seeds.length > 1 ? 0.3 : 0.9),
+          stroke: alpha(c, p.seeds.length > 4 ? 0.3 : p.seeds.length > 1 ? 0.45 : 0.9),
           width: p.seeds.length > 1 ? 1 : 1.75,
           spanGaps: true,
           points: { show: sparse && p.seeds.length === 1, size: 4 },

@@ -41,7 +41,7 @@ export async function checkCurves(page, base, expId, tag, metrics = ["train/retu
     assert.ok(chart, `chart ${metric} exists`);
     assert.equal(chart.xAxis, "step");
     for (const s of stored) {
-      const drawn = chart.series.find((c) => c.kind === "seed" && c.policy === s.policy && c.seed === s.seed);
+      const drawn = chart.series.find((c) => c.kind === "seed" && c.policy === s.policy && (c.seed ?? 0) === (s.seed ?? 0));
       assert.ok(drawn, `${metric}: a line for ${s.policy} seed ${s.seed}`);
       for (const [step, value] of s.points) {
         const i = chart.x.indexOf(step);
@@ -90,7 +90,7 @@ export async function checkCurves(page, base, expId, tag, metrics = ["train/retu
     await page.waitForFunction((m) => window.socnav.charts[m]?.xAxis === "wall", metric);
     const wall = await page.evaluate((m) => window.socnav.charts[m], metric);
     const s0 = curves.series.find((s) => s.name === metric && s.points.length);
-    const d0 = wall.series.find((c) => c.kind === "seed" && c.policy === s0.policy && c.seed === s0.seed);
+    const d0 = wall.series.find((c) => c.kind === "seed" && c.policy === s0.policy && (c.seed ?? 0) === (s0.seed ?? 0));
     assert.equal(d0.y.filter((v) => v !== null).length, s0.points.length);
     await page.locator("#x-axis").selectOption("step");
     await page.waitForFunction((m) => window.socnav.charts[m]?.xAxis === "step", metric);
