@@ -98,6 +98,7 @@ export class CurveChart {
       return performance.now() - t0;
     }
     const { x, policies } = shape(lines, this.opts.smoothing, this.opts.band);
+    probe.timings[`shape:${this.metric}`] = performance.now() - t0;
 
     const data: (number | null)[][] = [x];
     const meta: SeriesMeta[] = [{ policy: "", seed: null, kind: "seed" }];
