@@ -69,6 +69,7 @@ export class CurveChart {
     this.u?.destroy();
     this.u = null;
     delete probe.charts[this.metric];
+    delete probe.plots[this.metric];
   }
 
   setOptions(opts: CurveOptions): void {
@@ -91,6 +92,7 @@ export class CurveChart {
     if (!lines.length) {
       this.u?.destroy();
       this.u = null;
+      delete probe.plots[this.metric];
       this.structure = "";
       this.plotEl.replaceChildren(h("div", { class: "empty muted" }, "No points yet."));
       this.legend.replaceChildren();
@@ -168,6 +170,7 @@ export class CurveChart {
       this.plotEl.replaceChildren();
       this.u = new uPlot(opts, data as uPlot.AlignedData, this.plotEl);
     }
+    probe.plots[this.metric] = this.u;
     this.meta = meta;
     this.drawLegend(policies.map((p) => ({ policy: p.policy, seeds: p.seeds.length })));
 

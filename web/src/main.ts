@@ -34,6 +34,7 @@ function route(): void {
   clear(app);
   probe.route = path || "/";
   probe.charts = {};
+  probe.plots = {};
   probe.replay = null;
   for (const [re, nav, render] of routes) {
     const m = re.exec(path);

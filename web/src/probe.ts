@@ -13,6 +13,8 @@ export interface ChartProbe {
 export interface Probe {
   route: string;
   charts: Record<string, ChartProbe>;
+  /** The live uPlot instances by chart name: `plots[m].data` is exactly what the chart draws. */
+  plots: Record<string, unknown>;
   timings: Record<string, number>;
   replay: { frame: number; frames: number; playing: boolean; outcome: string } | null;
 }
@@ -23,5 +25,5 @@ declare global {
   }
 }
 
-export const probe: Probe = { route: "", charts: {}, timings: {}, replay: null };
+export const probe: Probe = { route: "", charts: {}, plots: {}, timings: {}, replay: null };
 window.socnav = probe;

@@ -177,7 +177,7 @@ export function sweepChart(rows: ResultRow[], layout: string, colours: PolicyCol
   // uPlot needs the element in the document to measure: draw on the next frame.
   requestAnimationFrame(() => {
     opts.width = Math.max(360, Math.min(640, el.clientWidth - 8));
-    new uPlot(opts, data as uPlot.AlignedData, plot);
+    probe.plots[`sweep/${layout}`] = new uPlot(opts, data as uPlot.AlignedData, plot);
   });
   probe.charts[`sweep/${layout}`] = { x: xs, series: probeSeries };
   return el;

@@ -37,9 +37,21 @@ export async function checkCurves(page, base, expId, tag, metrics = ["train/retu
   for (const metric of metrics) {
     const stored = curves.series.filter((s) => s.name === metric && s.points.length);
     if (!stored.length) continue;
-    const chart = await page.evaluate((m) => window.socnav.charts[m], metric);
+    // Read back from the uPlot instance itself: u.data is what it draws, u.series[i].label names each line.
+    const chart = await page.evaluate((m) => {
+      const u = window.socnav.plots[m];
+      const meta = window.socnav.charts[m];
+      if (!u || !meta) return null;
+      return {
+        xAxis: meta.xAxis,
+        x: Array.from(u.data[0]),
+        series: u.series.slice(1).map((s, i) => ({ ...meta.series[i], label: s.label, y: Array.from(u.data[i + 1]) })),
+        labelsAgree: u.series.slice(1).every((s, i) => s.label === meta.series[i].label),
+      };
+    }, metric);
     assert.ok(chart, `chart ${metric} exists`);
     assert.equal(chart.xAxis, "step");
+    assert.ok(chart.labelsAgree, "probe metadata names the chart's own series");
     for (const s of stored) {
       const drawn = chart.series.find((c) => c.kind === "seed" && c.policy === s.policy && (c.seed ?? 0) === (s.seed ?? 0));
       assert.ok(drawn, `${metric}: a line for ${s.policy} seed ${s.seed}`);
