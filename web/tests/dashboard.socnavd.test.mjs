@@ -65,7 +65,7 @@ async function stopDaemon(proc) {
 }
 
 describe("dashboard against the real socnavd", { skip }, () => {
-  let dataDir, d, base, browser, page, exp;
+  let dataDir, d, base, browser, page, exp, liveStart;
 
   before(async () => {
     dataDir = mkdtempSync(join(tmpdir(), "socnav-e2e-data-"));
@@ -96,6 +96,13 @@ describe("dashboard against the real socnavd", { skip }, () => {
     assert.ok(res.status === 201 || res.status === 200, `submit: HTTP ${res.status} ${body}`);
     exp = JSON.parse(body);
 
+    // Open the experiment's page at once: it must follow the run live, without a reload.
+    browser = await launch();
+    page = browser.page;
+    await page.goto(`${base}/?poll=500#/experiments/${exp.id}`);
+    await page.waitForSelector("body[data-ready=experiment]");
+    liveStart = await page.locator(".exp-head .badge").first().innerText();
+
     // Wait for the daemon's workers to finish it.
     const deadline = Date.now() + timeoutS * 1000;
     let last = "";
@@ -115,8 +122,6 @@ describe("dashboard against the real socnavd", { skip }, () => {
       const logs = await Promise.all(failed.slice(0, 3).map((j) => api(base, `/v1/jobs/${j.id}/log`, "text/plain").catch((e) => String(e))));
       throw new Error(`${exp.id} ended ${exp.status}; failed jobs:\n` + failed.map((j, i) => `${j.id} (${j.kind} ${j.policy}):\n${logs[i] ?? ""}`).join("\n"));
     }
-    browser = await launch();
-    page = browser.page;
   });
 
   after(async () => {
@@ -127,6 +132,23 @@ describe("dashboard against the real socnavd", { skip }, () => {
       writeFileSync(join(kArtifacts, "socnavd.log"), d.log());
     }
     if (dataDir) rmSync(dataDir, { recursive: true, force: true });
+  });
+
+  test("the experiment page opened at submission follows the run to its end", async () => {
+    console.log(`# page opened while the experiment was ${liveStart}`);
+    await page.waitForFunction(() => document.querySelector(".exp-head .badge")?.textContent === "succeeded", null, { timeout: 15000 });
+    const curves = await api(base, `/v1/experiments/${exp.id}/curves`);
+    const stored = curves.series.filter((s) => s.name === "train/return").reduce((a, s) => a + s.points.length, 0);
+    await page.waitForFunction((n) => (window.socnav.charts["train/return"]?.raw ?? []).reduce((a, r) => a + r.points.length, 0) === n, stored, { timeout: 15000 });
+    const { rows } = await api(base, `/v1/experiments/${exp.id}/results`);
+    // The live page's table reaches the final numbers too.
+    const want = rows.map((r) => [r.policy, r.layout, String(r.pedestrians), r.S === null ? "" : String(r.S)]);
+    await page.waitForFunction((w) => w.every(([p, l, n, v]) => {
+      const td = [...document.querySelectorAll('#results-table td[data-metric="S"]')]
+        .find((c) => c.dataset.policy === p && c.dataset.layout === l && c.dataset.pedestrians === n);
+      return td && td.dataset.value === v;
+    }), want, { timeout: 15000 });
+    await shot(page, "socnavd-live-end");
   });
 
   test("experiments list shows the finished experiment", async () => {
