@@ -16,6 +16,7 @@ fi
 if [[ ! -d node_modules/playwright-core || package-lock.json -nt node_modules/.package-lock.json ]]; then
   npm ci --no-audit --no-fund
 fi
+npm run check
 npm run build
 
 rm -rf tests/artifacts
