@@ -128,6 +128,13 @@ describe("dashboard against the mock API", { skip }, () => {
     assert.ok(n >= 1);
   });
 
+  test("one layout drawn large, with its figures", async () => {
+    await page.goto(`${mock.url}/#/layouts/WALLS-H`);
+    await page.waitForSelector('canvas[data-layout="WALLS-H"]');
+    assert.match(await page.locator("#app").innerText(), /20\.0 × 20\.0 m · \d+ obstacles · 3 robot routes/);
+    await shot(page, "mock-layout-walls-h");
+  });
+
   test("no page errors", () => {
     assert.deepEqual(browser.errors, []);
   });
