@@ -22,6 +22,9 @@ inline double Cross(const Vec2& u, const Vec2& v) { return u.x() * v.y() - u.y()
 
 // Wraps an angle to (-pi, pi].
 inline double WrapAngle(double a) {
+  if (a > -M_PI && a <= M_PI) return a;
+  if (a > M_PI && a <= 3.0 * M_PI) return a - 2.0 * M_PI;
+  if (a > -3.0 * M_PI && a <= -M_PI) return a + 2.0 * M_PI;
   a = std::fmod(a + M_PI, 2.0 * M_PI);
   if (a <= 0.0) a += 2.0 * M_PI;
   return a - M_PI;

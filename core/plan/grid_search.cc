@@ -30,7 +30,7 @@ bool SegmentClear(const layout::Grid& grid, const Vec2& p, const Vec2& q, double
   const Vec2& a = swap ? q : p;
   const Vec2& b = swap ? p : q;
   const double len = (b - a).norm();
-  const int n = std::max(1, static_cast<int>(std::ceil(len / (0.5 * grid.resolution))));
+  const int n = std::max(1, static_cast<int>(std::ceil(len / grid.resolution)));
   for (int i = 0; i <= n; ++i) {
     if (grid.ClearanceAt(a + (b - a) * (static_cast<double>(i) / n)) < clearance) return false;
   }
@@ -51,21 +51,24 @@ std::vector<Vec2> Densify(const std::vector<Vec2>& path, double step) {
 
 std::vector<Vec2> Shortcut(const layout::Grid& grid, const std::vector<Vec2>& path, double clearance) {
   if (path.size() <= 2) return path;
-  // Passes over a densified path, alternating direction: shortcuts may then leave a leg in its middle, not
-  // only at its ends, and a detour early in the path is cut as well as one late in it.
-  std::vector<Vec2> current = path;
-  for (int pass = 0; pass < 4; ++pass) {
-    std::reverse(current.begin(), current.end());
-    const std::vector<Vec2> dense = Densify(current, 0.25);
-    std::vector<Vec2> out{dense.front()};
+  // From each kept point, the farthest later point in sight. The first pass runs over the path's own
+  // vertices (few, cheap); the next ones over the result densified, alternating direction, so that a leg may
+  // end mid-way along another and a detour early in the path is cut as well as one late in it.
+  auto greedy = [&](const std::vector<Vec2>& pts) {
+    std::vector<Vec2> out{pts.front()};
     size_t i = 0;
-    while (i + 1 < dense.size()) {
-      size_t j = dense.size() - 1;
-      while (j > i + 1 && !SegmentClear(grid, dense[i], dense[j], clearance)) --j;
-      out.push_back(dense[j]);
+    while (i + 1 < pts.size()) {
+      size_t j = pts.size() - 1;
+      while (j > i + 1 && !SegmentClear(grid, pts[i], pts[j], clearance)) --j;
+      out.push_back(pts[j]);
       i = j;
     }
-    current = std::move(out);
+    return out;
+  };
+  std::vector<Vec2> current = greedy(path);
+  for (int pass = 0; pass < 2; ++pass) {
+    std::reverse(current.begin(), current.end());
+    current = greedy(Densify(current, 0.25));
   }
   current.front() = path.front();
   current.back() = path.back();

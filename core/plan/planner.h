@@ -43,7 +43,7 @@ std::unique_ptr<GlobalPlanner> MakeGridPlanner(std::shared_ptr<const layout::Lay
 std::unique_ptr<GlobalPlanner> MakePlanner(const std::string& name, std::shared_ptr<const layout::Layout> layout,
                                            double clearance);
 
-// Whether the straight segment a-b keeps `clearance` everywhere (sampled at half the grid resolution).
+// Whether the straight segment a-b keeps `clearance` everywhere (sampled every grid cell).
 bool SegmentClear(const layout::Grid& grid, const Vec2& a, const Vec2& b, double clearance);
 
 // Greedy line-of-sight shortcutting: from each kept point, jump to the farthest later point in sight.

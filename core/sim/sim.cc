@@ -35,6 +35,7 @@ namespace {
 constexpr uint16 kWallBits = 0x1, kRobotBits = 0x2, kPedBits = 0x4;
 constexpr uintptr_t kWallTag = 1, kPedTag = 2;
 const b2Vec2 kParked(-1.0e4f, -1.0e4f);
+constexpr double kNearMargin = 0.5;  // m beyond touching within which a pedestrian is placed in the world
 }  // namespace
 
 struct ContactWorld::Impl {
@@ -42,11 +43,14 @@ struct ContactWorld::Impl {
   b2Body* robot = nullptr;
   std::vector<b2Body*> pedestrians;
   std::vector<bool> parked;
+  double robot_radius = 0.0, pedestrian_radius = 0.0;
 };
 
 ContactWorld::ContactWorld(const layout::Layout& layout, double robot_radius, double pedestrian_radius,
                            int max_pedestrians)
     : impl_(std::make_unique<Impl>()) {
+  impl_->robot_radius = robot_radius;
+  impl_->pedestrian_radius = pedestrian_radius;
   b2World& world = impl_->world;
   b2BodyDef wall_def;
   b2Body* walls = world.CreateBody(&wall_def);
@@ -59,15 +63,19 @@ ContactWorld::ContactWorld(const layout::Layout& layout, double robot_radius, do
     }
     while (v.size() > 2 && b2Distance(v.back(), v.front()) <= 0.01f) v.pop_back();
     if (v.size() < 3) continue;
-    // Chain edges are one-sided, colliding on their right: the free side of an outline edge.
-    b2ChainShape chain;
-    chain.CreateLoop(v.data(), static_cast<int32>(v.size()));
-    b2FixtureDef fd;
-    fd.shape = &chain;
-    fd.filter.categoryBits = kWallBits;
-    fd.filter.maskBits = kRobotBits;
-    fd.userData.pointer = kWallTag;
-    walls->CreateFixture(&fd);
+    // One fixture per edge (one broad-phase proxy each, so that a query names the edge it found), one-sided
+    // with its neighbours as ghost vertices like a chain loop: the free side of an outline edge is its right.
+    const int n = static_cast<int>(v.size());
+    for (int k = 0; k < n; ++k) {
+      b2EdgeShape edge;
+      edge.SetOneSided(v[(k + n - 1) % n], v[k], v[(k + 1) % n], v[(k + 2) % n]);
+      b2FixtureDef fd;
+      fd.shape = &edge;
+      fd.filter.categoryBits = kWallBits;
+      fd.filter.maskBits = kRobotBits;
+      fd.userData.pointer = kWallTag;
+      walls->CreateFixture(&fd);
+    }
   }
   b2BodyDef robot_def;
   robot_def.type = b2_dynamicBody;
@@ -106,8 +114,11 @@ void ContactWorld::SetPoses(const Vec2& robot, double heading, const Vec2* peds,
   impl_->robot->SetTransform(b2Vec2(static_cast<float>(robot.x()), static_cast<float>(robot.y())),
                              static_cast<float>(heading));
   impl_->robot->SetLinearVelocity(b2Vec2(0.0f, 0.0f));
+  // Only pedestrians that could touch the robot are placed; the others stay parked far away, which saves
+  // the broad phase most of its work.
+  const double near = impl_->robot_radius + impl_->pedestrian_radius + kNearMargin;
   for (int i = 0; i < static_cast<int>(impl_->pedestrians.size()); ++i) {
-    if (i < count) {
+    if (i < count && (peds[i] - robot).squaredNorm() < near * near) {
       impl_->pedestrians[i]->SetTransform(b2Vec2(static_cast<float>(peds[i].x()), static_cast<float>(peds[i].y())), 0.0f);
       impl_->parked[i] = false;
     } else if (!impl_->parked[i]) {
@@ -117,18 +128,48 @@ void ContactWorld::SetPoses(const Vec2& robot, double heading, const Vec2* peds,
   }
 }
 
-Contact ContactWorld::Update() {
-  // A tiny step: the solver's response does not matter, since poses are set from outside before each update.
-  impl_->world.Step(1e-4f, 1, 1);
-  Contact found = Contact::kNone;
-  for (b2ContactEdge* e = impl_->robot->GetContactList(); e; e = e->next) {
-    if (!e->contact->IsTouching()) continue;
-    b2Fixture* other = e->contact->GetFixtureA()->GetBody() == impl_->robot ? e->contact->GetFixtureB()
-                                                                                  : e->contact->GetFixtureA();
-    if (other->GetUserData().pointer == kPedTag) return Contact::kPedestrian;
-    if (other->GetUserData().pointer == kWallTag) found = Contact::kObstacle;
+namespace {
+
+// Collects what overlaps the robot among the fixtures whose boxes touch its box.
+class OverlapQuery : public b2QueryCallback {
+ public:
+  explicit OverlapQuery(b2Fixture* robot) : robot_(robot), robot_xf_(robot->GetBody()->GetTransform()) {}
+
+  bool ReportFixture(b2Fixture* f) override {
+    if (f == robot_) return true;
+    const uintptr_t tag = f->GetUserData().pointer;
+    if (tag == kWallTag && found_ != Contact::kNone) return true;  // a wall is known; only a pedestrian matters now
+    if (b2TestOverlap(f->GetShape(), 0, robot_->GetShape(), 0, f->GetBody()->GetTransform(), robot_xf_)) {
+      if (tag == kPedTag) {
+        found_ = Contact::kPedestrian;
+        return false;  // nothing outranks it
+      }
+      found_ = Contact::kObstacle;
+    }
+    return true;
   }
-  return found;
+  Contact found() const { return found_; }
+
+ private:
+  b2Fixture* robot_;
+  b2Transform robot_xf_;
+  Contact found_ = Contact::kNone;
+};
+
+}  // namespace
+
+Contact ContactWorld::Update() {
+  // The broad phase moved every proxy when its pose was set: query it around the robot and test the shapes
+  // found exactly (no solver step: the kinematics and ORCA own the motion).
+  b2Fixture* robot = impl_->robot->GetFixtureList();
+  OverlapQuery query(robot);
+  b2AABB box;
+  const b2Vec2 c = impl_->robot->GetPosition();
+  const float r = robot->GetShape()->m_radius;
+  box.lowerBound = b2Vec2(c.x - r, c.y - r);
+  box.upperBound = b2Vec2(c.x + r, c.y + r);
+  impl_->world.QueryAABB(&query, box);
+  return query.found();
 }
 
 // ---------------------------------------------------------------------------------------------------------

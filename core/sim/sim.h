@@ -34,9 +34,9 @@ double StepDiffDrive(DiffDriveState* state, double v_cmd, double w_cmd, const Di
                      int substeps);
 
 // ---------------------------------------------------------------------------------------------------------
-// Box2D contact world. Walls are static chain loops, the robot a dynamic disc, pedestrians kinematic discs that
-// touch only the robot. Poses are set from outside (the kinematics and ORCA own the motion); Box2D finds the
-// contacts.
+// Box2D contact world. Walls are static one-sided edges, the robot a dynamic disc, pedestrians kinematic discs.
+// Poses are set from outside (the kinematics and ORCA own the motion); Box2D's broad phase and shape overlap
+// tests find the contacts.
 enum class Contact { kNone, kPedestrian, kObstacle };
 
 class ContactWorld {
@@ -48,7 +48,7 @@ class ContactWorld {
 
   // Sets the robot's and the first `count` pedestrians' positions (the others are parked far away).
   void SetPoses(const Vec2& robot, double heading, const Vec2* pedestrians, int count);
-  // Updates contacts for the poses set. A pedestrian contact wins over an obstacle contact.
+  // The robot's contact for the poses set (touching counts). A pedestrian contact wins over an obstacle one.
   Contact Update();
 
  private:

@@ -1,0 +1,9 @@
+# Benchmarks: programs that print figures (JSON with --json); not tests.
+add_executable(bench_sim bench_sim.cc)
+target_link_libraries(bench_sim PRIVATE socnav_env socnav_layout)
+
+# Other benchmarks, each in its own file set.
+file(GLOB SOCNAV_BENCH_PARTS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
+foreach(part ${SOCNAV_BENCH_PARTS})
+  include(${part})
+endforeach()
