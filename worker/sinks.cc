@@ -89,9 +89,15 @@ httplib::Headers DaemonClient::Headers() const {
   return h;
 }
 
+namespace {
+bool r_answered(const DaemonClient::Reply& reply) { return reply.error.rfind("HTTP ", 0) == 0; }
+}  // namespace
+
 DaemonClient::Reply DaemonClient::Call(const std::string& method, const std::string& path, const std::string& body,
                                        const std::string& content_type) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(retry_window_s_);
+  // A stopping worker (SIGTERM, e.g. its daemon died) keeps retrying only briefly.
+  const double window = unreachable_ ? 0.0 : g_stop_signal ? std::min(retry_window_s_, 3.0) : retry_window_s_;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(window);
   double backoff = 0.1;
   Reply reply;
   while (true) {
@@ -103,16 +109,17 @@ DaemonClient::Reply DaemonClient::Call(const std::string& method, const std::str
                         : method == "PUT" ? cli.Put(path, Headers(), body, content_type)
                                           : cli.Post(path, Headers(), body, content_type);
     if (r && r->status < 500) {
+      unreachable_ = false;
       reply.status = r->status;
       reply.body = r->body;
       return reply;
     }
     reply.error = r ? "HTTP " + std::to_string(r->status) + ": " + r->body : "no answer (" + httplib::to_string(r.error()) + ")";
     if (std::chrono::steady_clock::now() + std::chrono::duration<double>(backoff) > deadline) break;
-    if (g_stop_signal && method != "POST" && method != "PUT") break;
     std::this_thread::sleep_for(std::chrono::duration<double>(backoff));
     backoff = std::min(backoff * 2, 2.0);
   }
+  if (!r_answered(reply)) unreachable_ = true;
   reply.status = 0;
   return reply;
 }
@@ -181,6 +188,7 @@ void HttpSink::HeartbeatLoop() {
       }
     }
     FlushLog();
+    SyncCheckpoint();
     std::unique_lock lock(mutex_);
     cv_.wait_for(lock, std::chrono::duration<double>(interval_s_), [this] { return stop_heartbeat_.load(); });
   }
@@ -214,6 +222,20 @@ Status HttpSink::Artifact(const std::string& name, const std::string& local_path
   std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
   return Check(client_.Call("PUT", "/v1/jobs/" + job_ + "/artifacts/" + name, data, "application/octet-stream"), 201,
                "artifact " + name);
+}
+
+void HttpSink::SyncCheckpoint() {
+  if (lost_) return;
+  std::lock_guard lock(checkpoint_mutex_);
+  const std::string path = work_dir_ + "/checkpoint";
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  if (ec) return;
+  const auto mtime = fs::last_write_time(path, ec);
+  if (ec) return;
+  const std::string stamp = std::to_string(mtime.time_since_epoch().count()) + " " + std::to_string(size);
+  if (stamp == checkpoint_uploaded_) return;
+  if (Artifact("checkpoint", path).ok()) checkpoint_uploaded_ = stamp;
 }
 
 void HttpSink::Log(const std::string& line) {

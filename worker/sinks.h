@@ -61,6 +61,9 @@ class DaemonClient {
   httplib::Headers Headers() const;
   std::string url_, token_, lease_;
   double retry_window_s_ = 30;
+  // Set once a call found no daemon for a whole retry window: later calls try once, so that a worker whose
+  // daemon died winds down in seconds instead of retrying every call.
+  std::atomic<bool> unreachable_{false};
 };
 
 // Serve mode: reports to the daemon. Metrics and artifacts return OK only once the daemon stored them. A
@@ -80,6 +83,10 @@ class HttpSink : public JobSink {
 
   void StopHeartbeat();
   void FlushLog();
+  // Uploads WorkDir()/checkpoint when it changed since the last upload, so that a retried attempt (on any
+  // host) resumes from it. The trainer replaces the file atomically (write + rename), so reading it is safe.
+  // Called from the heartbeat thread and once more after the job returned.
+  void SyncCheckpoint();
   bool lost() const { return lost_; }
   bool cancelled() const { return cancel_; }
 
@@ -94,6 +101,8 @@ class HttpSink : public JobSink {
   double fraction_ = 0;
   std::string message_;
   std::vector<std::string> log_lines_;
+  std::mutex checkpoint_mutex_;
+  std::string checkpoint_uploaded_;  // "mtime size" of the last uploaded checkpoint
   std::atomic<bool> cancel_{false}, lost_{false}, stop_heartbeat_{false};
   std::condition_variable cv_;
   std::thread heartbeat_;
