@@ -115,6 +115,24 @@ TEST(NavEnv, CollisionsAreClassified) {
   EXPECT_EQ(env.Metrics().outcome, Outcome::kPedestrianCollision);
 }
 
+TEST(NavEnv, WaypointWindowAdvancesPastADetour) {
+  auto scene = SceneOf("WALLS-A");
+  NavEnv env(scene, EnvConfig());
+  ASSERT_TRUE(env.Reset(4, 0).ok());
+  const auto& path = env.Path();
+  ASSERT_GE(path.size(), 6u);
+  // Put the robot level with waypoint 3 but 0.6 m to its side (outside the 0.5 m reach): the window moves on.
+  const geom::Vec2 along = (path[4] - path[3]).normalized();
+  const geom::Vec2 side(-along.y(), along.x());
+  env.PlaceForTest(path[3] + 0.6 * side + 0.05 * along, std::atan2(along.y(), along.x()), {});
+  ASSERT_EQ(env.Step({0.0, 0.0}).outcome, Outcome::kNone);
+  EXPECT_GE(env.NextWaypoint(), 4);
+  // Within reach of waypoint 5 of the window: the window starts after it.
+  env.PlaceForTest(path[5] + 0.3 * side, std::atan2(along.y(), along.x()), {});
+  env.Step({0.0, 0.0});
+  EXPECT_EQ(env.NextWaypoint(), 6);
+}
+
 TEST(NavEnv, TimeoutIsTruncationNotTermination) {
   EnvConfig config;
   config.max_steps = 5;

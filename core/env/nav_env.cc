@@ -18,6 +18,7 @@ namespace {
 constexpr int kEpisodeAttempts = 50;      // start/goal pairs tried before Reset gives up
 constexpr double kStartMargin = 0.1;      // m of clearance beyond the robot radius at start and goal
 constexpr double kPedRobotSpawnGap = 1.5; // m between a spawned pedestrian and the robot's start
+constexpr double kPassedWaypoint = 1.5;   // m: a waypoint the robot is level with and this near is passed
 
 using Clock = std::chrono::steady_clock;
 double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
@@ -279,11 +280,29 @@ StepResult NavEnv::Impl::Step(const Action& action) {
     const double d_now = (path[next_wp] - robot.position).norm();
     reward += rw.potential * (wp_dist - d_now);
     wp_dist = d_now;
-    while (next_wp < last && (path[next_wp] - robot.position).norm() < config.waypoint_reached) {
-      ++next_wp;
-      reward += rw.waypoint;
-      wp_dist = (path[next_wp] - robot.position).norm();
+    // The window advances past a waypoint of the window reached within waypoint_reached (with the bonus,
+    // skipping any the robot went round, e.g. while giving way), or, without bonus, past a waypoint of the
+    // window the robot is near and level with along the path: a detour never leaves the window behind.
+    int reached = -1;
+    for (int k = std::min(last - 1, next_wp + kNumWaypoints - 1); k >= next_wp; --k) {
+      if ((path[k] - robot.position).norm() < config.waypoint_reached) {
+        reached = k;
+        break;
+      }
     }
+    if (reached >= 0) {
+      next_wp = reached + 1;
+      reward += rw.waypoint;
+    } else {
+      for (int k = std::min(last - 1, next_wp + kNumWaypoints - 1); k >= next_wp; --k) {
+        const Vec2 rel = robot.position - path[k];
+        if (rel.norm() < kPassedWaypoint && rel.dot(path[k + 1] - path[k]) > 0.0) {
+          next_wp = k + 1;
+          break;
+        }
+      }
+    }
+    wp_dist = (path[next_wp] - robot.position).norm();
     if ((goal - robot.position).norm() < config.goal_tolerance) {
       reward += rw.goal;
       result.terminated = true;
