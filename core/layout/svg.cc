@@ -220,7 +220,7 @@ std::string RenderLayoutSvg(const Layout& layout, const SvgOverlay* overlay) {
              std::string("fill=\"") + kTrajectory + "\" stroke=\"#000\" stroke-width=\"1\"");
     }
     if (!o.caption.empty()) {
-      os << "<text x=\"" << Num(c.Width() - kMargin) << "\" y=\"20\" text-anchor=\"end\" font-size=\"13\">"
+      os << "<text x=\"" << Num(c.Width() - kMargin) << "\" y=\"36\" text-anchor=\"end\" font-size=\"11\">"
          << Escape(o.caption) << "</text>\n";
     }
   }
