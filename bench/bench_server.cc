@@ -113,6 +113,7 @@ struct Latency {
 Latency Measure(const std::string& url, const std::string& path, int n, const httplib::Headers& h = {}) {
   httplib::Client c(url);
   c.set_keep_alive(true);
+  c.set_tcp_nodelay(true);
   c.set_read_timeout(60);
   std::vector<double> ms;
   size_t bytes = 0;
@@ -178,6 +179,7 @@ int main(int argc, char** argv) {
   const pid_t pid = fork();
   if (pid == 0) {
     const std::string listen = "127.0.0.1:" + std::to_string(port), data = dir + "/data";
+    dup2(2, 1);  // the daemon's banner must not mix with the JSON on stdout
     execl(SOCNAVD_PATH, SOCNAVD_PATH, "--listen", listen.c_str(), "--data", data.c_str(), "--quiet", "--http-threads",
           "16", static_cast<char*>(nullptr));
     _exit(127);

@@ -71,6 +71,7 @@ int main(int argc, char** argv) {
     httplib::Server http;
     http.new_task_queue = [n = options.http_threads] { return new httplib::ThreadPool(static_cast<size_t>(n)); };
     http.set_keep_alive_max_count(1000);
+    http.set_tcp_nodelay(true);  // small JSON answers on keep-alive connections: no 40 ms delayed-ACK stalls
     http.set_read_timeout(30);
     int port = options.port;
     if (port == 0) {
