@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The main job: start socnavd on ./data (unless one already answers), submit the demo experiment, and print
-# where to follow it. Usage: scripts/demo.sh [SPEC.json]   (env: SOCNAV_PORT, SOCNAV_TOKEN, BUILD_DIR)
+# The main job: set up (Debian packages; skipped with SOCNAV_SKIP_SETUP=1), build, start socnavd on ./data
+# (unless one already answers), submit the demo experiment, and print where to follow it.
+# Usage: scripts/demo.sh [SPEC.json]   (env: SOCNAV_PORT, SOCNAV_TOKEN, BUILD_DIR, SOCNAV_SKIP_SETUP)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -8,6 +9,7 @@ port=${SOCNAV_PORT:-8080}
 url="http://127.0.0.1:$port"
 build=${BUILD_DIR:-build}
 spec=${1:-configs/demo.json}
+[[ ${SOCNAV_SKIP_SETUP:-0} == 1 ]] || bash scripts/setup.sh
 auth=()
 [[ -n ${SOCNAV_TOKEN:-} ]] && auth=(-H "Authorization: Bearer $SOCNAV_TOKEN")
 
@@ -16,6 +18,10 @@ if ! curl -fsS "$url/healthz" >/dev/null 2>&1; then
     echo "demo: building socnavd and socnav-worker in $build (first time: several minutes)"
     cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
     cmake --build "$build" --target socnavd socnav-worker -j2
+  fi
+  if [[ ! -f web/dist/index.html ]]; then
+    echo "demo: building the dashboard (web/dist)"
+    (cd web && npm ci --no-audit --no-fund --loglevel=error && npm run build) >/dev/null
   fi
   mkdir -p data
   nohup "$build/server/socnavd" --listen "127.0.0.1:$port" --data data --quiet >>data/socnavd.log 2>&1 &
