@@ -11,6 +11,7 @@
 
 #include "core/base/json_util.h"
 #include "core/layout/layout_internal.h"
+#include "core/layout/map_server.h"
 
 namespace socnav::layout {
 
@@ -23,6 +24,7 @@ constexpr double kGridResolution = 0.05;  // m
 constexpr double kMaxWorld = 200.0;       // m
 constexpr double kMinAreaClearance = 0.2; // m: an area's centre must be at least this far from walls
 constexpr int kMaxPedestrians = 64;
+constexpr double kMapTolerance = 0.05;  // m: how far simplified map walls may depart from the traced pixels
 
 Status ReadPoint(const Json& j, const std::string& path, Vec2* out) {
   if (!j.is_array() || j.size() != 2 || !j[0].is_number() || !j[1].is_number()) {
@@ -256,7 +258,7 @@ void RasteriseObstacles(Layout& layout, double resolution) {
 Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::string& source,
                                                   const std::string& base_dir) {
   auto fail = [&](const Status& s) -> Result<std::shared_ptr<const Layout>> { return s.Context(source); };
-  if (Status s = ju::CheckKeys(doc, "", {"name", "description", "test", "world", "walls", "robot", "pedestrians", "comment"});
+  if (Status s = ju::CheckKeys(doc, "", {"name", "description", "test", "world", "walls", "map", "robot", "pedestrians", "comment"});
       !s.ok()) return fail(s);
   auto layout = std::make_shared<Layout>();
   layout->source = source;
@@ -265,25 +267,46 @@ Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::st
   if (Status s = ju::ReadString(doc, "description", "", &layout->description, false); !s.ok()) return fail(s);
   if (Status s = ju::ReadBool(doc, "test", "", &layout->test, false); !s.ok()) return fail(s);
 
-  // world: [width, height], the world spans [0, width] x [0, height].
-  auto world = doc.find("world");
-  if (world == doc.end()) return fail(Status::Error("world: required ([width, height] in metres)"));
-  Vec2 size;
-  if (Status s = ReadPoint(*world, "world", &size); !s.ok()) return fail(s);
-  if (size.x() < 1.0 || size.y() < 1.0 || size.x() > kMaxWorld || size.y() > kMaxWorld) {
-    return fail(Status::Error("world: each side must be in [1, 200] m"));
-  }
-  layout->world_max = size;
-
   std::vector<geom::Polygon> boxes, polygons;
-  if (Status s = ReadWalls(doc, *layout, &boxes, &polygons); !s.ok()) return fail(s);
-  // The world's border: four boxes 1 m thick just outside it.
-  const double w = size.x(), h = size.y();
-  layout->obstacles.push_back(Box(-1, -1, w + 1, 0));
-  layout->obstacles.push_back(Box(-1, h, w + 1, h + 1));
-  layout->obstacles.push_back(Box(-1, 0, 0, h));
-  layout->obstacles.push_back(Box(w, 0, w + 1, h));
-  for (size_t k = layout->obstacles.size() - 4; k < layout->obstacles.size(); ++k) boxes.push_back(layout->obstacles[k]);
+  const bool from_map = doc.contains("map");
+  if (from_map) {
+    // "map": a ROS map_server YAML file (relative to the layout file's folder) instead of world and walls.
+    if (doc.contains("world") || doc.contains("walls")) {
+      return fail(Status::Error("map: give either map or world and walls, not both"));
+    }
+    if (!doc["map"].is_string() || doc["map"].get<std::string>().empty()) {
+      return fail(Status::Error("map: expected the path of a map_server YAML file"));
+    }
+    const std::filesystem::path map_path = std::filesystem::path(base_dir) / doc["map"].get<std::string>();
+    auto map = LoadMapServerMap(map_path.string());
+    if (!map.ok()) return fail(map.status().Context("map"));
+    const Vec2 extent = map->resolution * Vec2(map->width, map->height);
+    if (extent.x() < 1.0 || extent.y() < 1.0 || extent.x() > kMaxWorld || extent.y() > kMaxWorld) {
+      return fail(Status::Error("map: each side must be in [1, 200] m"));
+    }
+    BuildLayoutFromMap(*map, kMapTolerance, *layout);
+  } else {
+    // world: [width, height], the world spans [0, width] x [0, height].
+    auto world = doc.find("world");
+    if (world == doc.end()) return fail(Status::Error("world: required ([width, height] in metres)"));
+    Vec2 size;
+    if (Status s = ReadPoint(*world, "world", &size); !s.ok()) return fail(s);
+    if (size.x() < 1.0 || size.y() < 1.0 || size.x() > kMaxWorld || size.y() > kMaxWorld) {
+      return fail(Status::Error("world: each side must be in [1, 200] m"));
+    }
+    layout->world_max = size;
+
+    if (Status s = ReadWalls(doc, *layout, &boxes, &polygons); !s.ok()) return fail(s);
+    // The world's border: four boxes 1 m thick just outside it.
+    const double w = size.x(), h = size.y();
+    layout->obstacles.push_back(Box(-1, -1, w + 1, 0));
+    layout->obstacles.push_back(Box(-1, h, w + 1, h + 1));
+    layout->obstacles.push_back(Box(-1, 0, 0, h));
+    layout->obstacles.push_back(Box(w, 0, w + 1, h));
+    for (size_t k = layout->obstacles.size() - 4; k < layout->obstacles.size(); ++k) {
+      boxes.push_back(layout->obstacles[k]);
+    }
+  }
 
   // robot: {"routes": [{"start": area, "goal": area}], "reversible": true}
   auto robot = doc.find("robot");
@@ -310,7 +333,7 @@ Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::st
   // pedestrians: {"count": n, "max": m, "starts": [areas], "ends": [areas]}
   auto peds = doc.find("pedestrians");
   if (peds != doc.end()) {
-    if (Status s = ju::CheckKeys(*peds, "pedestrians", {"count", "max", "starts", "ends"}); !s.ok()) return fail(s);
+    if (Status s = ju::CheckKeys(*peds, "pedestrians", {"count", "max", "starts", "ends", "paired"}); !s.ok()) return fail(s);
     long count = 0, max = -1;
     if (Status s = ju::ReadInt(*peds, "count", "pedestrians", 0, kMaxPedestrians, &count, true); !s.ok()) return fail(s);
     if (Status s = ju::ReadInt(*peds, "max", "pedestrians", 0, kMaxPedestrians, &max, false); !s.ok()) return fail(s);
@@ -320,9 +343,13 @@ Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::st
     layout->max_pedestrians = static_cast<int>(max);
     if (Status s = ReadAreas(*peds, "starts", "pedestrians", &layout->pedestrian_starts); !s.ok()) return fail(s);
     if (Status s = ReadAreas(*peds, "ends", "pedestrians", &layout->pedestrian_ends); !s.ok()) return fail(s);
+    if (Status s = ju::ReadBool(*peds, "paired", "pedestrians", &layout->pedestrians_paired, false); !s.ok()) return fail(s);
+    if (layout->pedestrians_paired && layout->pedestrian_starts.size() != layout->pedestrian_ends.size()) {
+      return fail(Status::Error("pedestrians.paired: needs as many ends as starts (ends[i] belongs to starts[i])"));
+    }
   }
 
-  BuildOutlines(*layout, boxes, polygons);
+  if (!from_map) BuildOutlines(*layout, boxes, polygons);
   RasteriseObstacles(*layout, kGridResolution);
   if (Status s = Validate(*layout); !s.ok()) return fail(s);
   return std::shared_ptr<const Layout>(std::move(layout));

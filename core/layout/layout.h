@@ -63,6 +63,9 @@ struct Layout {
   std::vector<Route> robot_routes;
   bool routes_reversible = true;         // a route may be driven goal -> start too
   std::vector<Area> pedestrian_starts, pedestrian_ends;
+  // "pedestrians": {"paired": true}: a pedestrian spawned in starts[i] walks to ends[i] and back, for good
+  // (CrowdNav's circle crossing); otherwise each goal is a random end area.
+  bool pedestrians_paired = false;
   int default_pedestrians = 0;
   int max_pedestrians = 0;
   Grid grid;

@@ -5,3 +5,4 @@ socnav_test(orca_test SOURCES orca_test.cc LIBS socnav_ped_orca)
 # Pedestrian routing (geodesic fields to the layout's end areas) and the crowd that walks them.
 add_library(socnav_ped_router router.cc crowd.cc)
 target_link_libraries(socnav_ped_router PUBLIC socnav_layout socnav_ped_orca PRIVATE socnav_plan)
+socnav_test(crowd_test SOURCES crowd_test.cc LIBS socnav_ped_router)

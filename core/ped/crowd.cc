@@ -15,15 +15,33 @@ constexpr double kProgress = 0.3;     // m towards the goal that counts as progr
 
 Crowd::Crowd(const layout::Layout& layout, const PedestrianRouter& router, const OrcaObstacles& obstacles,
              const CrowdParams& params)
-    : layout_(layout), router_(router), obstacles_(obstacles), params_(params) {}
+    : layout_(layout), router_(router), obstacles_(obstacles), params_(params) {
+  if (layout.pedestrians_paired) {
+    for (const layout::Area& s : layout.pedestrian_starts) {
+      int best = 0;
+      for (int k = 1; k < static_cast<int>(layout.pedestrian_ends.size()); ++k) {
+        if ((layout.pedestrian_ends[k].centre - s.centre).norm() < (layout.pedestrian_ends[best].centre - s.centre).norm()) {
+          best = k;
+        }
+      }
+      back_end_.push_back(best);
+    }
+  }
+}
 
 void Crowd::NewGoal(int i, Rng& rng) {
   const auto& ends = layout_.pedestrian_ends;
-  std::vector<int> choices;
-  for (int k = 0; k < static_cast<int>(ends.size()); ++k) {
-    if ((pos_[i] - ends[k].centre).norm() > ends[k].radius + 0.5) choices.push_back(k);
+  int end = 0;
+  if (layout_.pedestrians_paired) {
+    end = leg_[i] == 0 ? home_[i] : back_end_[home_[i]];
+    leg_[i] ^= 1;
+  } else {
+    std::vector<int> choices;
+    for (int k = 0; k < static_cast<int>(ends.size()); ++k) {
+      if ((pos_[i] - ends[k].centre).norm() > ends[k].radius + 0.5) choices.push_back(k);
+    }
+    end = choices.empty() ? static_cast<int>(rng.Index(ends.size())) : choices[rng.Index(choices.size())];
   }
-  const int end = choices.empty() ? static_cast<int>(rng.Index(ends.size())) : choices[rng.Index(choices.size())];
   Vec2 g;
   if (!layout::SampleInArea(layout_, ends[end], params_.radius + 0.05, rng, &g)) g = ends[end].centre;
   end_[i] = end;
@@ -44,6 +62,8 @@ Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng) {
   stalled_.assign(m, 0);
   best_.assign(m, 0.0);
   arrivals_.assign(m, 0);
+  home_.assign(m, 0);
+  leg_.assign(m, 0);
   if (n > 0 && (layout_.pedestrian_starts.empty() || layout_.pedestrian_ends.empty())) {
     return Status::Error(layout_.name + ": has no pedestrian start or end areas");
   }
@@ -51,7 +71,8 @@ Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng) {
   for (int i = 0; i < n; ++i) {
     bool placed = false;
     for (int k = 0; k < kSpawnAttempts && !placed; ++k) {
-      const layout::Area& area = layout_.pedestrian_starts[rng.Index(layout_.pedestrian_starts.size())];
+      const int start = static_cast<int>(rng.Index(layout_.pedestrian_starts.size()));
+      const layout::Area& area = layout_.pedestrian_starts[start];
       Vec2 p;
       if (!layout::SampleInArea(layout_, area, r + 0.05, rng, &p)) continue;
       if ((p - keep_clear).norm() < gap) continue;
@@ -59,6 +80,7 @@ Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng) {
       for (const Vec2& q : pos_) free = free && (p - q).norm() >= 2 * r + 0.1;
       if (!free) continue;
       pos_.push_back(p);
+      home_[i] = start;
       placed = true;
     }
     if (!placed) {
@@ -81,7 +103,16 @@ void Crowd::Place(const std::vector<Vec2>& positions, Rng& rng) {
   stalled_.assign(m, 0);
   best_.assign(m, 0.0);
   arrivals_.assign(m, 0);
-  for (size_t i = 0; i < m; ++i) NewGoal(static_cast<int>(i), rng);
+  home_.assign(m, 0);
+  leg_.assign(m, 0);
+  for (size_t i = 0; i < m; ++i) {
+    // Paired layouts: the start area nearest the given position is the pedestrian's own.
+    const auto& starts = layout_.pedestrian_starts;
+    for (int k = 1; k < static_cast<int>(starts.size()); ++k) {
+      if ((starts[k].centre - pos_[i]).norm() < (starts[home_[i]].centre - pos_[i]).norm()) home_[i] = k;
+    }
+    NewGoal(static_cast<int>(i), rng);
+  }
 }
 
 void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng) {

@@ -2,6 +2,8 @@
 // area, ORCA doing the local avoidance among pedestrians, walls and (optionally) the robot; on arrival it takes
 // a new goal from the end areas, so traffic never dies out. A pedestrian that makes no progress for
 // `patience` seconds (a jam it cannot clear) also takes a new goal, as people turn back.
+// With layout.pedestrians_paired (CrowdNav's circle crossing), a pedestrian spawned in starts[k] walks to
+// ends[k], then back to the end area nearest starts[k], and so on, instead of drawing random end areas.
 #pragma once
 
 #include <vector>
@@ -60,6 +62,8 @@ class Crowd {
   CrowdParams params_;
   std::vector<geom::Vec2> pos_, vel_, goal_, carrot_;
   std::vector<int> end_, carrot_age_, stalled_, arrivals_;
+  std::vector<int> home_, leg_;  // paired layouts: start area of each pedestrian; 0 outbound, 1 on the way back
+  std::vector<int> back_end_;    // paired layouts: per start area, the end area nearest its centre
   std::vector<double> best_;  // closest distance to the current goal so far
   std::vector<OrcaAgent> agents_;
   std::vector<geom::Vec2> new_vel_;

@@ -1,0 +1,181 @@
+#include "core/baselines/costmap.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace socnav::baselines {
+
+namespace {
+constexpr double kLutStep = 0.005;  // m: distance quantum of the cost table
+constexpr float kInf = 1e20f;
+
+// Felzenszwalb-Huttenlocher: squared distance transform of f (n samples, unit spacing) into d.
+void Edt1d(const float* f, int n, float* d, int* v, float* z) {
+  int k = 0;
+  v[0] = 0;
+  z[0] = -kInf;
+  z[1] = kInf;
+  for (int q = 1; q < n; ++q) {
+    if (f[q] >= kInf) continue;
+    if (f[v[k]] >= kInf) {  // nothing finite yet
+      v[k] = q;
+      continue;
+    }
+    float s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0f * q - 2.0f * v[k]);
+    while (k > 0 && s <= z[k]) {
+      --k;
+      s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0f * q - 2.0f * v[k]);
+    }
+    ++k;
+    v[k] = q;
+    z[k] = s;
+    z[k + 1] = kInf;
+  }
+  if (f[v[0]] >= kInf) {
+    for (int q = 0; q < n; ++q) d[q] = kInf;
+    return;
+  }
+  k = 0;
+  for (int q = 0; q < n; ++q) {
+    while (z[k + 1] < q) ++k;
+    const float dq = static_cast<float>(q - v[k]);
+    d[q] = dq * dq + f[v[k]];
+  }
+}
+}  // namespace
+
+uint8_t InflationCost(double d, const CostmapParams& p) {
+  if (d <= 1e-9) return kLethalCost;
+  if (d <= p.inscribed_radius() + 1e-9) return kInscribedCost;
+  if (d > p.inflation_radius) return kFreeCost;
+  const double factor = std::exp(-p.cost_scaling_factor * (d - p.inscribed_radius()));
+  return static_cast<uint8_t>((kInscribedCost - 1) * factor);
+}
+
+Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : grid_(layout.grid), params_(params) {
+  const size_t n = grid_.occupied.size();
+  lut_.resize(static_cast<size_t>(params_.inflation_radius / kLutStep) + 2);
+  for (size_t i = 0; i < lut_.size(); ++i) lut_[i] = InflationCost(i * kLutStep, params_);
+  lut_[0] = kLethalCost;
+  static_cost_.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    static_cost_[i] = grid_.occupied[i] ? kLethalCost : InflationCost(grid_.clearance[i], params_);
+  }
+  marks_.assign(n, 0);
+  wn_ = static_cast<int>(std::ceil(params_.local_size / grid_.resolution));
+  window_cost_.assign(static_cast<size_t>(wn_) * wn_, kLethalCost);
+  edt_.resize(static_cast<size_t>(wn_) * wn_);
+  tmp_.resize(wn_);
+  v_.resize(wn_ + 1);
+  z_.resize(wn_ + 2);
+  wx0_ = wy0_ = -10 * wn_;  // no window until the first update
+}
+
+void Costmap::ClearObstacles() {
+  for (int i : mark_list_) marks_[i] = 0;
+  mark_list_.clear();
+  wx0_ = wy0_ = -10 * wn_;
+}
+
+uint8_t Costmap::StaticCost(int ix, int iy) const {
+  return grid_.InBounds(ix, iy) ? static_cost_[grid_.Index(ix, iy)] : kLethalCost;
+}
+
+bool Costmap::Marked(int ix, int iy) const { return grid_.InBounds(ix, iy) && marks_[grid_.Index(ix, iy)]; }
+
+uint8_t Costmap::Cost(int ix, int iy) const {
+  if (!grid_.InBounds(ix, iy)) return kLethalCost;
+  if (InWindow(ix, iy)) return window_cost_[static_cast<size_t>(iy - wy0_) * wn_ + (ix - wx0_)];
+  return static_cost_[grid_.Index(ix, iy)];
+}
+
+void Costmap::UpdateFromScan(const geom::Vec2& position, double heading, const std::vector<float>& ranges,
+                             double fov, double range_max) {
+  const int n = static_cast<int>(ranges.size());
+  if (n < 2) return;
+  const double step = grid_.resolution * 0.5;
+  // Clearing first, then marking, as costmap_2d's ObstacleLayer does.
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int i = 0; i < n; ++i) {
+      const double a = heading - fov / 2 + i * fov / (n - 1);
+      const geom::Vec2 dir(std::cos(a), std::sin(a));
+      const double r = ranges[i];
+      if (pass == 0) {
+        if (mark_list_.empty()) break;
+        const double reach = std::min<double>(r - grid_.resolution, params_.raytrace_range);
+        for (double t = 0; t < reach; t += step) {
+          const geom::Vec2 p = position + t * dir;
+          const int ix = grid_.CellX(p.x()), iy = grid_.CellY(p.y());
+          if (grid_.InBounds(ix, iy)) marks_[grid_.Index(ix, iy)] = 0;
+        }
+      } else if (r < range_max - 1e-6 && r < params_.obstacle_range) {
+        const geom::Vec2 p = position + static_cast<double>(r) * dir;
+        const int ix = grid_.CellX(p.x()), iy = grid_.CellY(p.y());
+        if (!grid_.InBounds(ix, iy)) continue;
+        const int idx = grid_.Index(ix, iy);
+        if (!marks_[idx]) {
+          marks_[idx] = 1;
+          mark_list_.push_back(idx);
+        }
+      }
+    }
+    if (pass == 0) {
+      mark_list_.erase(std::remove_if(mark_list_.begin(), mark_list_.end(), [&](int i) { return !marks_[i]; }),
+                       mark_list_.end());
+    }
+  }
+}
+
+void Costmap::UpdateWindow(const geom::Vec2& centre) {
+  wx0_ = grid_.CellX(centre.x()) - wn_ / 2;
+  wy0_ = grid_.CellY(centre.y()) - wn_ / 2;
+  // Squared distance (cells) to the nearest mark inside the window.
+  std::fill(edt_.begin(), edt_.end(), kInf);
+  bool any = false;
+  for (int idx : mark_list_) {
+    const int ix = idx % grid_.width - wx0_, iy = idx / grid_.width - wy0_;
+    if (ix < 0 || iy < 0 || ix >= wn_ || iy >= wn_) continue;
+    edt_[static_cast<size_t>(iy) * wn_ + ix] = 0;
+    any = true;
+  }
+  if (any) {
+    std::vector<float> col(wn_), out(wn_);
+    for (int x = 0; x < wn_; ++x) {
+      for (int y = 0; y < wn_; ++y) col[y] = edt_[static_cast<size_t>(y) * wn_ + x];
+      Edt1d(col.data(), wn_, out.data(), v_.data(), z_.data());
+      for (int y = 0; y < wn_; ++y) edt_[static_cast<size_t>(y) * wn_ + x] = out[y];
+    }
+    for (int y = 0; y < wn_; ++y) {
+      float* row = &edt_[static_cast<size_t>(y) * wn_];
+      std::copy(row, row + wn_, tmp_.begin());
+      Edt1d(tmp_.data(), wn_, row, v_.data(), z_.data());
+    }
+  }
+  const double res = grid_.resolution;
+  for (int y = 0; y < wn_; ++y) {
+    for (int x = 0; x < wn_; ++x) {
+      const int ix = wx0_ + x, iy = wy0_ + y;
+      uint8_t& c = window_cost_[static_cast<size_t>(y) * wn_ + x];
+      if (!grid_.InBounds(ix, iy)) {
+        c = kLethalCost;
+        continue;
+      }
+      const int idx = grid_.Index(ix, iy);
+      if (!any || static_cost_[idx] == kLethalCost) {
+        c = static_cost_[idx];
+        continue;
+      }
+      const float e = edt_[static_cast<size_t>(y) * wn_ + x];
+      if (e == 0) {
+        c = kLethalCost;
+        continue;
+      }
+      const double d = std::min<double>(grid_.clearance[idx], std::sqrt(static_cast<double>(e)) * res);
+      const size_t k = static_cast<size_t>(d / kLutStep + 0.5);
+      c = d <= params_.inscribed_radius() ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
+    }
+  }
+}
+
+}  // namespace socnav::baselines

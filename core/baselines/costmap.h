@@ -1,0 +1,82 @@
+// Layered costmap in the manner of ROS costmap_2d: a static layer from the layout's occupancy grid, an
+// obstacle layer marked (and ray-trace cleared) from the lidar, and an inflation layer over both.
+//
+// Costs are costmap_2d's: 254 lethal (an occupied cell), 253 inscribed (a robot centre there touches an
+// obstacle), 252 * exp(-cost_scaling_factor * (d - inscribed_radius)) from the inscribed radius to the
+// inflation radius, 0 beyond; d is the distance (m) between cell centres.
+//
+// Cost: the static layer is inflated once per layout (from Grid::clearance). Obstacle marks are inflated
+// only inside the rolling local window (local_size x local_size m round the robot, like a rolling local
+// costmap); outside it a cell has its static cost. A Costmap is one robot's: not thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/geom/geom.h"
+#include "core/layout/layout.h"
+
+namespace socnav::baselines {
+
+inline constexpr uint8_t kLethalCost = 254;
+inline constexpr uint8_t kInscribedCost = 253;
+inline constexpr uint8_t kFreeCost = 0;
+
+struct CostmapParams {
+  double robot_radius = 0.18;         // m, > 0 (the env's robot)
+  double footprint_padding = 0.05;    // m, >= 0: the inscribed radius is robot_radius + padding
+  double inflation_radius = 2.50;     // m, > inscribed radius
+  double cost_scaling_factor = 2.58;  // 1/m, > 0
+  double obstacle_range = 2.5;        // m: lidar hits nearer than this are marked (costmap_2d default)
+  double raytrace_range = 3.0;        // m: cells along a beam up to this range are cleared
+  double local_size = 6.0;            // m: side of the rolling window with the obstacle layer inflated
+
+  double inscribed_radius() const { return robot_radius + footprint_padding; }
+};
+
+// costmap_2d's InflationLayer::computeCost for a cell `d` m from the nearest lethal cell.
+uint8_t InflationCost(double d, const CostmapParams& p);
+
+class Costmap {
+ public:
+  // `layout` must outlive the costmap. Builds the inflated static layer (O(cells)).
+  Costmap(const layout::Layout& layout, const CostmapParams& params);
+
+  // Forgets every obstacle mark (a new episode).
+  void ClearObstacles();
+  // Ray-traces each beam from `pose`: cells it passes are cleared, its end cell is marked when the range is
+  // below both range_max and obstacle_range. Beam i points at heading - fov/2 + i * fov / (n - 1).
+  void UpdateFromScan(const geom::Vec2& position, double heading, const std::vector<float>& ranges, double fov,
+                      double range_max);
+  // Re-centres the local window on `centre` and inflates the obstacle marks inside it.
+  void UpdateWindow(const geom::Vec2& centre);
+
+  // Cost of cell (ix, iy): window costs inside the window, static costs elsewhere; lethal off the map.
+  uint8_t Cost(int ix, int iy) const;
+  uint8_t CostAt(const geom::Vec2& p) const { return Cost(grid_.CellX(p.x()), grid_.CellY(p.y())); }
+  uint8_t StaticCost(int ix, int iy) const;
+  bool Marked(int ix, int iy) const;
+
+  const layout::Grid& grid() const { return grid_; }
+  const CostmapParams& params() const { return params_; }
+  // The window: cells [x0, x0 + size) x [y0, y0 + size).
+  int window_x0() const { return wx0_; }
+  int window_y0() const { return wy0_; }
+  int window_size() const { return wn_; }
+  bool InWindow(int ix, int iy) const { return ix >= wx0_ && iy >= wy0_ && ix < wx0_ + wn_ && iy < wy0_ + wn_; }
+
+ private:
+  const layout::Grid& grid_;
+  CostmapParams params_;
+  std::vector<uint8_t> static_cost_;
+  std::vector<uint8_t> marks_;       // per map cell
+  std::vector<int> mark_list_;       // indices with marks_ set (may hold stale entries; compacted lazily)
+  std::vector<uint8_t> lut_;         // cost by squared distance in cells, up to the inflation radius
+  int wx0_ = 0, wy0_ = 0, wn_ = 0;
+  std::vector<uint8_t> window_cost_;
+  std::vector<float> edt_, tmp_;     // scratch for the distance transform
+  std::vector<int> v_;
+  std::vector<float> z_;
+};
+
+}  // namespace socnav::baselines

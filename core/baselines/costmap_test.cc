@@ -1,0 +1,86 @@
+#include "core/baselines/costmap.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace socnav::baselines {
+namespace {
+
+// costmap_2d's formula, written out.
+double Formula(double d, const CostmapParams& p) {
+  if (d == 0) return 254;
+  if (d <= p.inscribed_radius()) return 253;
+  if (d > p.inflation_radius) return 0;
+  return std::floor(252 * std::exp(-p.cost_scaling_factor * (d - p.inscribed_radius())));
+}
+
+TEST(Costmap, InflationCostFollowsCostmap2d) {
+  CostmapParams p;  // the paper's: inflation 2.5 m, scaling 2.58, padding 0.05, robot 0.18
+  EXPECT_DOUBLE_EQ(p.inscribed_radius(), 0.23);
+  EXPECT_EQ(InflationCost(0.0, p), kLethalCost);
+  EXPECT_EQ(InflationCost(0.05, p), kInscribedCost);
+  EXPECT_EQ(InflationCost(0.23, p), kInscribedCost);
+  for (double d : {0.25, 0.4, 0.7, 1.0, 1.5, 2.0, 2.49}) EXPECT_EQ(InflationCost(d, p), Formula(d, p)) << d;
+  EXPECT_EQ(InflationCost(1.0, p), static_cast<int>(252 * std::exp(-2.58 * 0.77)));  // 34
+  EXPECT_EQ(InflationCost(2.6, p), kFreeCost);
+}
+
+Result<std::shared_ptr<const layout::Layout>> Room() {
+  return layout::ParseLayout(nlohmann::json::parse(R"({
+    "name": "ROOM", "world": [10, 10], "walls": [{"box": [4, 4, 5, 5]}],
+    "robot": {"routes": [{"start": {"centre": [1, 1], "radius": 0.1}, "goal": {"centre": [9, 9], "radius": 0.1}}]}
+  })"), "room.json");
+}
+
+TEST(Costmap, StaticLayerIsTheInflatedGrid) {
+  auto l = Room();
+  ASSERT_TRUE(l.ok()) << l.status().message();
+  CostmapParams p;
+  Costmap cm(**l, p);
+  const auto& g = (*l)->grid;
+  int checked = 0;
+  for (int iy = 0; iy < g.height; iy += 3) {
+    for (int ix = 0; ix < g.width; ix += 3) {
+      const double d = g.occupied[g.Index(ix, iy)] ? 0.0 : g.clearance[g.Index(ix, iy)];
+      EXPECT_EQ(cm.StaticCost(ix, iy), Formula(d, p)) << ix << "," << iy;
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 1000);
+}
+
+TEST(Costmap, LidarMarksInflateAndRaytracingClears) {
+  auto l = Room();
+  ASSERT_TRUE(l.ok());
+  CostmapParams p;
+  Costmap cm(**l, p);
+  const auto& g = (*l)->grid;
+  // Robot at (2, 8) facing +x; one beam straight ahead (a 2-beam scan of fov 0 would be degenerate, so use 3
+  // beams over a tiny fov) hits at 1.5 m: a mark at (3.5, 8).
+  const geom::Vec2 robot(2.0, 8.0);
+  cm.UpdateFromScan(robot, 0.0, {10.0f, 1.5f, 10.0f}, 0.02, 10.0);
+  cm.UpdateWindow(robot);
+  const int mx = g.CellX(3.5), my = g.CellY(8.0);
+  ASSERT_TRUE(cm.Marked(mx, my));
+  EXPECT_EQ(cm.Cost(mx, my), kLethalCost);
+  // Around the mark the cost follows the formula with the distance between cell centres (within the
+  // cost table's quantum), while far from it only the static layer counts.
+  for (int k : {3, 5, 8, 12, 20, 30}) {
+    const double d = std::min<double>(k * g.resolution, g.clearance[g.Index(mx, my + k)]);
+    EXPECT_NEAR(cm.Cost(mx, my + k), Formula(d, p), 1.5) << k;
+  }
+  EXPECT_EQ(cm.Cost(g.CellX(9.0), g.CellY(1.0)), cm.StaticCost(g.CellX(9.0), g.CellY(1.0)));
+  // The mark moved away: the next scan sees past it, clearing the old cell and marking the new one.
+  cm.UpdateFromScan(robot, 0.0, {10.0f, 2.2f, 10.0f}, 0.02, 10.0);
+  cm.UpdateWindow(robot);
+  EXPECT_FALSE(cm.Marked(mx, my));
+  EXPECT_TRUE(cm.Marked(g.CellX(4.2), my));
+  // Hits beyond obstacle_range (2.5 m) are not marked.
+  cm.UpdateFromScan(robot, 0.0, {10.0f, 2.8f, 10.0f}, 0.02, 10.0);
+  EXPECT_FALSE(cm.Marked(g.CellX(4.8), my));
+  EXPECT_FALSE(cm.Marked(g.CellX(4.2), my));
+}
+
+}  // namespace
+}  // namespace socnav::baselines

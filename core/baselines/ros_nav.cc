@@ -1,0 +1,313 @@
+#include "core/baselines/ros_nav.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <queue>
+
+#include "core/base/json_util.h"
+#include "core/env/nav_env.h"
+
+namespace socnav::baselines {
+
+using geom::Vec2;
+
+Status RosNavParams::Validate() const {
+  const CostmapParams& c = costmap;
+  if (!(c.robot_radius > 0)) return Status::Error("robot_radius: must be positive");
+  if (!(c.footprint_padding >= 0)) return Status::Error("footprint_padding: must be >= 0");
+  if (!(c.inflation_radius > c.inscribed_radius())) return Status::Error("inflation_radius: must exceed the inscribed radius");
+  if (!(c.cost_scaling_factor > 0)) return Status::Error("cost_scaling_factor: must be positive");
+  if (!(c.local_size >= 2.0 && c.local_size <= 20.0)) return Status::Error("local_size: must be in [2, 20] m");
+  if (!(planner_frequency > 0)) return Status::Error("planner_frequency: must be positive");
+  if (!(controller_patience > 0) || !(planner_patience > 0)) return Status::Error("patience: must be positive");
+  if (!(sim_time > 0 && sim_time <= 10)) return Status::Error("sim_time: must be in (0, 10] s");
+  if (!(sim_granularity > 0) || !(angular_sim_granularity > 0)) return Status::Error("sim_granularity: must be positive");
+  if (vx_samples < 1 || vth_samples < 1 || vx_samples > 100 || vth_samples > 100) {
+    return Status::Error("vx_samples, vth_samples: must be in [1, 100]");
+  }
+  if (path_distance_bias < 0 || goal_distance_bias < 0 || occdist_scale < 0) return Status::Error("biases: must be >= 0");
+  return Status::Ok();
+}
+
+Result<RosNavParams> RosNavParams::FromJson(const nlohmann::json& j) {
+  namespace ju = json_util;
+  RosNavParams p;
+  if (j.is_null()) return p;
+  if (!j.is_object()) return Status::Error("params: expected an object");
+  if (Status s = ju::CheckKeys(j, "params",
+                               {"footprint_padding", "inflation_radius", "cost_scaling_factor", "obstacle_range",
+                                "raytrace_range", "local_size", "planner_frequency", "planner_patience",
+                                "controller_patience", "sim_time", "vx_samples", "vth_samples", "min_vel_x",
+                                "path_distance_bias", "goal_distance_bias", "occdist_scale",
+                                "forward_point_distance"});
+      !s.ok()) return s;
+  struct D { const char* key; double* out; };
+  for (const D& d : {D{"footprint_padding", &p.costmap.footprint_padding}, D{"inflation_radius", &p.costmap.inflation_radius},
+                     D{"cost_scaling_factor", &p.costmap.cost_scaling_factor}, D{"obstacle_range", &p.costmap.obstacle_range},
+                     D{"raytrace_range", &p.costmap.raytrace_range}, D{"local_size", &p.costmap.local_size},
+                     D{"planner_frequency", &p.planner_frequency}, D{"planner_patience", &p.planner_patience},
+                     D{"controller_patience", &p.controller_patience}, D{"sim_time", &p.sim_time},
+                     D{"min_vel_x", &p.min_vel_x}, D{"path_distance_bias", &p.path_distance_bias},
+                     D{"goal_distance_bias", &p.goal_distance_bias}, D{"occdist_scale", &p.occdist_scale},
+                     D{"forward_point_distance", &p.forward_point_distance}}) {
+    if (Status s = ju::ReadNumber(j, d.key, "params", -1e6, 1e6, d.out, false); !s.ok()) return s;
+  }
+  long vx = p.vx_samples, vth = p.vth_samples;
+  if (Status s = ju::ReadInt(j, "vx_samples", "params", 1, 100, &vx, false); !s.ok()) return s;
+  if (Status s = ju::ReadInt(j, "vth_samples", "params", 1, 100, &vth, false); !s.ok()) return s;
+  p.vx_samples = static_cast<int>(vx);
+  p.vth_samples = static_cast<int>(vth);
+  if (Status s = p.Validate(); !s.ok()) return s.Context("params");
+  return p;
+}
+
+RosNavPolicy::RosNavPolicy(const RosNavParams& params) : params_(params) {}
+
+void RosNavPolicy::BeginEpisode(const env::NavEnv& env) {
+  const env::EnvConfig& config = env.Config();
+  if (layout_ != &env.Layout() || !costmap_ || costmap_->params().robot_radius != config.robot.radius) {
+    layout_ = &env.Layout();
+    CostmapParams cp = params_.costmap;
+    cp.robot_radius = config.robot.radius;
+    costmap_ = std::make_unique<Costmap>(*layout_, cp);
+  }
+  costmap_->ClearObstacles();
+  plan_.clear();
+  time_ = 0.0;
+  last_plan_time_ = -1e9;
+  last_valid_time_ = last_plan_ok_time_ = 0.0;
+  aborted_ = false;
+  goal_ = env.Goal();
+  last_ = {};
+}
+
+bool RosNavPolicy::PlanDijkstra(const Costmap& costmap, const Vec2& start, const Vec2& goal, double neutral_cost,
+                                double cost_factor, std::vector<Vec2>* path) {
+  const layout::Grid& g = costmap.grid();
+  const int sx = g.CellX(start.x()), sy = g.CellY(start.y());
+  const int gx = g.CellX(goal.x()), gy = g.CellY(goal.y());
+  if (!g.InBounds(sx, sy) || !g.InBounds(gx, gy) || costmap.Cost(gx, gy) >= kInscribedCost) return false;
+  const int n = g.width * g.height;
+  thread_local std::vector<float> dist;
+  thread_local std::vector<int> parent;
+  dist.assign(n, std::numeric_limits<float>::infinity());
+  parent.assign(n, -1);
+  using Item = std::pair<float, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> open;
+  const int goal_idx = g.Index(gx, gy), start_idx = g.Index(sx, sy);
+  dist[goal_idx] = 0;
+  open.push({0.0f, goal_idx});
+  static const int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1}, kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
+  static const float kLen[8] = {1, 1, 1, 1, 1.41421356f, 1.41421356f, 1.41421356f, 1.41421356f};
+  bool found = false;
+  while (!open.empty()) {
+    const auto [d, c] = open.top();
+    open.pop();
+    if (d > dist[c]) continue;
+    if (c == start_idx) {
+      found = true;
+      break;
+    }
+    const int cx = c % g.width, cy = c / g.width;
+    for (int k = 0; k < 8; ++k) {
+      const int nx = cx + kDx[k], ny = cy + kDy[k];
+      if (!g.InBounds(nx, ny)) continue;
+      const int ni = g.Index(nx, ny);
+      const uint8_t cost = costmap.Cost(nx, ny);
+      // The robot's own cell is always enterable (global_planner clears the robot's cell).
+      if (cost >= kInscribedCost && ni != start_idx) continue;
+      const float nd = d + kLen[k] * static_cast<float>(neutral_cost + cost_factor * (ni == start_idx ? 0 : cost));
+      if (nd < dist[ni]) {
+        dist[ni] = nd;
+        parent[ni] = c;
+        open.push({nd, ni});
+      }
+    }
+  }
+  if (!found) return false;
+  path->clear();
+  for (int c = start_idx; c >= 0; c = parent[c]) {
+    path->push_back(g.CellCentre(c % g.width, c / g.width));
+    if (c == goal_idx) break;
+  }
+  path->push_back(goal);
+  return true;
+}
+
+void RosNavPolicy::BuildLocalMaps(const Vec2& pos) {
+  const Costmap& cm = *costmap_;
+  const layout::Grid& g = cm.grid();
+  const int wn = cm.window_size(), x0 = cm.window_x0(), y0 = cm.window_y0();
+  path_dist_.assign(static_cast<size_t>(wn) * wn, -1);
+  goal_dist_.assign(static_cast<size_t>(wn) * wn, -1);
+  if (plan_.empty()) return;
+  // Prune the plan behind the robot: start from the plan point nearest to it (within the first stretch).
+  size_t nearest = 0;
+  double best = 1e300;
+  for (size_t i = 0; i < plan_.size(); ++i) {
+    const double d = (plan_[i] - pos).squaredNorm();
+    if (d < best) best = d, nearest = i;
+  }
+  auto local = [&](const Vec2& p, int* lx, int* ly) {
+    *lx = g.CellX(p.x()) - x0;
+    *ly = g.CellY(p.y()) - y0;
+    return *lx >= 0 && *ly >= 0 && *lx < wn && *ly < wn;
+  };
+  auto free_cell = [&](int lx, int ly) { return cm.Cost(lx + x0, ly + y0) < kInscribedCost; };
+  auto bfs = [&](std::vector<int>& dist) {
+    size_t head = 0;
+    while (head < queue_.size()) {
+      const int c = queue_[head++];
+      const int cx = c % wn, cy = c / wn;
+      const int dx[4] = {1, -1, 0, 0}, dy[4] = {0, 0, 1, -1};
+      for (int k = 0; k < 4; ++k) {
+        const int nx = cx + dx[k], ny = cy + dy[k];
+        if (nx < 0 || ny < 0 || nx >= wn || ny >= wn) continue;
+        const int ni = ny * wn + nx;
+        if (dist[ni] >= 0 || !free_cell(nx, ny)) continue;
+        dist[ni] = dist[c] + 1;
+        queue_.push_back(ni);
+      }
+    }
+  };
+  queue_.clear();
+  int gx = -1, gy = -1;
+  for (size_t i = nearest; i < plan_.size(); ++i) {
+    int lx, ly;
+    if (!local(plan_[i], &lx, &ly)) break;  // the plan leaves the local window
+    gx = lx, gy = ly;
+    const int idx = ly * wn + lx;
+    if (path_dist_[idx] < 0 && free_cell(lx, ly)) {
+      path_dist_[idx] = 0;
+      queue_.push_back(idx);
+    }
+  }
+  bfs(path_dist_);
+  queue_.clear();
+  if (gx >= 0 && free_cell(gx, gy)) {
+    goal_dist_[gy * wn + gx] = 0;
+    queue_.push_back(gy * wn + gx);
+    bfs(goal_dist_);
+  }
+}
+
+DwaResult RosNavPolicy::Dwa(const Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
+                            double period) {
+  const Costmap& cm = *costmap_;
+  const layout::Grid& g = cm.grid();
+  const int wn = cm.window_size(), x0 = cm.window_x0(), y0 = cm.window_y0();
+  const double res = g.resolution;
+  const double max_v = params_.max_vel_x > 0 ? params_.max_vel_x : robot.v_max;
+  const double max_w = params_.max_rot_vel > 0 ? params_.max_rot_vel : robot.w_max;
+  const double min_v = std::max(params_.min_vel_x, robot.v_min);
+  const double v_lo = std::max(min_v, v - robot.accel_v * period), v_hi = std::min(max_v, v + robot.accel_v * period);
+  const double w_lo = std::max(-max_w, w - robot.accel_w * period), w_hi = std::min(max_w, w + robot.accel_w * period);
+  auto samples = [](double lo, double hi, int n) {
+    std::vector<double> s;
+    if (hi < lo) hi = lo;
+    if (n == 1 || hi - lo < 1e-9) {
+      s.push_back(0.5 * (lo + hi));
+    } else {
+      for (int i = 0; i < n; ++i) s.push_back(lo + (hi - lo) * i / (n - 1));
+    }
+    // base_local_planner's VelocityIterator adds zero when it lies in the range.
+    if (lo < 0 && hi > 0) s.push_back(0.0);
+    return s;
+  };
+  const std::vector<double> vs = samples(v_lo, v_hi, params_.vx_samples), ws = samples(w_lo, w_hi, params_.vth_samples);
+  const double pdist = res * params_.path_distance_bias, gdist = res * params_.goal_distance_bias;
+  // DWAPlanner drops the alignment terms close to the goal.
+  const double fpd = params_.forward_point_distance;
+  const bool align = (goal_ - pos).squaredNorm() > fpd * fpd;
+  auto local_dist = [&](const std::vector<int>& map, const Vec2& p) {
+    const int lx = g.CellX(p.x()) - x0, ly = g.CellY(p.y()) - y0;
+    if (lx < 0 || ly < 0 || lx >= wn || ly >= wn) return -1;
+    return map[static_cast<size_t>(ly) * wn + lx];
+  };
+  DwaResult best;
+  best.cost = std::numeric_limits<double>::infinity();
+  for (double sv : vs) {
+    for (double sw : ws) {
+      if (std::abs(sv) < 1e-3 && std::abs(sw) < 1e-3) continue;  // standing still is no trajectory
+      const int steps = std::max(1, static_cast<int>(std::ceil(std::max(std::abs(sv) * params_.sim_time / params_.sim_granularity,
+                                                                      std::abs(sw) * params_.sim_time / params_.angular_sim_granularity))));
+      const double dt = params_.sim_time / steps;
+      Vec2 p = pos;
+      double th = heading;
+      int obstacle = 0;
+      bool ok = true;
+      for (int k = 1; k <= steps && ok; ++k) {
+        p += sv * dt * Vec2(std::cos(th), std::sin(th));
+        th += sw * dt;
+        const uint8_t c = cm.CostAt(p);
+        if (c >= kInscribedCost) ok = false;
+        obstacle = std::max<int>(obstacle, c);
+      }
+      if (!ok) continue;
+      const int pd = local_dist(path_dist_, p), gd = local_dist(goal_dist_, p);
+      if (pd < 0 || gd < 0) continue;  // off the local map or unreachable from the path / local goal
+      double cost = pdist * pd + gdist * gd + params_.occdist_scale * obstacle;
+      if (align) {
+        const Vec2 f = p + fpd * Vec2(std::cos(th), std::sin(th));
+        const int pf = local_dist(path_dist_, f), gf = local_dist(goal_dist_, f);
+        cost += pdist * (pf >= 0 ? pf : pd) + gdist * (gf >= 0 ? gf : gd);
+      }
+      ++best.admissible;
+      if (cost < best.cost) {
+        best.cost = cost;
+        best.v = sv;
+        best.w = sw;
+        best.valid = true;
+      }
+    }
+  }
+  if (!best.valid) best.v = best.w = 0.0;
+  return best;
+}
+
+env::Action RosNavPolicy::Act(const env::NavEnv& env) {
+  if (!costmap_ || layout_ != &env.Layout()) BeginEpisode(env);
+  const env::EnvConfig& config = env.Config();
+  const Vec2 pos = env.RobotPosition();
+  const double heading = env.RobotHeading();
+  goal_ = env.Goal();
+  costmap_->UpdateFromScan(pos, heading, env.LidarRanges(), config.lidar.fov, config.lidar.range_max);
+  costmap_->UpdateWindow(pos);
+  const double period = params_.control_period > 0 ? params_.control_period : config.dt;
+  env::Action stop{0.0, 0.0};
+  const double now = time_;
+  time_ += config.dt;
+  if (aborted_) return stop;
+  if (plan_.empty() || now - last_plan_time_ >= 1.0 / params_.planner_frequency - 1e-9) {
+    last_plan_time_ = now;
+    std::vector<Vec2> path;
+    if (PlanDijkstra(*costmap_, pos, goal_, params_.neutral_cost, params_.cost_factor, &path)) {
+      plan_ = std::move(path);
+      last_plan_ok_time_ = now;
+    } else if (plan_.empty() && now - last_plan_ok_time_ > params_.planner_patience) {
+      aborted_ = true;  // planner_patience spent without any plan, and no recovery behaviours
+      return stop;
+    }
+  }
+  if (plan_.empty()) return stop;
+  BuildLocalMaps(pos);
+  last_ = Dwa(pos, heading, env.RobotV(), env.RobotW(), config.robot, period);
+  if (last_.valid) {
+    last_valid_time_ = now;
+    return {last_.v, last_.w};
+  }
+  if (now - last_valid_time_ > params_.controller_patience) aborted_ = true;  // no recovery: the goal is aborted
+  return stop;
+}
+
+void RegisterRosNav() {
+  eval::RegisterBaseline("ros-nav", [](const nlohmann::json& spec) -> Result<std::unique_ptr<eval::Policy>> {
+    auto it = spec.find("params");
+    auto params = RosNavParams::FromJson(it != spec.end() ? *it : nlohmann::json());
+    if (!params.ok()) return params.status().Context("policy");
+    return std::unique_ptr<eval::Policy>(std::make_unique<RosNavPolicy>(*params));
+  });
+}
+
+}  // namespace socnav::baselines

@@ -1,0 +1,109 @@
+// ROS-NAV: an analogue of the ROS move_base pipeline the paper compares with (its tuned parameters):
+//   layered costmap (costmap.h) -> global planner: Dijkstra on the global costmap (global_planner's costs,
+//   neutral 50 + 3 * cell cost, cells at or above the inscribed cost impassable), replanned at 0.5 Hz ->
+//   local planner: DWA (dwa_local_planner) sampling (v, w) in the acceleration window, simulating each sample
+//   at constant velocity for sim_time and scoring
+//     path_distance_bias * res * (cells from the end point to the path)
+//   + goal_distance_bias * res * (cells from the end point to the local goal)
+//   + occdist_scale * (largest cell cost along the trajectory)
+//   (+ the alignment terms at a point forward_point_distance ahead of the end pose, as DWAPlanner), rejecting
+//   trajectories through an inscribed or lethal cell.
+// move_base's state machine: planner_patience 200 s, controller_patience 15 s, recovery behaviours and
+// clearing rotation off, max_planning_retries -1: when no admissible trajectory exists the robot stops, and
+// after controller_patience without one the goal is aborted (the robot stays put: a timeout).
+//
+// Control rate: the environment takes one command per 0.25 s step, so the controller runs once per step
+// and the command is held over it (4 Hz, not move_base's 15 Hz); the dynamic window is sized for that hold
+// (acceleration limit x 0.25 s), so every sample is reachable within the step.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/baselines/costmap.h"
+#include "core/base/status.h"
+#include "core/env/env.h"
+#include "core/eval/policy.h"
+
+namespace socnav::baselines {
+
+struct RosNavParams {
+  CostmapParams costmap;
+  // move_base
+  double planner_frequency = 0.5;     // Hz, > 0
+  double planner_patience = 200.0;    // s
+  double controller_patience = 15.0;  // s
+  // global_planner (Dijkstra)
+  double neutral_cost = 50.0;
+  double cost_factor = 3.0;
+  // dwa_local_planner
+  double sim_time = 1.7;              // s, > 0
+  double sim_granularity = 0.05;      // m between checked points of a trajectory
+  double angular_sim_granularity = 0.1;  // rad
+  int vx_samples = 8;                 // >= 1
+  int vth_samples = 20;               // >= 1
+  double min_vel_x = 0.0;             // m/s
+  double max_vel_x = -1.0;            // m/s; < 0: the robot's v_max
+  double max_rot_vel = -1.0;          // rad/s; < 0: the robot's w_max
+  double path_distance_bias = 48.0;
+  double goal_distance_bias = 24.0;
+  double occdist_scale = 0.01;
+  double forward_point_distance = 0.325;  // m
+  double control_period = -1.0;       // s: the hold time sizing the window; < 0: the env's dt
+
+  Status Validate() const;
+  // Overrides from a policy spec's "params" (unknown keys are errors).
+  static Result<RosNavParams> FromJson(const nlohmann::json& j);
+};
+
+// One DWA decision, for tests and diagnostics.
+struct DwaResult {
+  bool valid = false;   // an admissible trajectory was found
+  double v = 0.0, w = 0.0;
+  double cost = 0.0;
+  int admissible = 0;   // samples that passed
+};
+
+class RosNavPolicy : public eval::Policy {
+ public:
+  explicit RosNavPolicy(const RosNavParams& params = {});
+  std::string Name() const override { return "ros-nav"; }
+  void BeginEpisode(const env::NavEnv& env) override;
+  env::Action Act(const env::NavEnv& env) override;
+
+  // State for tests.
+  const std::vector<geom::Vec2>& GlobalPlan() const { return plan_; }
+  const DwaResult& LastDwa() const { return last_; }
+  bool Aborted() const { return aborted_; }
+  const Costmap* GetCostmap() const { return costmap_.get(); }
+
+  // Dijkstra from goal to start on `costmap` (8-connected). False when the goal is unreachable.
+  static bool PlanDijkstra(const Costmap& costmap, const geom::Vec2& start, const geom::Vec2& goal,
+                           double neutral_cost, double cost_factor, std::vector<geom::Vec2>* path);
+
+ private:
+  DwaResult Dwa(const geom::Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
+                double period);
+  void BuildLocalMaps(const geom::Vec2& pos);
+
+  RosNavParams params_;
+  const layout::Layout* layout_ = nullptr;
+  std::unique_ptr<Costmap> costmap_;
+  std::vector<geom::Vec2> plan_;
+  double time_ = 0.0, last_plan_time_ = -1e9, last_valid_time_ = 0.0, last_plan_ok_time_ = 0.0;
+  bool aborted_ = false;
+  geom::Vec2 goal_ = geom::Vec2::Zero();
+  DwaResult last_;
+  // Local maps over the costmap window: BFS cell distances to the path and to the local goal.
+  std::vector<int> path_dist_, goal_dist_;
+  std::vector<int> queue_;
+  // Dijkstra scratch.
+};
+
+// Registers "ros-nav" (and its params) with eval::RegisterBaseline.
+void RegisterRosNav();
+
+}  // namespace socnav::baselines
