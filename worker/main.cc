@@ -20,6 +20,9 @@
 
 #include <nlohmann/json.hpp>
 
+#ifdef SOCNAV_WORKER_HAS_BASELINES
+#include "core/baselines/baselines.h"
+#endif
 #include "worker/jobs.h"
 #include "worker/progress.h"
 #include "worker/sinks.h"
@@ -221,6 +224,9 @@ int main(int argc, char** argv) {
     return kExitUsage;
   }
   if (!std::getenv("SOCNAV_ROOT")) setenv("SOCNAV_ROOT", SOCNAV_SOURCE_DIR, 0);
+#ifdef SOCNAV_WORKER_HAS_BASELINES
+  socnav::baselines::RegisterAll();  // "ros-nav", "orca" for eval specs {"type": "baseline", "name": ...}
+#endif
   const std::string cmd = argv[1];
   if (cmd == "train" || cmd == "eval") return Standalone(cmd, argc, argv);
   if (cmd == "serve") return Serve(argc, argv);

@@ -91,7 +91,8 @@ TEST(NavEnv, ScriptedPolicyReachesTheGoalInAnEmptyCorridor) {
 
 TEST(NavEnv, CollisionsAreClassified) {
   EnvConfig config;
-  config.pedestrians.pref_speed = 0.0;  // pedestrians stand where they are placed
+  config.pedestrians.pref_speed = 0.0;  // pedestrians stand where they are placed,
+  config.pedestrians.robot_visible = false;  // and do not step aside
   auto scene = SceneOf("WALLS-A", config);
   NavEnv env(scene, config);
   ASSERT_TRUE(env.Reset(1, 0).ok());
