@@ -89,10 +89,8 @@ Status ReadWalls(const Json& doc, Layout& layout, std::vector<geom::Polygon>* bo
         if (Status s = ReadPoint(p[k], ju::Join(path + ".polygon", k), &v); !s.ok()) return s;
         poly.push_back(v);
       }
-      const double area = geom::SignedArea(poly);
-      if (std::abs(area) < 1e-6) return Status::Error(path + ".polygon: has no area");
-      if (area < 0) std::reverse(poly.begin(), poly.end());
-      // Self-intersecting outlines break ORCA and rasterisation.
+      // Self-intersecting outlines break ORCA and rasterisation (checked first: a symmetric bow tie also has
+      // no area, and crossing edges are the reason to name).
       const size_t n = poly.size();
       for (size_t a = 0; a < n; ++a) {
         for (size_t b = a + 2; b < n; ++b) {
@@ -103,6 +101,9 @@ Status ReadWalls(const Json& doc, Layout& layout, std::vector<geom::Polygon>* bo
           }
         }
       }
+      const double area = geom::SignedArea(poly);
+      if (std::abs(area) < 1e-6) return Status::Error(path + ".polygon: has no area");
+      if (area < 0) std::reverse(poly.begin(), poly.end());
       polygons->push_back(poly);
       layout.obstacles.push_back(std::move(poly));
     }
@@ -180,6 +181,13 @@ Status Validate(const Layout& layout) {
     if (!layout.pedestrian_starts.empty() &&
         !Connected(layout.grid, layout.pedestrian_starts[0].centre, layout.pedestrian_ends[i].centre, 0.3)) {
       return Status::Error(path + ": no path wide enough for a pedestrian (0.6 m) from pedestrians.starts[0]");
+    }
+  }
+  // And every start joins the first (so a pedestrian spawned anywhere can reach the ends).
+  for (size_t i = 1; i < layout.pedestrian_starts.size(); ++i) {
+    if (!Connected(layout.grid, layout.pedestrian_starts[0].centre, layout.pedestrian_starts[i].centre, 0.3)) {
+      return Status::Error("pedestrians.starts[" + std::to_string(i) +
+                           "]: no path wide enough for a pedestrian (0.6 m) to pedestrians.starts[0]");
     }
   }
   // Starting positions must fit: pedestrians (0.3 m) placed without overlap in the start areas.

@@ -281,6 +281,26 @@ TEST_F(LayoutFileErrors, SelfCrossingPolygon) {
   EXPECT_MESSAGE_HAS(m, "cross");
 }
 
+TEST_F(LayoutFileErrors, SymmetricBowTieIsNamedAsCrossing) {
+  doc_["walls"].push_back({{"polygon", {{8, 6}, {12, 9}, {12, 6}, {8, 9}}}});  // zero signed area
+  const std::string m = Error();
+  EXPECT_MESSAGE_HAS(m, "walls[2].polygon");
+  EXPECT_MESSAGE_HAS(m, "cross");
+}
+
+TEST_F(LayoutFileErrors, PedestrianStartSealedInAPocket) {
+  // A wall across the corridor's east end seals starts[2] at (19, 5) in a pocket: no pedestrian spawned there
+  // could ever leave (the end there moves out of the pocket, so only the start check can catch it).
+  for (const Json& box : {Json{17.8, 3.8, 20, 4.0}, Json{17.8, 6.0, 20, 6.2}, Json{17.8, 4.0, 18.0, 6.0}}) {
+    doc_["walls"].push_back({{"box", box}});
+  }
+  doc_["robot"]["routes"][0]["goal"]["centre"] = {16, 5};
+  doc_["pedestrians"]["ends"][1]["centre"] = {15, 5};
+  const std::string m = Error();
+  EXPECT_MESSAGE_HAS(m, "pedestrians.starts[2]");
+  EXPECT_MESSAGE_HAS(m, "no path wide enough");
+}
+
 TEST_F(LayoutFileErrors, PedestrianAreaCentreInsideAWall) {
   doc_["pedestrians"]["starts"][1]["centre"] = {10, 7};
   const std::string m = Error();
