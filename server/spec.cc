@@ -5,23 +5,13 @@
 #include <cstdio>
 #include <set>
 
+#include "core/base/json_util.h"
+
 namespace socnav::server {
 
 namespace {
 
-const char* TypeName(const Json& v) {
-  switch (v.type()) {
-    case Json::value_t::null: return "null";
-    case Json::value_t::object: return "an object";
-    case Json::value_t::array: return "an array";
-    case Json::value_t::string: return "a string";
-    case Json::value_t::boolean: return "a boolean";
-    case Json::value_t::number_integer:
-    case Json::value_t::number_unsigned:
-    case Json::value_t::number_float: return "a number";
-    default: return "an unsupported value";
-  }
-}
+using json_util::TypeName;
 
 std::string At(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
 std::string At(const std::string& path, size_t i) { return path + "[" + std::to_string(i) + "]"; }

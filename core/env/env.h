@@ -128,7 +128,8 @@ struct EnvConfig {
   int pedestrians_min = -1;         // < 0: the layout's default count; else sampled in [min, max] per episode
   int pedestrians_max = -1;
   std::string planner = "ompl";     // "ompl" (RRT-Connect + shortcut) or "grid" (A* on the clearance grid)
-  double planner_clearance = 0.15;  // m beyond the robot radius kept by the global path (choice)
+  double planner_clearance = 0.3;   // m beyond the robot radius kept by the global path where it can (choice:
+                                    // less has paths hug door jambs); 0.05 m through narrower passages
   bool record = false;              // keep every step for Recording()
 
   Status Validate() const;

@@ -18,6 +18,7 @@ namespace {
 constexpr int kEpisodeAttempts = 50;      // start/goal pairs tried before Reset gives up
 constexpr double kStartMargin = 0.1;      // m of clearance beyond the robot radius at start and goal
 constexpr double kPedRobotSpawnGap = 1.5; // m between a spawned pedestrian and the robot's start
+constexpr double kTightClearance = 0.05;  // m beyond the robot radius where the preferred clearance fails
 constexpr double kPassedWaypoint = 1.5;   // m: a waypoint the robot is level with and this near is passed
 
 using Clock = std::chrono::steady_clock;
@@ -72,6 +73,7 @@ struct NavEnv::Impl {
         layout(*scene->layout),
         config(c),
         planner(plan::MakePlanner(c.planner, scene->layout, c.robot.radius + c.planner_clearance)),
+        tight_planner(plan::MakePlanner(c.planner, scene->layout, c.robot.radius + kTightClearance)),
         lidar(layout, c.lidar.beams, c.lidar.fov, c.lidar.range_max),
         contacts(layout, c.robot.radius, c.pedestrians.radius, std::max(1, layout.max_pedestrians)),
         crowd(layout, scene->router, scene->obstacles, CrowdParamsOf(c)) {
@@ -87,7 +89,8 @@ struct NavEnv::Impl {
   std::shared_ptr<const Scene> scene;
   const layout::Layout& layout;
   EnvConfig config;
-  std::unique_ptr<plan::GlobalPlanner> planner;
+  std::unique_ptr<plan::GlobalPlanner> planner;        // keeps planner_clearance
+  std::unique_ptr<plan::GlobalPlanner> tight_planner;  // where that is too wide (narrow doors)
   sim::Lidar lidar;
   sim::ContactWorld contacts;
   sim::DiffDriveLimits limits;
@@ -134,7 +137,11 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
       last_error = plan::PlanError::kStartOccupied;
       continue;
     }
-    plan::PlanResult r = planner->Plan(s, g, rng.Next());
+    const uint64_t plan_seed = rng.Next();
+    plan::PlanResult r = planner->Plan(s, g, plan_seed);
+    if (!r.ok() && config.planner_clearance > kTightClearance) {  // e.g. a start by a wall, a narrow door
+      r = tight_planner->Plan(s, g, plan_seed);
+    }
     if (!r.ok()) {
       last_error = r.error;
       continue;

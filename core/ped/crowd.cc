@@ -51,9 +51,7 @@ void Crowd::NewGoal(int i, Rng& rng) {
   best_[i] = router_.Distance(pos_[i], end);
 }
 
-Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng) {
-  pos_.clear();
-  const size_t m = static_cast<size_t>(n);
+void Crowd::ResetState(size_t m) {
   vel_.assign(m, Vec2::Zero());
   goal_.assign(m, Vec2::Zero());
   carrot_.assign(m, Vec2::Zero());
@@ -64,6 +62,11 @@ Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng) {
   arrivals_.assign(m, 0);
   home_.assign(m, 0);
   leg_.assign(m, 0);
+}
+
+Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng) {
+  pos_.clear();
+  ResetState(static_cast<size_t>(n));
   if (n > 0 && (layout_.pedestrian_starts.empty() || layout_.pedestrian_ends.empty())) {
     return Status::Error(layout_.name + ": has no pedestrian start or end areas");
   }
@@ -95,16 +98,7 @@ Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng) {
 void Crowd::Place(const std::vector<Vec2>& positions, Rng& rng) {
   const size_t m = positions.size();
   pos_ = positions;
-  vel_.assign(m, Vec2::Zero());
-  goal_.assign(m, Vec2::Zero());
-  carrot_.assign(m, Vec2::Zero());
-  end_.assign(m, 0);
-  carrot_age_.assign(m, 0);
-  stalled_.assign(m, 0);
-  best_.assign(m, 0.0);
-  arrivals_.assign(m, 0);
-  home_.assign(m, 0);
-  leg_.assign(m, 0);
+  ResetState(m);
   for (size_t i = 0; i < m; ++i) {
     // Paired layouts: the start area nearest the given position is the pedestrian's own.
     const auto& starts = layout_.pedestrian_starts;

@@ -55,6 +55,7 @@ class Crowd {
 
  private:
   void NewGoal(int i, Rng& rng);
+  void ResetState(size_t m);  // per-pedestrian state for m pedestrians, all fresh (positions aside)
 
   const layout::Layout& layout_;
   const PedestrianRouter& router_;
