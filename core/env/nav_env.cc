@@ -18,6 +18,7 @@ namespace {
 constexpr int kEpisodeAttempts = 50;      // start/goal pairs tried before Reset gives up
 constexpr double kStartMargin = 0.1;      // m of clearance beyond the robot radius at start and goal
 constexpr double kPedRobotSpawnGap = 1.5; // m between a spawned pedestrian and the robot's start
+constexpr int kPreferredPlanIterations = 3000;  // the wide-clearance plan gives up early: the tight one follows
 constexpr double kTightClearance = 0.05;  // m beyond the robot radius where the preferred clearance fails
 constexpr double kPassedWaypoint = 1.5;   // m: a waypoint the robot is level with and this near is passed
 
@@ -72,7 +73,8 @@ struct NavEnv::Impl {
       : scene(std::move(s)),
         layout(*scene->layout),
         config(c),
-        planner(plan::MakePlanner(c.planner, scene->layout, c.robot.radius + c.planner_clearance)),
+        planner(plan::MakePlanner(c.planner, scene->layout, c.robot.radius + c.planner_clearance,
+                                  kPreferredPlanIterations)),
         tight_planner(plan::MakePlanner(c.planner, scene->layout, c.robot.radius + kTightClearance)),
         lidar(layout, c.lidar.beams, c.lidar.fov, c.lidar.range_max),
         contacts(layout, c.robot.radius, c.pedestrians.radius, std::max(1, layout.max_pedestrians)),

@@ -19,7 +19,6 @@ namespace og = ompl::geometric;
 
 namespace {
 
-constexpr int kIterationBudget = 20000;  // termination-condition checks, about one per RRT-Connect iteration
 
 // Uniform sampler over the plane drawn from a generator we seed per plan (OMPL's own RNGs are seeded globally).
 class SeededSampler : public ob::StateSampler {
@@ -54,8 +53,9 @@ class SeededSampler : public ob::StateSampler {
 
 class OmplPlanner : public GlobalPlanner {
  public:
-  OmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance)
-      : layout_(std::move(layout)), clearance_(clearance) {
+  // `iterations`: termination-condition checks allowed, about one per RRT-Connect iteration.
+  OmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance, int iterations)
+      : layout_(std::move(layout)), clearance_(clearance), iterations_(iterations) {
     static std::once_flag quiet;
     std::call_once(quiet, [] {
       ompl::msg::setLogLevel(ompl::msg::LOG_NONE);
@@ -104,10 +104,11 @@ class OmplPlanner : public GlobalPlanner {
     t[1] = goal.y();
     setup_->setStartAndGoalStates(s, t);
     int checks = 0;
-    ob::PlannerTerminationCondition ptc([&checks] { return ++checks > kIterationBudget; });
+    const int budget = iterations_;
+    ob::PlannerTerminationCondition ptc([&checks, budget] { return ++checks > budget; });
     const ob::PlannerStatus status = setup_->getPlanner()->solve(ptc);
     if (status != ob::PlannerStatus::EXACT_SOLUTION) {
-      result.error = checks > kIterationBudget ? PlanError::kTimeout : PlanError::kNoPath;
+      result.error = checks > iterations_ ? PlanError::kTimeout : PlanError::kNoPath;
       return result;
     }
     auto* path = setup_->getProblemDefinition()->getSolutionPath()->as<og::PathGeometric>();
@@ -123,14 +124,16 @@ class OmplPlanner : public GlobalPlanner {
  private:
   std::shared_ptr<const layout::Layout> layout_;
   double clearance_;
+  int iterations_;
   Rng rng_;
   std::unique_ptr<og::SimpleSetup> setup_;
 };
 
 }  // namespace
 
-std::unique_ptr<GlobalPlanner> MakeOmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance) {
-  return std::make_unique<OmplPlanner>(std::move(layout), clearance);
+std::unique_ptr<GlobalPlanner> MakeOmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance,
+                                               int iterations) {
+  return std::make_unique<OmplPlanner>(std::move(layout), clearance, iterations);
 }
 
 }  // namespace socnav::plan

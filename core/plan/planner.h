@@ -35,13 +35,15 @@ class GlobalPlanner {
 };
 
 // OMPL RRT-Connect over the plane (states valid where the clearance grid allows `clearance`), with our own
-// seeded sampler and an iteration budget instead of a wall-clock one, so that it is deterministic.
-std::unique_ptr<GlobalPlanner> MakeOmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance);
+// seeded sampler and a budget of `iterations` instead of a wall-clock one, so that it is deterministic; past
+// the budget the plan fails with kTimeout.
+std::unique_ptr<GlobalPlanner> MakeOmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance,
+                                               int iterations = 20000);
 // A* on the clearance grid (8-connected), optimal on the grid.
 std::unique_ptr<GlobalPlanner> MakeGridPlanner(std::shared_ptr<const layout::Layout> layout, double clearance);
-// "ompl" or "grid"; nullptr for other names.
+// "ompl" or "grid"; nullptr for other names. `iterations`: the OMPL planner's budget.
 std::unique_ptr<GlobalPlanner> MakePlanner(const std::string& name, std::shared_ptr<const layout::Layout> layout,
-                                           double clearance);
+                                           double clearance, int iterations = 20000);
 
 // Whether the straight segment a-b keeps `clearance` everywhere (sampled every grid cell).
 bool SegmentClear(const layout::Grid& grid, const Vec2& a, const Vec2& b, double clearance);
