@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -49,6 +50,7 @@ int main(int argc, char** argv) {
   const Workload workloads[] = {{"WALLS-A", 6}, {"WALLS-A", 16}, {"WALLS-H", 6}, {"WALLS-H", 16},
                                 {"WALLS-I", 6}, {"WALLS-I", 16}};
   nlohmann::json results = nlohmann::json::array();
+  std::set<std::pair<std::string, int>> done;
   for (const Workload& w : workloads) {
     if (!only.empty() && only != w.layout) continue;
     auto layout = layout::LoadNamed(w.layout);
@@ -62,7 +64,9 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", scene.status().message().c_str());
       return 1;
     }
+    // A layout that allows fewer runs at its maximum, once (WALLS-A allows 4, WALLS-H 12).
     const int peds = std::min(w.pedestrians, (*layout)->max_pedestrians);
+    if (!done.insert({w.layout, peds}).second) continue;
     env::NavEnv env(*scene, config);
     env.EnableProfile(true);
     Rng rng(1);
