@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Tabulates a bench_baselines output folder (episodes.csv) beside the paper's ROS-NAV figures.
+"""Tabulates an eval job's output folder (socnav-worker eval SPEC --out DIR: DIR/work/episodes.csv) beside the
+paper's ROS-NAV figures.
 
   bench/baselines_table.py DIR [PAPER_CSV] > table.md
 
@@ -9,7 +10,7 @@ with the paper's Table II/IV ROS-NAV row where there is one. Partial folders (a 
 import csv, sys, collections
 
 d = sys.argv[1]
-paper_csv = sys.argv[2] if len(sys.argv) > 2 else '/work/shared/paper/results.csv'
+paper_csv = sys.argv[2] if len(sys.argv) > 2 else 'configs/paper/results.csv'
 paper = {}
 try:
     for r in csv.DictReader(open(paper_csv)):
@@ -20,7 +21,9 @@ try:
 except OSError:
     pass
 cells = collections.OrderedDict()
-for r in csv.DictReader(open(d + '/episodes.csv')):
+import os
+episodes = d + '/episodes.csv' if os.path.exists(d + '/episodes.csv') else d + '/work/episodes.csv'
+for r in csv.DictReader(open(episodes)):
     if not r.get('pso_cm') or r.get('return') is None:
         continue  # a line still being written
     cells.setdefault((r['layout'], int(r['pedestrians'])), []).append(r)

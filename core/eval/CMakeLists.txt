@@ -24,10 +24,3 @@ if(TARGET socnav_env)
     socnav_test(policy_export_test SOURCES policy_export_test.cc LIBS socnav_eval socnav_rl_torch)
   endif()
 endif()
-
-# socnav-rl-tool: one train/eval job from a spec with a file sink (development and benchmarks; the worker is
-# the user-facing entry point).
-if(TARGET socnav_rl AND TARGET socnav_eval)
-  add_executable(socnav-rl-tool tool_main.cc)
-  target_link_libraries(socnav-rl-tool PRIVATE socnav_rl socnav_eval)
-endif()
