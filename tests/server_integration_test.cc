@@ -171,10 +171,18 @@ TEST(ServerIntegration, FiftyConcurrentSubmitsWithOneKeyMakeOneExperiment) {
   std::vector<std::string> ids(50);
   for (int i = 0; i < 50; ++i) {
     threads.emplace_back([&, i] {
-      auto r = d.Post("/v1/experiments", body, {{"Idempotency-Key", "one-key"}});
-      if (!r) return;
-      status[i] = r->status;
-      ids[i] = Json::parse(r->body).value("id", "");
+      // A client that got no answer at all (the connection refused or reset: 50 connects at once overflow the
+      // listen backlog of cpp-httplib, 5) submits again under the same key: what the key is for.
+      for (int attempt = 0; attempt < 5; ++attempt) {
+        auto r = d.Post("/v1/experiments", body, {{"Idempotency-Key", "one-key"}});
+        if (!r) {
+          std::this_thread::sleep_for(std::chrono::milliseconds(200 * (attempt + 1)));
+          continue;
+        }
+        status[i] = r->status;
+        ids[i] = Json::parse(r->body).value("id", "");
+        return;
+      }
     });
   }
   for (auto& t : threads) t.join();
@@ -184,7 +192,8 @@ TEST(ServerIntegration, FiftyConcurrentSubmitsWithOneKeyMakeOneExperiment) {
     EXPECT_EQ(ids[i], ids[0]);
     created += status[i] == 201;
   }
-  EXPECT_EQ(created, 1);
+  // One 201 at most (a creating answer may be the one lost on a reset connection), and one experiment stored.
+  EXPECT_LE(created, 1);
   EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 1u);
   // The same key with another body is refused.
   auto other = d.Post("/v1/experiments", TinyExperiment("other", 400, false).dump(), {{"Idempotency-Key", "one-key"}});
