@@ -97,8 +97,6 @@ TEST(NavEnv, CollisionsAreClassified) {
   NavEnv env(scene, config);
   ASSERT_TRUE(env.Reset(1, 0).ok());
   // Drive straight into the corridor wall: sideways to the path.
-  const auto& l = env.Layout();
-  (void)l;
   geom::Vec2 p = env.RobotPosition();
   env.PlaceForTest(p, M_PI / 2, {});
   StepResult r;
@@ -187,7 +185,6 @@ TEST(Pedestrians, CrowdOf16InWallsIKeepsMoving) {
   EXPECT_LT(crowd.goals_abandoned(), crowd.goals_reached() / 4);
   EXPECT_GT(min_wall, 0.3 - 0.02);
   EXPECT_GT(min_gap, 0.3);
-  std::printf("goals reached %ld, abandoned %ld\n", crowd.goals_reached(), crowd.goals_abandoned());
 }
 
 TEST(VectorEnv, SlotEpisodesDoNotDependOnTheNumberOfEnvs) {

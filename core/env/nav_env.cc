@@ -253,7 +253,6 @@ StepResult NavEnv::Impl::Step(const Action& action) {
   const double h = config.dt / k_phys;
   const int robot_sub = config.robot.substeps / k_phys;
   sim::Contact contact = sim::Contact::kNone;
-  const Vec2 before = robot.position;
   for (int k = 0; k < k_phys && contact == sim::Contact::kNone; ++k) {
     const auto a = profiling ? Clock::now() : Clock::time_point();
     metrics.path_length += sim::StepDiffDrive(&robot, action.v, action.w, limits, h, robot_sub);
@@ -267,7 +266,6 @@ StepResult NavEnv::Impl::Step(const Action& action) {
       t_physics += Seconds(b, c);
     }
   }
-  (void)before;
   const auto t2 = profiling ? Clock::now() : Clock::time_point();
   lidar.Scan(robot.position, robot.heading, crowd.positions().data(), crowd.size(), config.pedestrians.radius,
              ranges.data());
