@@ -89,21 +89,11 @@ env::Action OrcaPolicy::Act(const env::NavEnv& env) {
   const Vec2 u = out[0];
   last_velocity_ = u;
   if (u.norm() < 1e-6) return {0.0, 0.0};
-  double err = std::atan2(u.y(), u.x()) - heading;
-  err = std::remainder(err, 2 * M_PI);
+  const double err = geom::WrapAngle(std::atan2(u.y(), u.x()) - heading);
   env::Action a;
   a.w = std::clamp(params_.heading_gain * err, -config.robot.w_max, config.robot.w_max);
   a.v = std::clamp(u.norm() * std::cos(err), 0.0, v_max);
   return a;
-}
-
-void RegisterOrca() {
-  eval::RegisterBaseline("orca", [](const nlohmann::json& spec) -> Result<std::unique_ptr<eval::Policy>> {
-    auto it = spec.find("params");
-    auto params = OrcaPolicyParams::FromJson(it != spec.end() ? *it : nlohmann::json());
-    if (!params.ok()) return params.status().Context("policy");
-    return std::unique_ptr<eval::Policy>(std::make_unique<OrcaPolicy>(*params));
-  });
 }
 
 }  // namespace socnav::baselines

@@ -41,7 +41,4 @@ class OrcaPolicy : public eval::Policy {
   geom::Vec2 last_velocity_ = geom::Vec2::Zero();
 };
 
-// Registers "orca" with eval::RegisterBaseline.
-void RegisterOrca();
-
 }  // namespace socnav::baselines

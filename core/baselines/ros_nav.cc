@@ -301,13 +301,4 @@ env::Action RosNavPolicy::Act(const env::NavEnv& env) {
   return stop;
 }
 
-void RegisterRosNav() {
-  eval::RegisterBaseline("ros-nav", [](const nlohmann::json& spec) -> Result<std::unique_ptr<eval::Policy>> {
-    auto it = spec.find("params");
-    auto params = RosNavParams::FromJson(it != spec.end() ? *it : nlohmann::json());
-    if (!params.ok()) return params.status().Context("policy");
-    return std::unique_ptr<eval::Policy>(std::make_unique<RosNavPolicy>(*params));
-  });
-}
-
 }  // namespace socnav::baselines

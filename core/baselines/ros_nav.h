@@ -100,10 +100,6 @@ class RosNavPolicy : public eval::Policy {
   // Local maps over the costmap window: BFS cell distances to the path and to the local goal.
   std::vector<int> path_dist_, goal_dist_;
   std::vector<int> queue_;
-  // Dijkstra scratch.
 };
-
-// Registers "ros-nav" (and its params) with eval::RegisterBaseline.
-void RegisterRosNav();
 
 }  // namespace socnav::baselines

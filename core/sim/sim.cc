@@ -32,8 +32,16 @@ double StepDiffDrive(DiffDriveState* s, double v_cmd, double w_cmd, const DiffDr
 
 // ---------------------------------------------------------------------------------------------------------
 namespace {
-constexpr uint16 kWallBits = 0x1, kRobotBits = 0x2, kPedBits = 0x4;
 constexpr uintptr_t kWallTag = 1, kPedTag = 2;
+
+// Contacts come from broad-phase queries around the robot (the world is never stepped), so fixtures need
+// no collision filter, only the tag that names what they are.
+void Attach(b2Body* body, const b2Shape& shape, uintptr_t tag) {
+  b2FixtureDef fd;
+  fd.shape = &shape;
+  fd.userData.pointer = tag;
+  body->CreateFixture(&fd);
+}
 const b2Vec2 kParked(-1.0e4f, -1.0e4f);
 constexpr double kNearMargin = 0.5;  // m beyond touching within which a pedestrian is placed in the world
 }  // namespace
@@ -69,12 +77,7 @@ ContactWorld::ContactWorld(const layout::Layout& layout, double robot_radius, do
     for (int k = 0; k < n; ++k) {
       b2EdgeShape edge;
       edge.SetOneSided(v[(k + n - 1) % n], v[k], v[(k + 1) % n], v[(k + 2) % n]);
-      b2FixtureDef fd;
-      fd.shape = &edge;
-      fd.filter.categoryBits = kWallBits;
-      fd.filter.maskBits = kRobotBits;
-      fd.userData.pointer = kWallTag;
-      walls->CreateFixture(&fd);
+      Attach(walls, edge, kWallTag);
     }
   }
   b2BodyDef robot_def;
@@ -84,12 +87,7 @@ ContactWorld::ContactWorld(const layout::Layout& layout, double robot_radius, do
   impl_->robot = world.CreateBody(&robot_def);
   b2CircleShape robot_shape;
   robot_shape.m_radius = static_cast<float>(robot_radius);
-  b2FixtureDef rd;
-  rd.shape = &robot_shape;
-  rd.density = 1.0f;
-  rd.filter.categoryBits = kRobotBits;
-  rd.filter.maskBits = kWallBits | kPedBits;
-  impl_->robot->CreateFixture(&rd);
+  Attach(impl_->robot, robot_shape, 0);
   b2CircleShape ped_shape;
   ped_shape.m_radius = static_cast<float>(pedestrian_radius);
   for (int i = 0; i < max_pedestrians; ++i) {
@@ -97,12 +95,7 @@ ContactWorld::ContactWorld(const layout::Layout& layout, double robot_radius, do
     pd.type = b2_kinematicBody;
     pd.position = kParked;
     b2Body* body = world.CreateBody(&pd);
-    b2FixtureDef fd;
-    fd.shape = &ped_shape;
-    fd.filter.categoryBits = kPedBits;
-    fd.filter.maskBits = kRobotBits;
-    fd.userData.pointer = kPedTag;
-    body->CreateFixture(&fd);
+    Attach(body, ped_shape, kPedTag);
     impl_->pedestrians.push_back(body);
     impl_->parked.push_back(true);
   }
@@ -113,7 +106,6 @@ ContactWorld::~ContactWorld() = default;
 void ContactWorld::SetPoses(const Vec2& robot, double heading, const Vec2* peds, int count) {
   impl_->robot->SetTransform(b2Vec2(static_cast<float>(robot.x()), static_cast<float>(robot.y())),
                              static_cast<float>(heading));
-  impl_->robot->SetLinearVelocity(b2Vec2(0.0f, 0.0f));
   // Only pedestrians that could touch the robot are placed; the others stay parked far away, which saves
   // the broad phase most of its work.
   const double near = impl_->robot_radius + impl_->pedestrian_radius + kNearMargin;
