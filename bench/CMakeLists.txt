@@ -7,3 +7,9 @@ file(GLOB SOCNAV_BENCH_PARTS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(part ${SOCNAV_BENCH_PARTS})
   include(${part})
 endforeach()
+
+# collision_anatomy: how a policy's pedestrian collisions happen (who closed the gap, from where).
+if(TARGET socnav_eval)
+  add_executable(collision_anatomy collision_anatomy.cc)
+  target_link_libraries(collision_anatomy PRIVATE socnav_eval socnav_env socnav_layout)
+endif()

@@ -95,8 +95,18 @@ struct PedestrianConfig {
   // people do to a robot they see; measured with ROS-NAV on WALLS-I, 6 pedestrians, 60 episodes:
   // 0.5 -> 25% pedestrian collisions, 1 -> 1.7% (the paper's ROS-NAV: 1%).
   double robot_responsibility = 1.0;
-  // m added to the robot's radius as pedestrians see it: ORCA lets agents touch, and a touch is a collision.
-  double robot_margin = 0.05;
+  // m added to the robot's radius as pedestrians see it (choice: 0.15, their personal space of 0.10 plus what
+  // the robot can deviate from the constant velocity ORCA predicts within a step, accel_v * dt^2 / 2 = 0.08).
+  // ORCA lets agents touch and a touch is a collision; with 0.05 pedestrians ran into the robot from behind
+  // and beside whenever it braked or turned (measured with the run-5 T1 policy, 300 episodes: WALLS-H 6
+  // pedestrians 22% pedestrian collisions at 0.05, 1.3% at 0.15; a robot standing still in WALLS-H was hit
+  // in 12% of 100 episodes at 0.05, 0% at 0.15).
+  double robot_margin = 0.15;
+  // true (choice): the robot is as hard a constraint as a wall for the pedestrians, relaxed only when the
+  // walls leave no room; false: plain ORCA relaxes it with the other pedestrians' when a crowd leaves no
+  // velocity, and a squeezed pedestrian walks into the robot (a robot standing still in WALLS-I among 16
+  // pedestrians: hit in 1 of 100 episodes soft, 0 hard).
+  bool robot_hard = true;
 };
 
 struct LidarConfig {

@@ -133,7 +133,8 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
                                  {"patience", &p.patience},
                                  {"robot_visible", nullptr, nullptr, &p.robot_visible},
                                  {"robot_responsibility", &p.robot_responsibility},
-                                 {"robot_margin", &p.robot_margin}});
+                                 {"robot_margin", &p.robot_margin},
+                                 {"robot_hard", nullptr, nullptr, &p.robot_hard}});
     } else if (k == "lidar") {
       s = ReadFields(*it, path, {{"beams", nullptr, &c.lidar.beams}, {"fov", &c.lidar.fov}, {"range_max", &c.lidar.range_max}});
     } else if (k == "reward") {
@@ -177,7 +178,8 @@ Json EnvConfig::ToJson() const {
                            {"goal_tolerance", pedestrians.goal_tolerance}, {"patience", pedestrians.patience},
                            {"robot_visible", pedestrians.robot_visible},
                            {"robot_responsibility", pedestrians.robot_responsibility},
-                           {"robot_margin", pedestrians.robot_margin}}},
+                           {"robot_margin", pedestrians.robot_margin},
+                           {"robot_hard", pedestrians.robot_hard}}},
           {"lidar", {{"beams", lidar.beams}, {"fov", lidar.fov}, {"range_max", lidar.range_max}}},
           {"reward", {{"goal", reward.goal}, {"timestep", reward.timestep}, {"collision", reward.collision},
                       {"potential", reward.potential}, {"waypoint", reward.waypoint}}},

@@ -187,6 +187,22 @@ TEST(Pedestrians, CrowdOf16InWallsIKeepsMoving) {
   EXPECT_GT(min_gap, 0.3);
 }
 
+// Pedestrians see the robot and give way to it: one that stands still in the richest layout, in the middle
+// of their routes, is never walked into (with plain ORCA and a 0.05 m margin it was, in 12 of 100 episodes).
+TEST(Pedestrians, NeverWalkIntoARobotStandingStill) {
+  auto scene = SceneOf("WALLS-H");
+  EnvConfig config;
+  NavEnv env(scene, config);
+  int steps = 0;
+  for (int k = 0; k < 40; ++k) {
+    ASSERT_TRUE(env.Reset(1000 + k, 12).ok());
+    StepResult r;
+    while (!env.Done()) r = env.Step({0.0, 0.0}), ++steps;
+    EXPECT_EQ(r.outcome, Outcome::kTimeout) << "episode " << k << ": " << OutcomeName(r.outcome);
+  }
+  EXPECT_EQ(steps, 40 * config.max_steps);
+}
+
 TEST(VectorEnv, SlotEpisodesDoNotDependOnTheNumberOfEnvs) {
   std::vector<std::shared_ptr<const Scene>> set = {SceneOf("WALLS-A"), SceneOf("WALLS-B"), SceneOf("WALLS-F")};
   VectorEnv two(set, 2, EnvConfig(), 7), four(set, 4, EnvConfig(), 7);

@@ -46,6 +46,7 @@ ped::CrowdParams CrowdParamsOf(const EnvConfig& c) {
   cp.orca.time_horizon = p.time_horizon;
   cp.orca.time_horizon_obst = p.time_horizon_obst;
   cp.orca.unsteered_responsibility = p.robot_responsibility;
+  cp.orca.unsteered_hard = p.robot_hard;
   return cp;
 }
 

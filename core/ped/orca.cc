@@ -91,6 +91,7 @@ struct Scratch {
   std::vector<Line> lines;
   std::vector<Line> projected;
   std::vector<AgentNeighbor> agents;
+  std::vector<AgentNeighbor> hard_agents, soft_agents;  // with unsteered_hard
   std::vector<EdgeNeighbor> edges;
 };
 
@@ -465,7 +466,20 @@ void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObsta
     AddObstacleLines(a, obstacles, scratch.edges, params.time_horizon_obst, &scratch.lines);
     const size_t num_obstacle_lines = scratch.lines.size();
     FindAgentNeighbors(agents, i, params, &scratch.agents);
-    AddAgentLines(a, agents, scratch.agents, params, dt, &scratch.lines);
+    size_t num_hard = num_obstacle_lines;
+    if (params.unsteered_hard) {
+      // Unsteered neighbours' lines right after the obstacles', hard with them; the steered ones after.
+      scratch.hard_agents.clear();
+      scratch.soft_agents.clear();
+      for (const AgentNeighbor& nb : scratch.agents) {
+        (agents[nb.index].steered ? scratch.soft_agents : scratch.hard_agents).push_back(nb);
+      }
+      AddAgentLines(a, agents, scratch.hard_agents, params, dt, &scratch.lines);
+      num_hard = scratch.lines.size();
+      AddAgentLines(a, agents, scratch.soft_agents, params, dt, &scratch.lines);
+    } else {
+      AddAgentLines(a, agents, scratch.agents, params, dt, &scratch.lines);
+    }
 
     Vec2 v = ClampToDisc(a.pref_velocity, a.max_speed);
     const bool permitted = std::all_of(scratch.lines.begin(), scratch.lines.end(), [&v](const Line& line) {
@@ -478,7 +492,9 @@ void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObsta
     const Vec2 opt = params.keep_right > 0.0 ? Vec2(keep_right * a.pref_velocity) : a.pref_velocity;
     const size_t failed = SolvePlanes(scratch.lines, a.max_speed, opt, false, &v);
     if (failed < scratch.lines.size()) {
-      SolveLeastPenetration(scratch.lines, num_obstacle_lines, failed, a.max_speed, &scratch.projected, &v);
+      // Hard agent lines the obstacles leave no room for are relaxed like the others.
+      if (failed < num_hard) num_hard = num_obstacle_lines;
+      SolveLeastPenetration(scratch.lines, num_hard, failed, a.max_speed, &scratch.projected, &v);
     }
     (*new_velocities)[i] = v;
   }

@@ -5,8 +5,8 @@
 // Each steered agent gets one half-plane of permitted velocities per neighbouring agent (it takes half of the
 // avoidance, trusting the other to take the other half) and one per nearby obstacle edge (it takes all of
 // it), then picks the velocity closest to its preferred one inside its speed disc and all half-planes. When
-// they admit no common velocity, obstacle half-planes stay hard and the largest violation of an agent
-// half-plane is minimised.
+// they admit no common velocity, obstacle half-planes (and, with unsteered_hard, those towards unsteered
+// agents) stay hard and the largest violation of the others is minimised.
 #pragma once
 
 #include <cstddef>
@@ -26,6 +26,10 @@ struct OrcaParams {
   // Share, in [0.5, 1], of the avoidance a steered agent takes towards an unsteered one (which will not
   // reciprocate). 0.5 is plain ORCA, as CrowdNav runs it with the robot visible to the pedestrians.
   double unsteered_responsibility = 0.5;
+  // true: the half-planes towards unsteered agents are as hard as the obstacles' (kept when the others are
+  // relaxed, relaxed only when they and the obstacles admit no velocity). false: plain ORCA, they are
+  // relaxed with the other agents'.
+  bool unsteered_hard = false;
   // rad, in [0, 0.2]. When its preferred velocity is not permitted, an agent optimises towards that velocity
   // turned clockwise by this angle: agents then keep right when they meet. A deterministic nudge that breaks
   // exactly symmetric encounters (head-on on one line, a circle swapping to antipodes), where plain ORCA (0)

@@ -250,6 +250,38 @@ TEST(Orca, UnsteeredAgentKeepsItsVelocityAndSteeredOneAvoidsIt) {
   EXPECT_GT(std::abs(v[0].y()), 0.1);  // the steered agent turns aside
 }
 
+// A pedestrian in a corridor too narrow to pass, between a standing robot ahead and a pedestrian rushing at
+// it from behind: no velocity keeps clear of both. Plain ORCA relaxes both half-planes and moves the squeezed
+// pedestrian into the robot; with unsteered_hard it keeps clear of the robot and gives on the other side.
+TEST(Orca, UnsteeredHardKeepsASqueezedAgentOutOfTheUnsteeredOne) {
+  const std::vector<Polygon> walls = {{{-5, 0.35}, {5, 0.35}}, {{-5, -0.35}, {5, -0.35}}};
+  const OrcaObstacles obstacles(walls);
+  OrcaAgent robot = MakeAgent({0.65, 0});
+  robot.radius = 0.33;
+  robot.steered = false;
+  OrcaAgent squeezed = MakeAgent({0, 0});
+  squeezed.pref_velocity = Vec2(2, 0);
+  OrcaAgent rushing = MakeAgent({-0.62, 0});
+  rushing.velocity = Vec2(2, 0);
+  rushing.pref_velocity = Vec2(2, 0);
+  const std::vector<OrcaAgent> agents = {squeezed, rushing, robot};
+  const double contact = squeezed.radius + robot.radius;
+  for (bool hard : {false, true}) {
+    OrcaParams params;
+    params.unsteered_responsibility = 1.0;
+    params.unsteered_hard = hard;
+    std::vector<Vec2> v;
+    ComputeOrcaVelocities(agents, obstacles, params, kDt, &v);
+    const double gap = (squeezed.position + v[0] * kDt - robot.position).norm() - contact;
+    if (hard) {
+      EXPECT_GE(gap, -kTolerance);
+    } else {
+      EXPECT_LT(gap, -0.01) << "plain ORCA no longer squeezes the agent into the robot: the case tests nothing";
+    }
+    EXPECT_LE(std::abs(v[0].y()), 0.1);  // stays within the corridor
+  }
+}
+
 TEST(Orca, ResultDoesNotDependOnAgentOrder) {
   const OrcaObstacles obstacles({Box(-1, 2, 1, 2.5), {{-3, -2}, {-3, 1}}});
   std::vector<OrcaAgent> agents;
