@@ -7,7 +7,8 @@
 // episode seeds and, for each episode ending in a pedestrian collision, looks at the last step: the robot's
 // speed, the pedestrian's speed, which of the two closed the gap (the components of their velocities along the
 // line between them) and where the pedestrian was in the robot's frame (ahead, beside, behind: the lidar's
-// 270 degree field of view leaves 90 degrees behind the robot unseen).
+// 270 degree field of view leaves 90 degrees behind the robot unseen). With --json, every failed episode is
+// listed (outcome, where the robot ended, its goal).
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -82,6 +83,11 @@ int main(int argc, char** argv) {
       r = env.Step(act);
     }
     outcomes[static_cast<int>(r.outcome)]++;
+    if (r.outcome == env::Outcome::kObstacleCollision || r.outcome == env::Outcome::kTimeout) {
+      cases.push_back({{"episode", k}, {"outcome", env::OutcomeName(r.outcome)}, {"step", env.Metrics().steps},
+                       {"robot", {env.RobotPosition().x(), env.RobotPosition().y()}}, {"robot_v", env.RobotV()},
+                       {"goal", {env.Goal().x(), env.Goal().y()}}});
+    }
     if (r.outcome != env::Outcome::kPedestrianCollision) continue;
     // The pedestrian nearest the robot at the end is the one hit.
     const auto& pos = env.PedestrianPositions();
@@ -110,7 +116,7 @@ int main(int argc, char** argv) {
     if (deg > 135) ++behind;
     else if (deg > 45) ++beside;
     else ++ahead;
-    cases.push_back({{"episode", k}, {"step", env.Metrics().steps}, {"robot", {env.RobotPosition().x(), env.RobotPosition().y()}},
+    cases.push_back({{"episode", k}, {"outcome", env::OutcomeName(r.outcome)}, {"step", env.Metrics().steps}, {"robot", {env.RobotPosition().x(), env.RobotPosition().y()}},
                      {"robot_v", env.RobotV()}, {"ped_speed", ped_vel.norm()}, {"robot_closing", robot_close},
                      {"ped_closing", ped_close}, {"bearing_deg", bearing * 180.0 / M_PI}});
   }

@@ -107,6 +107,12 @@ Result<MlpActor> MlpActor::FromJson(const nlohmann::json& doc, const std::string
     features = a.obs_dim_ - a.lidar_beams_ + static_cast<int>(a.conv_linear_.b.size());
   } else if (type != "mlp") {
     return Status::Error(source + ": lidar_head.type: expected \"mlp\" or \"conv\", got \"" + type + "\"");
+  } else if (head.contains("near_scale")) {
+    if (!head["near_scale"].is_number() || !(head["near_scale"].get<double>() > 0.0)) {
+      return Status::Error(source + ": lidar_head.near_scale: expected a number > 0");
+    }
+    a.near_scale_ = head["near_scale"].get<float>();
+    features += a.lidar_beams_;
   }
   if (!doc.contains("trunk") || !doc["trunk"].is_array() || doc["trunk"].empty()) {
     return Status::Error(source + ": trunk: expected a non-empty array");
@@ -142,7 +148,11 @@ Result<MlpActor> MlpActor::Load(const std::string& path) {
 std::array<float, 2> MlpActor::Mean(const float* obs) const {
   Eigen::VectorXf& x = scratch_[0];
   if (!conv_head_) {
-    x = Eigen::Map<const Eigen::VectorXf>(obs, obs_dim_);
+    x.head(obs_dim_) = Eigen::Map<const Eigen::VectorXf>(obs, obs_dim_);
+    if (near_scale_ > 0.0f) {
+      const float k = -1.0f / near_scale_;
+      for (int i = 0; i < lidar_beams_; ++i) x[obs_dim_ + i] = std::exp(obs[lidar_offset_ + i] * k);
+    }
   } else {
     // Convolutions over the lidar slice; layout channel-major (c * length + t), as torch flattens (C, L).
     const float* input = obs + lidar_offset_;

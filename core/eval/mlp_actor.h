@@ -4,13 +4,14 @@
 // policy.json (format "socnav-policy/1", written by core/rl's exporter):
 //   {"format": "socnav-policy/1", "obs_dim": 143, "action_low": [v_min, -w_max], "action_high": [v_max, w_max],
 //    "lidar_offset": 3, "lidar_beams": 128,
-//    "lidar_head": {"type": "mlp"}
+//    "lidar_head": {"type": "mlp"} | {"type": "mlp", "near_scale": s}
 //               | {"type": "conv", "convs": [{"in", "out", "kernel", "stride", "weight", "bias"}, ...],
 //                  "linear": {"in", "out", "weight", "bias"}},
 //    "trunk": [{"in", "out", "weight", "bias"}, ...], "mean": {"in", "out": 2, "weight", "bias"},
 //    "info": {...}}
 // Weights are row-major (out x in; convolutions out x in x kernel), as torch stores them. With "mlp" the
-// trunk reads the whole observation. With "conv" the lidar slice goes through the convolutions (no padding,
+// trunk reads the whole observation, followed, with near_scale (> 0), by exp(-x / near_scale) of each of
+// its lidar values x. With "conv" the lidar slice goes through the convolutions (no padding,
 // ReLU after each), is flattened channel-major, through `linear` and a ReLU, and the trunk reads
 // [observation without the lidar slice, lidar features]. Every trunk layer is followed by a ReLU; `mean`
 // is not.
@@ -50,6 +51,7 @@ class MlpActor {
   int obs_dim_ = 0;
   int lidar_offset_ = 0, lidar_beams_ = 0;
   bool conv_head_ = false;
+  float near_scale_ = 0.0f;  // > 0: near-field lidar features follow the observation
   std::vector<Conv> convs_;
   Dense conv_linear_;
   std::vector<Dense> trunk_;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <string>
 
 #include "core/base/rng.h"
 #include "core/env/env.h"
@@ -13,9 +14,10 @@ namespace socnav {
 namespace {
 
 TEST(PolicyExport, TorchTorchScriptAndEigenActorsAgree) {
-  for (const char* head : {"mlp", "conv"}) {
+  for (const char* head : {"mlp", "mlp_near", "conv"}) {
     rl::SacConfig c;
-    c.lidar_head = head;
+    c.lidar_head = std::string(head) == "conv" ? "conv" : "mlp";
+    if (std::string(head) == "mlp_near") c.lidar_near = 0.25;
     c.hidden = 64;
     rl::NetSpec s;
     s.obs_dim = env::kObsDim;
@@ -33,6 +35,7 @@ TEST(PolicyExport, TorchTorchScriptAndEigenActorsAgree) {
     for (int trial = 0; trial < 20; ++trial) {
       std::vector<float> obs(env::kObsDim);
       for (auto& x : obs) x = static_cast<float>(rng.Uniform(-1.0, 1.0));
+      for (int i = 0; i < env::kLidarBeams; ++i) obs[env::kLidarOffset + i] = static_cast<float>(rng.Uniform(0.0, 1.0));
       float na[2];
       agent.ActDeterministic(obs.data(), 1, na);
       auto torch_a = agent.ToEnvAction(na);

@@ -1,6 +1,7 @@
 #include "core/rl/sac.h"
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -12,13 +13,15 @@ namespace {
 
 namespace nn = torch::nn;
 
-// The lidar featurising head. "mlp": identity (the trunk reads the whole observation). "conv": two 1D
-// convolutions (kernel 5 stride 2, kernel 3 stride 2, ReLU) and a linear layer with ReLU over the lidar
-// slice; output [observation without the lidar slice, lidar features].
+// The lidar featurising head. "mlp": identity (the trunk reads the whole observation), with lidar_near > 0
+// followed by exp(-x / near_scale) of every lidar value x (near_scale = lidar_near / lidar_range, in
+// observation units). "conv": two 1D convolutions (kernel 5 stride 2, kernel 3 stride 2, ReLU) and a linear
+// layer with ReLU over the lidar slice; output [observation without the lidar slice, lidar features].
 struct FeaturesImpl : nn::Module {
-  FeaturesImpl(const SacConfig& c, const NetSpec& s) : spec(s), conv(c.lidar_head == "conv") {
+  FeaturesImpl(const SacConfig& c, const NetSpec& s)
+      : spec(s), conv(c.lidar_head == "conv"), near_scale(c.lidar_near / s.lidar_range) {
     if (!conv) {
-      out_dim = s.obs_dim;
+      out_dim = s.obs_dim + (near_scale > 0.0 ? s.lidar_beams : 0);
       return;
     }
     conv1 = register_module("conv1", nn::Conv1d(nn::Conv1dOptions(1, c.conv_channels, 5).stride(2)));
@@ -30,7 +33,10 @@ struct FeaturesImpl : nn::Module {
     out_dim = s.obs_dim - s.lidar_beams + c.conv_features;
   }
   torch::Tensor forward(const torch::Tensor& obs) {
-    if (!conv) return obs;
+    if (!conv) {
+      if (near_scale <= 0.0) return obs;
+      return torch::cat({obs, torch::exp(obs.narrow(1, spec.lidar_offset, spec.lidar_beams) * (-1.0 / near_scale))}, 1);
+    }
     const int64_t rest = spec.obs_dim - spec.lidar_offset - spec.lidar_beams;
     torch::Tensor lidar = obs.narrow(1, spec.lidar_offset, spec.lidar_beams).unsqueeze(1);
     torch::Tensor h = torch::relu(conv2(torch::relu(conv1(lidar))));
@@ -40,6 +46,7 @@ struct FeaturesImpl : nn::Module {
   }
   NetSpec spec;
   bool conv;
+  double near_scale = 0.0;  // observation units; 0: no near-field features
   int out_dim = 0, flat = 0;
   nn::Conv1d conv1{nullptr}, conv2{nullptr};
   nn::Linear linear{nullptr};
@@ -431,6 +438,7 @@ nlohmann::json SacAgent::ExportPolicyJson(const nlohmann::json& info) const {
     doc["lidar_head"] = {{"type", "conv"}, {"convs", convs}, {"linear", DenseJson(f->linear)}};
   } else {
     doc["lidar_head"] = {{"type", "mlp"}};
+    if (f->near_scale > 0.0) doc["lidar_head"]["near_scale"] = f->near_scale;
   }
   nlohmann::json trunk = nlohmann::json::array();
   for (const auto& child : m.actor->trunk->children()) {
@@ -469,6 +477,11 @@ Status SacAgent::ExportTorchScript(const std::string& path) const {
           << "    h = torch.relu(torch.linear(h.flatten(1), self.lidar_weight, self.lidar_bias))\n"
           << "    x = torch.cat([obs.narrow(1, 0, " << off << "), obs.narrow(1, " << off + beams << ", " << rest
           << "), h], 1)\n";
+    } else if (f->near_scale > 0.0) {
+      char scale[64];
+      std::snprintf(scale, sizeof(scale), "%.17g", -1.0 / f->near_scale);
+      src << "    x = torch.cat([obs, torch.exp(obs.narrow(1, " << m.spec.lidar_offset << ", " << m.spec.lidar_beams
+          << ") * " << scale << ")], 1)\n";
     } else {
       src << "    x = obs\n";
     }

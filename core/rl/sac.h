@@ -2,6 +2,8 @@
 // (v, w). Torch-free header (pimpl): only sac.cc sees torch.
 //
 // Networks (each with its own lidar head; none shared, so no gradient of one loss moves another's features):
+//   features(o) = o ("mlp"), [o, exp(-lidar(o) * lidar_range / lidar_near)] ("mlp" with lidar_near > 0), or
+//          [o without the lidar, conv(lidar(o))] ("conv");
 //   actor  pi(a|o): features(o) -> hidden x hidden_layers (ReLU) -> mean, log_std (2 each);
 //          log_std = min + (max - min) (tanh(raw) + 1) / 2; a = tanh(mean + std * eps), eps ~ N(0, I);
 //   critics Q1, Q2(o, a): [features(o), a] -> hidden x hidden_layers (ReLU) -> 1; target copies by Polyak.
@@ -43,7 +45,8 @@ inline constexpr int kActDim = 2;
 struct NetSpec {
   int obs_dim = 0;                         // > 0
   int lidar_offset = 0;                    // the lidar slice [offset, offset + beams) of the observation
-  int lidar_beams = 0;                     // > 0 for the conv head
+  int lidar_beams = 0;                     // > 0 for the conv head and lidar_near
+  double lidar_range = 10.0;               // m: the range an observation's lidar value 1 stands for
   std::array<double, kActDim> action_low = {-1, -1};   // env units
   std::array<double, kActDim> action_high = {1, 1};
 };

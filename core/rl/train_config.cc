@@ -23,7 +23,7 @@ Status ReadIntInto(const nlohmann::json& j, const char* key, const std::string& 
 
 Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (Status s = CheckKeys(j, path,
-                           {"batch_size", "hidden", "hidden_layers", "lidar_head", "conv_channels", "conv_features",
+                           {"batch_size", "hidden", "hidden_layers", "lidar_head", "conv_channels", "conv_features", "lidar_near",
                             "gamma", "tau", "actor_lr", "critic_lr", "alpha_lr", "init_alpha", "target_entropy",
                             "updates_per_step", "warmup_steps", "buffer_size", "threads", "log_std_min",
                             "log_std_max"});
@@ -36,6 +36,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (!(s = ReadString(j, "lidar_head", path, &c->lidar_head, false)).ok()) return s;
   if (!(s = ReadIntInto(j, "conv_channels", path, 1, 256, &c->conv_channels)).ok()) return s;
   if (!(s = ReadIntInto(j, "conv_features", path, 1, 1024, &c->conv_features)).ok()) return s;
+  if (!(s = ReadNumber(j, "lidar_near", path, 0.0, 10.0, &c->lidar_near, false)).ok()) return s;
   if (!(s = ReadNumber(j, "gamma", path, 0.0, 0.9999999, &c->gamma, false)).ok()) return s;
   if (!(s = ReadNumber(j, "tau", path, 1e-9, 1.0, &c->tau, false)).ok()) return s;
   if (!(s = ReadNumber(j, "actor_lr", path, 1e-12, 1.0, &c->actor_lr, false)).ok()) return s;
@@ -57,6 +58,9 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
 Status SacConfig::Validate() const {
   if (lidar_head != "mlp" && lidar_head != "conv") {
     return Status::Error("lidar_head: must be \"mlp\" or \"conv\", got \"" + lidar_head + "\"");
+  }
+  if (lidar_near > 0.0 && lidar_head != "mlp") {
+    return Status::Error("lidar_near: only with lidar_head \"mlp\", got \"" + lidar_head + "\"");
   }
   if (buffer_size < batch_size) {
     return Status::Error("buffer_size: " + std::to_string(buffer_size) + " is below batch_size " +
@@ -136,6 +140,7 @@ nlohmann::json TrainConfig::ToJson() const {
                              {"lidar_head", sac.lidar_head},
                              {"conv_channels", sac.conv_channels},
                              {"conv_features", sac.conv_features},
+                             {"lidar_near", sac.lidar_near},
                              {"gamma", sac.gamma},
                              {"tau", sac.tau},
                              {"actor_lr", sac.actor_lr},

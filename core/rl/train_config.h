@@ -23,6 +23,10 @@ struct SacConfig {
   std::string lidar_head = "mlp";
   int conv_channels = 16;           // channels of both 1D convolutions, [1, 256]
   int conv_features = 64;           // output of the lidar head's linear layer, [1, 1024]
+  // m, [0, 10]; 0 = off. With the "mlp" head, each range r also enters as exp(-r / lidar_near): features
+  // that resolve the last half metre (0.04 m and 0.3 m from a door jamb are 0.004 and 0.03 apart as r / 10 m,
+  // 0.50 apart as exp(-r / 0.25 m)) and fade beyond a metre or so.
+  double lidar_near = 0.0;
   double gamma = 0.99;              // discount, [0, 1)
   double tau = 0.005;               // Polyak factor of the target critics, (0, 1]
   double actor_lr = 3e-4;           // Adam learning rates, (0, 1]

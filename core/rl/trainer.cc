@@ -203,6 +203,7 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
   spec.obs_dim = env::kObsDim;
   spec.lidar_offset = env::kLidarOffset;
   spec.lidar_beams = env::kLidarBeams;
+  spec.lidar_range = m.env_config.lidar.range_max;
   spec.action_low = {m.env_config.robot.v_min, -m.env_config.robot.w_max};
   spec.action_high = {m.env_config.robot.v_max, m.env_config.robot.w_max};
   SetTorchThreads(config.sac.threads);

@@ -134,6 +134,12 @@ TEST(Trainer, BadSpecsGetErrorsNamingTheField) {
   spec = SmallSpec();
   spec["pedestrians"] = {3, 2};
   EXPECT_FALSE(ValidateTrainJob(spec).ok());
+  spec = SmallSpec();
+  spec["sac"]["lidar_head"] = "conv";
+  spec["sac"]["lidar_near"] = 0.25;
+  s = ValidateTrainJob(spec);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("lidar_near"), std::string::npos) << s.message();
   EXPECT_TRUE(ValidateTrainJob(SmallSpec()).ok());
 }
 
