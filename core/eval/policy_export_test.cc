@@ -17,7 +17,7 @@ TEST(PolicyExport, TorchTorchScriptAndEigenActorsAgree) {
   for (const char* head : {"mlp", "mlp_near", "conv"}) {
     rl::SacConfig c;
     c.lidar_head = std::string(head) == "conv" ? "conv" : "mlp";
-    if (std::string(head) == "mlp_near") c.lidar_near = 0.25;
+    c.lidar_near = std::string(head) == "mlp_near" ? 0.25 : 0.0;
     c.hidden = 64;
     rl::NetSpec s;
     s.obs_dim = env::kObsDim;

@@ -34,8 +34,10 @@ int main(int argc, char** argv) {
   spec.lidar_beams = 128;
   spec.action_low = {-0.2, -0.5};
   spec.action_high = {1.0, 0.5};
-  struct Case { const char* head; int hidden; };
-  const std::vector<Case> cases = {{"mlp", 256}, {"conv", 256}, {"mlp", 128}};
+  struct Case { const char* head; int hidden; int batch; double lidar_near; };
+  // The paper-sized networks, then the T1 benchmark's (the defaults: batch 128, 2 x 128, near features).
+  const std::vector<Case> cases = {{"mlp", 256, 256, 0.0}, {"conv", 256, 256, 0.0}, {"mlp", 128, 128, 0.0},
+                                   {"mlp", 128, 128, 0.5}};
   rl::ReplayBuffer buf(4096, spec.obs_dim, 2);
   Rng data(1);
   std::vector<float> o(spec.obs_dim), o2(spec.obs_dim);
@@ -52,12 +54,14 @@ int main(int argc, char** argv) {
       rl::SacConfig config;
       config.lidar_head = c.head;
       config.hidden = c.hidden;
+      config.batch_size = c.batch;
+      config.lidar_near = c.lidar_near;
       rl::SacAgent agent(config, spec, 1);
       Rng rng(2);
       rl::Batch b;
       std::vector<double> ms;
       for (int i = 0; i < updates + 10; ++i) {
-        buf.Sample(256, rng, &b);
+        buf.Sample(c.batch, rng, &b);
         auto t0 = Clock::now();
         agent.Update(b, rng);
         if (i >= 10) ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
@@ -79,15 +83,17 @@ int main(int argc, char** argv) {
       nlohmann::json r = {{"threads", t},
                           {"lidar_head", c.head},
                           {"hidden", c.hidden},
-                          {"batch_size", 256},
+                          {"batch_size", c.batch},
+                          {"lidar_near", c.lidar_near},
                           {"update_ms_median", ms[ms.size() / 2]},
                           {"update_ms_p90", ms[ms.size() * 9 / 10]},
                           {"actor_forward_us_torch", torch_us},
                           {"actor_forward_us_eigen", eigen_us}};
       results.push_back(r);
       if (!json) {
-        std::printf("threads %d  %-4s h%-4d  update median %6.2f ms  p90 %6.2f ms  actor torch %5.1f us  eigen %5.1f us%s\n",
-                    t, c.head, c.hidden, ms[ms.size() / 2], ms[ms.size() * 9 / 10], torch_us, eigen_us,
+        std::printf("threads %d  %-4s h%-4d batch %-4d near %.1f  update median %6.2f ms  p90 %6.2f ms  actor torch %5.1f us  "
+                    "eigen %5.1f us%s\n",
+                    t, c.head, c.hidden, c.batch, c.lidar_near, ms[ms.size() / 2], ms[ms.size() * 9 / 10], torch_us, eigen_us,
                     checksum == 12345.0 ? " " : "");
       }
     }

@@ -9,9 +9,10 @@
 namespace socnav::rl {
 namespace {
 
-// A tiny SAC: obs_dim 3 (lidar slice [1, 2)), one hidden layer of 2, MLP head.
+// A tiny SAC: obs_dim 3 (lidar slice [1, 2)), one hidden layer of 2, MLP head without near features.
 SacConfig TinyConfig() {
   SacConfig c;
+  c.lidar_near = 0.0;
   c.hidden = 2;
   c.hidden_layers = 1;
   c.batch_size = 3;
@@ -188,6 +189,7 @@ TEST(SacAgent, SameSeedSameUpdatesSameWeightsAndSaveLoadIsExact) {
   c.buffer_size = 64;
   for (const char* head : {"mlp", "conv"}) {
     c.lidar_head = head;
+    c.lidar_near = c.lidar_head == "conv" ? 0.0 : 0.5;
     NetSpec s;
     s.obs_dim = 24;
     s.lidar_offset = 3;

@@ -36,6 +36,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (!(s = ReadString(j, "lidar_head", path, &c->lidar_head, false)).ok()) return s;
   if (!(s = ReadIntInto(j, "conv_channels", path, 1, 256, &c->conv_channels)).ok()) return s;
   if (!(s = ReadIntInto(j, "conv_features", path, 1, 1024, &c->conv_features)).ok()) return s;
+  if (c->lidar_head == "conv" && !j.contains("lidar_near")) c->lidar_near = 0.0;  // near features are mlp-only
   if (!(s = ReadNumber(j, "lidar_near", path, 0.0, 10.0, &c->lidar_near, false)).ok()) return s;
   if (!(s = ReadNumber(j, "gamma", path, 0.0, 0.9999999, &c->gamma, false)).ok()) return s;
   if (!(s = ReadNumber(j, "tau", path, 1e-9, 1.0, &c->tau, false)).ok()) return s;

@@ -12,10 +12,11 @@
 namespace socnav::rl {
 
 // Soft Actor-Critic hyper-parameters. Paper values where the paper gives them (Adam, gamma, learning rates,
-// buffer); the rest are our documented choices.
+// buffer); the rest are our documented choices: the configuration of the T1 benchmark that meets its bar on
+// 2 cores (bench/results/t1_README.md, run 8).
 struct SacConfig {
-  int batch_size = 256;             // transitions per gradient update, [1, 65536]
-  int hidden = 256;                 // width of every hidden layer of actor and critics, [1, 4096]
+  int batch_size = 128;             // transitions per gradient update, [1, 65536]
+  int hidden = 128;                 // width of every hidden layer of actor and critics, [1, 4096]
   int hidden_layers = 2;            // hidden layers after the features, [1, 8]
   // Lidar featurising head (each network has its own): "mlp" (the 128 ranges go with goal and waypoints
   // straight into the MLP) or "conv" (two 1D convolutions over the ranges, then a linear layer to
@@ -23,10 +24,10 @@ struct SacConfig {
   std::string lidar_head = "mlp";
   int conv_channels = 16;           // channels of both 1D convolutions, [1, 256]
   int conv_features = 64;           // output of the lidar head's linear layer, [1, 1024]
-  // m, [0, 10]; 0 = off. With the "mlp" head, each range r also enters as exp(-r / lidar_near): features
+  // m, [0, 10]; 0 = off (a spec with the conv head defaults to 0, and may not set more). With the "mlp" head, each range r also enters as exp(-r / lidar_near): features
   // that resolve the last half metre (0.04 m and 0.3 m from a door jamb are 0.004 and 0.03 apart as r / 10 m,
   // 0.50 apart as exp(-r / 0.25 m)) and fade beyond a metre or so.
-  double lidar_near = 0.0;
+  double lidar_near = 0.5;
   double gamma = 0.99;              // discount, [0, 1)
   double tau = 0.005;               // Polyak factor of the target critics, (0, 1]
   double actor_lr = 3e-4;           // Adam learning rates, (0, 1]
@@ -34,7 +35,7 @@ struct SacConfig {
   double alpha_lr = 3e-4;
   double init_alpha = 0.1;          // initial entropy temperature, > 0 (choice: 1.0 wastes many updates)
   double target_entropy = -2.0;     // nats, = -|A|
-  double updates_per_step = 0.25;   // gradient updates per environment step (UTD), (0, 16]; 0.25 = one per
+  double updates_per_step = 1.0;    // gradient updates per environment step (UTD), (0, 16]; 1 = four per
                                     // vector step of 4 environments
   long warmup_steps = 5000;         // environment steps of uniform random actions before learning, >= 0
   long buffer_size = 150000;        // transitions, >= batch_size
