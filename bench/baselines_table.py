@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Tabulates an eval job's output folder (socnav-worker eval SPEC --out DIR: DIR/work/episodes.csv) beside the
-paper's ROS-NAV figures.
+paper's figures for one of its policies (ROS-NAV unless named: e.g. PI_T1).
 
-  bench/baselines_table.py DIR [PAPER_CSV] > table.md
+  bench/baselines_table.py DIR [PAPER_CSV [PAPER_POLICY]] > table.md
 
 Per cell (layout, pedestrians): S/C/PC/OC/TO in % and PSO in cm, means over the episodes so far (runs pooled),
 with the paper's Table II/IV ROS-NAV row where there is one. Partial folders (a run in progress) work too.
@@ -11,10 +11,11 @@ import csv, sys, collections
 
 d = sys.argv[1]
 paper_csv = sys.argv[2] if len(sys.argv) > 2 else 'configs/paper/results.csv'
+paper_policy = sys.argv[3] if len(sys.argv) > 3 else 'ROS-NAV'
 paper = {}
 try:
     for r in csv.DictReader(open(paper_csv)):
-        if r['policy'] == 'ROS-NAV':
+        if r['policy'] == paper_policy:
             key = (r['test'], int(r['pedestrians']))
             if key not in paper or r['table'] == 'IV':
                 paper[key] = r
