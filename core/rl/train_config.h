@@ -20,13 +20,14 @@ struct SacConfig {
   int hidden_layers = 2;            // hidden layers after the features, [1, 8]
   // Lidar featurising head (each network has its own): "mlp" (the 128 ranges go with goal and waypoints
   // straight into the MLP) or "conv" (two 1D convolutions over the ranges, then a linear layer to
-  // conv_features, joined with goal and waypoints). See docs in sac.h for the measurements behind the default.
+  // conv_features, joined with goal and waypoints). core/rl/README.md has the measurements behind the default.
   std::string lidar_head = "mlp";
   int conv_channels = 16;           // channels of both 1D convolutions, [1, 256]
   int conv_features = 64;           // output of the lidar head's linear layer, [1, 1024]
-  // m, [0, 10]; 0 = off (a spec with the conv head defaults to 0, and may not set more). With the "mlp" head, each range r also enters as exp(-r / lidar_near): features
-  // that resolve the last half metre (0.04 m and 0.3 m from a door jamb are 0.004 and 0.03 apart as r / 10 m,
-  // 0.50 apart as exp(-r / 0.25 m)) and fade beyond a metre or so.
+  // m, [0, 10]; 0 = off (a spec with the conv head defaults to 0 and may not set more). With the "mlp" head,
+  // each range r also enters as exp(-r / lidar_near): features that resolve the last half metre (0.04 m and
+  // 0.3 m from a door jamb are 0.004 and 0.03 apart as r / 10 m, 0.37 apart as exp(-r / 0.5 m)) and fade
+  // beyond two metres. Measured in the T1 benchmark: core/rl/README.md.
   double lidar_near = 0.5;
   double gamma = 0.99;              // discount, [0, 1)
   double tau = 0.005;               // Polyak factor of the target critics, (0, 1]
