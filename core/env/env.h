@@ -99,8 +99,8 @@ struct PedestrianConfig {
   // the robot can deviate from the constant velocity ORCA predicts within a step, accel_v * dt^2 / 2 = 0.08).
   // ORCA lets agents touch and a touch is a collision; with 0.05 pedestrians ran into the robot from behind
   // and beside whenever it braked or turned (measured with the run-5 T1 policy, 300 episodes: WALLS-H 6
-  // pedestrians 22% pedestrian collisions at 0.05, 1.3% at 0.15; a robot standing still in WALLS-H was hit
-  // in 12% of 100 episodes at 0.05, 0% at 0.15).
+  // pedestrians 22% pedestrian collisions at 0.05, 1.3% at 0.15 with robot_hard; a robot standing still in
+  // WALLS-H was hit in 12% of 100 episodes at 0.05, 0% at 0.15).
   double robot_margin = 0.15;
   // true (choice): the robot is as hard a constraint as a wall for the pedestrians, relaxed only when the
   // walls leave no room; false: plain ORCA relaxes it with the other pedestrians' when a crowd leaves no
