@@ -21,6 +21,16 @@
 #include "core/eval/mlp_actor.h"
 #include "core/layout/layout.h"
 
+namespace {
+
+int Usage() {
+  std::fprintf(stderr, "usage: collision_anatomy [--json] --policy PATH|still [--layout NAME] "
+                       "[--pedestrians N] [--episodes N] [--seed S] [--env JSON]\n");
+  return 2;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using namespace socnav;
   using geom::Vec2;
@@ -37,13 +47,9 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--episodes") && i + 1 < argc) episodes = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--seed") && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
     else if (!std::strcmp(argv[i], "--env") && i + 1 < argc) env_overrides = nlohmann::json::parse(argv[++i], nullptr, false);
-    else policy_path.clear(), i = argc;
+    else return Usage();
   }
-  if (policy_path.empty()) {
-    std::fprintf(stderr, "usage: collision_anatomy [--json] --policy PATH|still [--layout NAME] "
-                         "[--pedestrians N] [--episodes N] [--seed S] [--env JSON]\n");
-    return 2;
-  }
+  if (policy_path.empty()) return Usage();
   const bool still = policy_path == "still";
   eval::MlpActor actor;
   if (!still) {

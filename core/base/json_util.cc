@@ -25,7 +25,9 @@ const char* TypeName(const Json& value) {
   }
 }
 
-Status CheckKeys(const Json& object, const std::string& path, std::initializer_list<const char*> allowed) {
+namespace {
+
+Status CheckKeysIn(const Json& object, const std::string& path, const std::vector<const char*>& allowed) {
   if (!object.is_object()) {
     return Status::Error((path.empty() ? std::string("document") : path) + ": expected an object, got " +
                          TypeName(object));
@@ -39,6 +41,30 @@ Status CheckKeys(const Json& object, const std::string& path, std::initializer_l
       for (const char* a : allowed) os << ' ' << a;
       os << ')';
       return Status::Error(os.str());
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status CheckKeys(const Json& object, const std::string& path, std::initializer_list<const char*> allowed) {
+  return CheckKeysIn(object, path, std::vector<const char*>(allowed));
+}
+
+Status ReadNumberFields(const Json& object, const std::string& path, std::initializer_list<NumberField> fields) {
+  if (object.is_null()) return Status::Ok();
+  std::vector<const char*> keys;
+  for (const NumberField& f : fields) keys.push_back(f.key);
+  if (Status s = CheckKeysIn(object, path, keys); !s.ok()) return s;
+  for (const NumberField& f : fields) {
+    if (f.integer) {
+      long v = *f.integer;
+      if (Status s = ReadInt(object, f.key, path, static_cast<long>(f.lo), static_cast<long>(f.hi), &v, false); !s.ok())
+        return s;
+      *f.integer = static_cast<int>(v);
+    } else if (Status s = ReadNumber(object, f.key, path, f.lo, f.hi, f.number, false); !s.ok()) {
+      return s;
     }
   }
   return Status::Ok();

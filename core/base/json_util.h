@@ -26,6 +26,19 @@ Status ReadString(const Json& object, const std::string& key, const std::string&
 Status ReadBool(const Json& object, const std::string& key, const std::string& path, bool* out,
                 bool required);
 
+// One optional field of a parameter object, read into `number`, or into `integer` (then an integer is
+// required), when present; checked against [lo, hi].
+struct NumberField {
+  const char* key;
+  double* number = nullptr;
+  int* integer = nullptr;
+  double lo = -1e6, hi = 1e6;
+};
+
+// Reads a parameter object made of optional numeric fields (a policy's "params"): null keeps every default;
+// anything else must be an object whose keys are all among `fields`. Errors name `path` and the field.
+Status ReadNumberFields(const Json& object, const std::string& path, std::initializer_list<NumberField> fields);
+
 // "path.key" or "key" when path is empty.
 std::string Join(const std::string& path, const std::string& key);
 std::string Join(const std::string& path, size_t index);

@@ -20,17 +20,15 @@ Status OrcaPolicyParams::Validate() const {
 }
 
 Result<OrcaPolicyParams> OrcaPolicyParams::FromJson(const nlohmann::json& j) {
-  namespace ju = json_util;
   OrcaPolicyParams p;
-  if (j.is_null()) return p;
-  if (!j.is_object()) return Status::Error("params: expected an object");
-  if (Status s = ju::CheckKeys(j, "params", {"lookahead", "safety_margin", "heading_gain", "time_horizon", "time_horizon_obst"});
-      !s.ok()) return s;
-  struct D { const char* key; double* out; };
-  for (const D& d : {D{"lookahead", &p.lookahead}, D{"safety_margin", &p.safety_margin}, D{"heading_gain", &p.heading_gain},
-                     D{"time_horizon", &p.time_horizon}, D{"time_horizon_obst", &p.time_horizon_obst}}) {
-    if (Status s = ju::ReadNumber(j, d.key, "params", -1e6, 1e6, d.out, false); !s.ok()) return s;
-  }
+  if (Status s = json_util::ReadNumberFields(j, "params",
+                                             {{"lookahead", &p.lookahead},
+                                              {"safety_margin", &p.safety_margin},
+                                              {"heading_gain", &p.heading_gain},
+                                              {"time_horizon", &p.time_horizon},
+                                              {"time_horizon_obst", &p.time_horizon_obst}});
+      !s.ok())
+    return s;
   if (Status s = p.Validate(); !s.ok()) return s.Context("params");
   return p;
 }

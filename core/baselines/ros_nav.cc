@@ -31,33 +31,21 @@ Status RosNavParams::Validate() const {
 }
 
 Result<RosNavParams> RosNavParams::FromJson(const nlohmann::json& j) {
-  namespace ju = json_util;
   RosNavParams p;
-  if (j.is_null()) return p;
-  if (!j.is_object()) return Status::Error("params: expected an object");
-  if (Status s = ju::CheckKeys(j, "params",
-                               {"footprint_padding", "inflation_radius", "cost_scaling_factor", "obstacle_range",
-                                "raytrace_range", "local_size", "planner_frequency", "planner_patience",
-                                "controller_patience", "sim_time", "vx_samples", "vth_samples", "min_vel_x",
-                                "path_distance_bias", "goal_distance_bias", "occdist_scale",
-                                "forward_point_distance"});
-      !s.ok()) return s;
-  struct D { const char* key; double* out; };
-  for (const D& d : {D{"footprint_padding", &p.costmap.footprint_padding}, D{"inflation_radius", &p.costmap.inflation_radius},
-                     D{"cost_scaling_factor", &p.costmap.cost_scaling_factor}, D{"obstacle_range", &p.costmap.obstacle_range},
-                     D{"raytrace_range", &p.costmap.raytrace_range}, D{"local_size", &p.costmap.local_size},
-                     D{"planner_frequency", &p.planner_frequency}, D{"planner_patience", &p.planner_patience},
-                     D{"controller_patience", &p.controller_patience}, D{"sim_time", &p.sim_time},
-                     D{"min_vel_x", &p.min_vel_x}, D{"path_distance_bias", &p.path_distance_bias},
-                     D{"goal_distance_bias", &p.goal_distance_bias}, D{"occdist_scale", &p.occdist_scale},
-                     D{"forward_point_distance", &p.forward_point_distance}}) {
-    if (Status s = ju::ReadNumber(j, d.key, "params", -1e6, 1e6, d.out, false); !s.ok()) return s;
-  }
-  long vx = p.vx_samples, vth = p.vth_samples;
-  if (Status s = ju::ReadInt(j, "vx_samples", "params", 1, 100, &vx, false); !s.ok()) return s;
-  if (Status s = ju::ReadInt(j, "vth_samples", "params", 1, 100, &vth, false); !s.ok()) return s;
-  p.vx_samples = static_cast<int>(vx);
-  p.vth_samples = static_cast<int>(vth);
+  using F = json_util::NumberField;
+  if (Status s = json_util::ReadNumberFields(
+          j, "params",
+          {F{"footprint_padding", &p.costmap.footprint_padding}, F{"inflation_radius", &p.costmap.inflation_radius},
+           F{"cost_scaling_factor", &p.costmap.cost_scaling_factor}, F{"obstacle_range", &p.costmap.obstacle_range},
+           F{"raytrace_range", &p.costmap.raytrace_range}, F{"local_size", &p.costmap.local_size},
+           F{"planner_frequency", &p.planner_frequency}, F{"planner_patience", &p.planner_patience},
+           F{"controller_patience", &p.controller_patience}, F{"sim_time", &p.sim_time},
+           F{"vx_samples", nullptr, &p.vx_samples, 1, 100}, F{"vth_samples", nullptr, &p.vth_samples, 1, 100},
+           F{"min_vel_x", &p.min_vel_x}, F{"path_distance_bias", &p.path_distance_bias},
+           F{"goal_distance_bias", &p.goal_distance_bias}, F{"occdist_scale", &p.occdist_scale},
+           F{"forward_point_distance", &p.forward_point_distance}});
+      !s.ok())
+    return s;
   if (Status s = p.Validate(); !s.ok()) return s.Context("params");
   return p;
 }
