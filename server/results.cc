@@ -28,6 +28,15 @@ std::string Num(const Json& v) {
   return buf;
 }
 
+// The pedestrian profile an env override object names ("paper", the default, when it names none).
+std::string ProfileOf(const Json& env) {
+  if (env.is_object() && env.contains("pedestrians") && env["pedestrians"].is_object()) {
+    const Json& p = env["pedestrians"];
+    if (p.contains("profile") && p["profile"].is_string()) return p["profile"].get<std::string>();
+  }
+  return "paper";
+}
+
 }  // namespace
 
 Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vector<JobRow>& jobs) {
@@ -49,8 +58,13 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
     }
   }
   Json rows = Json::array();
+  const Json evaluate = experiment.spec.value("evaluate", Json::object());
+  const std::string eval_profile = ProfileOf(evaluate.value("env", Json::object()));
   for (const auto& p : experiment.spec["policies"]) {
     const std::string policy = p["name"];
+    // Which pedestrians the policy learned among (null for baselines and imported policies).
+    const Json train_profile =
+        p.contains("train") && p["train"].is_object() ? Json(ProfileOf(p["train"].value("env", Json::object()))) : Json();
     for (const CellKey& cell : cells) {
       std::vector<eval::RunCounts> runs;
       std::vector<int64_t> seeds;
@@ -75,6 +89,7 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
       }
       std::sort(seeds.begin(), seeds.end());
       Json row = {{"policy", policy},          {"layout", cell.layout}, {"pedestrians", cell.pedestrians},
+                  {"profile", eval_profile},   {"train_profile", train_profile},
                   {"seeds", seeds},            {"jobs_done", done},     {"jobs_total", total},
                   {"complete", done == total}, {"episodes_recorded", episodes}};
       if (runs.empty()) {
@@ -94,18 +109,19 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
       rows.push_back(std::move(row));
     }
   }
-  return {{"experiment", ExperimentName(experiment.id)}, {"rows", rows}};
+  return {{"experiment", ExperimentName(experiment.id)}, {"profile", eval_profile}, {"rows", rows}};
 }
 
 std::string ResultsCsv(const Json& table) {
   std::ostringstream os;
-  os << "policy,layout,pedestrians,runs,episodes";
+  os << "policy,layout,pedestrians,profile,runs,episodes";
   for (const char* m : kMetrics) os << ',' << m;
   for (const char* m : kMetrics) os << ',' << m << "_lo," << m << "_hi";
   os << ",path_length,time_to_goal\n";
   for (const auto& r : table["rows"]) {
     os << CsvField(r["policy"].get<std::string>()) << ',' << CsvField(r["layout"].get<std::string>()) << ','
-       << r["pedestrians"].get<int64_t>() << ',' << Num(r["runs"]) << ',' << Num(r["episodes"]);
+       << r["pedestrians"].get<int64_t>() << ',' << CsvField(r.value("profile", "paper")) << ','
+       << Num(r["runs"]) << ',' << Num(r["episodes"]);
     for (const char* m : kMetrics) os << ',' << Num(r.value(m, Json()));
     for (const char* m : kMetrics) {
       const Json ci = r.value(std::string(m) + "_ci", Json());

@@ -66,6 +66,8 @@ TEST(ServerIntegration, SubmitPollResultsEndToEnd) {
   EXPECT_EQ(row["policy"], "tiny");
   EXPECT_EQ(row["layout"], "WALLS-A");
   EXPECT_EQ(row["episodes"], 3);
+  EXPECT_EQ(row["profile"], "paper") << "a spec that names no pedestrian profile runs the paper's";
+  EXPECT_EQ(row["train_profile"], "paper");
   const double total = row["S"].get<double>() + row["C"].get<double>() + row["TO"].get<double>();
   EXPECT_NEAR(total, 100.0, 1e-6);
   ASSERT_EQ(row["episodes_recorded"].size(), 1u);
@@ -74,7 +76,7 @@ TEST(ServerIntegration, SubmitPollResultsEndToEnd) {
 
   auto csv = d.Get("/v1/experiments/" + exp + "/results", {{"Accept", "text/csv"}});
   ASSERT_TRUE(csv);
-  EXPECT_EQ(csv->body.rfind("policy,layout,pedestrians,runs,episodes,S,C,PC,OC,TO,PSO,", 0), 0u) << csv->body;
+  EXPECT_EQ(csv->body.rfind("policy,layout,pedestrians,profile,runs,episodes,S,C,PC,OC,TO,PSO,", 0), 0u) << csv->body;
 
   const Json curves = d.GetJson("/v1/experiments/" + exp + "/curves?points=3");
   ASSERT_FALSE(curves["series"].empty());

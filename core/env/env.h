@@ -77,37 +77,66 @@ struct RobotConfig {
   int substeps = 10;            // > 0: controller and kinematics substeps per action step
 };
 
+// How the pedestrians move and what counts as touching one. Two named profiles set every field below (see
+// ApplyPedestrianProfile and docs/env.md); a spec names one and may override single fields after it:
+//   "paper" (default): the paper's pedestrians as its simulator's public code runs them (iGibson's
+//     SocialNavRandomTask): plain reciprocal ORCA with the robot as a participant agent, no backing off,
+//     and a pedestrian collision when the centres come within 0.3 m;
+//   "courteous": pedestrians that give way to the robot entirely, see it 0.15 m larger than it is, treat it
+//     as hard as a wall, and a collision is any contact of the bodies (socnav's model before the paper's).
 struct PedestrianConfig {
+  std::string profile = "paper";  // "paper" or "courteous": the profile the fields below were set from
   double radius = 0.3;            // m
   double pref_speed = 2.0;        // m/s, paper's preferred speed
   double max_speed = 2.0;         // m/s, >= pref_speed
   double personal_space = 0.10;   // m, for PSO
-  double neighbor_dist = 10.0;    // m, ORCA
-  int max_neighbors = 10;         // ORCA
-  double time_horizon = 5.0;      // s, ORCA agent-agent
-  double time_horizon_obst = 2.0; // s, ORCA agent-obstacle (choice: CrowdNav's 5 s, meant for open space,
-                                  // has pedestrians crawl towards every wall ahead)
-  double goal_tolerance = 0.5;    // m: within this of its goal a pedestrian takes a new one
-  double patience = 15.0;         // s without progress (a jam) before a pedestrian takes a new goal
+  double neighbor_dist = 5.0;     // m, > 0: ORCA neighbour distance (paper: iGibson's 5 m)
+  int max_neighbors = 0;          // >= 0: ORCA neighbours; 0 = the number of pedestrians (paper: iGibson's)
+  double time_horizon = 2.0;      // s, ORCA agent-agent (paper: iGibson's 2 s)
+  double time_horizon_obst = 2.0; // s, ORCA agent-obstacle (paper: iGibson's 2 s; also the courteous
+                                  // profile's: CrowdNav's 5 s has pedestrians crawl towards every wall ahead)
+  double goal_tolerance = 0.3;    // m: within this of its goal a pedestrian takes a new one (paper: 0.3)
+  double patience = 15.0;         // s without 0.3 m of progress (a jam) before a pedestrian takes a new goal
+  double keep_right = 0.0;        // rad in [0, 0.2]: ORCA's clockwise nudge of a blocked preferred velocity
+                                  // (OrcaParams::keep_right); 0 is plain ORCA (paper)
   bool robot_visible = true;      // pedestrians see the robot as an ORCA agent
-  // Share in [0.5, 1] of the avoidance a pedestrian takes towards the robot. 0.5 is plain ORCA: pedestrians
-  // expect the robot to do half, and walk into one that stands still. 1 (choice) has them give way to it, as
-  // people do to a robot they see; measured with ROS-NAV on WALLS-I, 6 pedestrians, 60 episodes:
-  // 0.5 -> 25% pedestrian collisions, 1 -> 1.7% (the paper's ROS-NAV: 1%).
-  double robot_responsibility = 1.0;
-  // m added to the robot's radius as pedestrians see it (choice: 0.15, their personal space of 0.10 plus what
-  // the robot can deviate from the constant velocity ORCA predicts within a step, accel_v * dt^2 / 2 = 0.08).
-  // ORCA lets agents touch and a touch is a collision; with 0.05 pedestrians ran into the robot from behind
-  // and beside whenever it braked or turned (measured with the run-5 T1 policy, 300 episodes: WALLS-H 6
-  // pedestrians 22% pedestrian collisions at 0.05, 1.3% at 0.15 with robot_hard; a robot standing still in
-  // WALLS-H was hit in 12% of 100 episodes at 0.05, 0% at 0.15).
-  double robot_margin = 0.15;
-  // true (choice): the robot is as hard a constraint as a wall for the pedestrians, relaxed only when the
-  // walls leave no room; false: plain ORCA relaxes it with the other pedestrians' when a crowd leaves no
-  // velocity, and a squeezed pedestrian walks into the robot (a robot standing still in WALLS-I among 16
-  // pedestrians: hit in 1 of 100 episodes soft, 0 hard).
-  bool robot_hard = true;
+  // "participant" (paper): the robot is an ORCA agent like a pedestrian, steered by ORCA with a preferred
+  // velocity of zero; each step only its position is taken from the real robot, its velocity is ORCA's own
+  // from the step before. Pedestrians thus expect it to do its half of every avoidance, which it does not.
+  // "unsteered" (courteous): the robot is an ORCA agent that ORCA does not steer, with the real robot's
+  // velocity; pedestrians take robot_responsibility of the avoidance towards it.
+  std::string robot_agent = "participant";
+  // m added to the robot's radius as pedestrians see it. Paper: 0.12, so that the robot enters ORCA with a
+  // pedestrian's radius (0.30 m), as in iGibson. Courteous: 0.15, their personal space of 0.10 plus what the
+  // robot can deviate within a step from the constant velocity ORCA predicts (accel_v * dt^2 / 2 = 0.08).
+  double robot_margin = 0.12;
+  // "unsteered" only: share in [0.5, 1] of the avoidance a pedestrian takes towards the robot (0.5 is plain
+  // ORCA; courteous: 1, they give way to it entirely).
+  double robot_responsibility = 0.5;
+  // "unsteered" only: true has the robot's half-plane as hard for pedestrians as a wall's, relaxed only when
+  // the walls leave no room (courteous); false relaxes it with the other pedestrians' when a crowd leaves no
+  // velocity.
+  bool robot_hard = false;
+  // No backing off (paper, iGibson): a pedestrian whose ORCA velocity points more than backoff_angle away
+  // from where it is heading does not move that step, and the pedestrians within stop_radius of it are held
+  // too; after stop_patience consecutive held steps it takes a new goal. A held pedestrian's velocity is zero
+  // (choice: iGibson leaves ORCA's computed velocity as the agent's state, so its neighbours expect it to
+  // move away and walk into it; measured with the crowd alone for 500 s, goals reached / abandoned / least
+  // centre gap between pedestrians: WALLS-C 4 pedestrians 39 / 189 / 0.09 m kept, 100 / 7 / 0.36 m zero;
+  // WALLS-E 12: 638 / 117 / 0.08 m kept, 817 / 3 / 0.36 m zero). backoff_angle = pi switches this off
+  // (courteous).
+  double backoff_angle = 0.75 * M_PI;  // rad in (0, pi]: 135 deg
+  double stop_radius = 1.0;            // m, >= 0
+  int stop_patience = 20;              // steps, >= 1
+  // What counts as hitting a pedestrian. "centre" (paper: iGibson's pedestrian_collision_threshold): the
+  // robot's and a pedestrian's centres within collision_distance. "contact" (courteous): the robot's disc
+  // touches a pedestrian's (centres within robot.radius + radius).
+  std::string collision = "centre";
+  double collision_distance = 0.3;  // m, > 0: "centre" only
 };
+
+// Sets every field of *p to the named profile's values ("paper" or "courteous"); an error names the profile.
+Status ApplyPedestrianProfile(const std::string& profile, PedestrianConfig* p);
 
 struct LidarConfig {
   int beams = kLidarBeams;            // fixed by the observation layout

@@ -1,3 +1,4 @@
+#include <cmath>
 #include <sstream>
 
 #include "core/base/json_util.h"
@@ -30,6 +31,32 @@ void ObservationBounds(std::array<float, kObsDim>* lo, std::array<float, kObsDim
   }
 }
 
+Status ApplyPedestrianProfile(const std::string& profile, PedestrianConfig* p) {
+  if (profile == "paper") {
+    *p = PedestrianConfig();  // the defaults are the paper's
+    return Status::Ok();
+  }
+  if (profile == "courteous") {
+    PedestrianConfig c;
+    c.profile = "courteous";
+    c.neighbor_dist = 10.0;   // CrowdNav's
+    c.max_neighbors = 10;     // CrowdNav's
+    c.time_horizon = 5.0;     // CrowdNav's
+    c.time_horizon_obst = 2.0;
+    c.goal_tolerance = 0.5;
+    c.keep_right = 0.01;
+    c.robot_agent = "unsteered";
+    c.robot_margin = 0.15;
+    c.robot_responsibility = 1.0;
+    c.robot_hard = true;
+    c.backoff_angle = M_PI;  // pedestrians may back off
+    c.collision = "contact";
+    *p = c;
+    return Status::Ok();
+  }
+  return Status::Error("pedestrians.profile: '" + profile + "' is not one of paper, courteous");
+}
+
 Status EnvConfig::Validate() const {
   auto bad = [](const char* field, double v, const char* rule) {
     std::ostringstream os;
@@ -46,8 +73,10 @@ Status EnvConfig::Validate() const {
   if (!(pedestrians.max_speed >= pedestrians.pref_speed && pedestrians.pref_speed >= 0))
     return bad("pedestrians.max_speed", pedestrians.max_speed, "must be >= pref_speed >= 0");
   if (!(pedestrians.personal_space >= 0)) return bad("pedestrians.personal_space", pedestrians.personal_space, "must be >= 0");
+  if (pedestrians.profile != "paper" && pedestrians.profile != "courteous")
+    return Status::Error("pedestrians.profile: '" + pedestrians.profile + "' is not one of paper, courteous");
   if (!(pedestrians.neighbor_dist > 0)) return bad("pedestrians.neighbor_dist", pedestrians.neighbor_dist, "must be positive");
-  if (pedestrians.max_neighbors < 1) return bad("pedestrians.max_neighbors", pedestrians.max_neighbors, "must be >= 1");
+  if (pedestrians.max_neighbors < 0) return bad("pedestrians.max_neighbors", pedestrians.max_neighbors, "must be >= 0 (0: the number of pedestrians)");
   if (!(pedestrians.time_horizon > 0)) return bad("pedestrians.time_horizon", pedestrians.time_horizon, "must be positive");
   if (!(pedestrians.time_horizon_obst > 0)) return bad("pedestrians.time_horizon_obst", pedestrians.time_horizon_obst, "must be positive");
   if (!(pedestrians.robot_responsibility >= 0.5 && pedestrians.robot_responsibility <= 1.0))
@@ -55,6 +84,19 @@ Status EnvConfig::Validate() const {
   if (!(pedestrians.robot_margin >= 0 && pedestrians.robot_margin <= 1))
     return bad("pedestrians.robot_margin", pedestrians.robot_margin, "must be in [0, 1] m");
   if (!(pedestrians.patience > 0)) return bad("pedestrians.patience", pedestrians.patience, "must be positive");
+  if (!(pedestrians.keep_right >= 0 && pedestrians.keep_right <= 0.2))
+    return bad("pedestrians.keep_right", pedestrians.keep_right, "must be in [0, 0.2] rad");
+  if (pedestrians.robot_agent != "participant" && pedestrians.robot_agent != "unsteered")
+    return Status::Error("pedestrians.robot_agent: '" + pedestrians.robot_agent + "' is not one of participant, unsteered");
+  if (!(pedestrians.backoff_angle > 0 && pedestrians.backoff_angle <= M_PI))
+    return bad("pedestrians.backoff_angle", pedestrians.backoff_angle, "must be in (0, pi] rad");
+  if (!(pedestrians.stop_radius >= 0 && pedestrians.stop_radius <= 20))
+    return bad("pedestrians.stop_radius", pedestrians.stop_radius, "must be in [0, 20] m");
+  if (pedestrians.stop_patience < 1) return bad("pedestrians.stop_patience", pedestrians.stop_patience, "must be >= 1");
+  if (pedestrians.collision != "centre" && pedestrians.collision != "contact")
+    return Status::Error("pedestrians.collision: '" + pedestrians.collision + "' is not one of centre, contact");
+  if (!(pedestrians.collision_distance > 0 && pedestrians.collision_distance < 2))
+    return bad("pedestrians.collision_distance", pedestrians.collision_distance, "must be in (0, 2) m");
   if (!(pedestrians.goal_tolerance > 0)) return bad("pedestrians.goal_tolerance", pedestrians.goal_tolerance, "must be positive");
   if (lidar.beams != kLidarBeams) return bad("lidar.beams", lidar.beams, "must be 128 (the observation layout)");
   if (!(lidar.fov > 0 && lidar.fov <= 2 * M_PI)) return bad("lidar.fov", lidar.fov, "must be in (0, 2 pi] rad");
@@ -82,6 +124,7 @@ struct Field {
   double* d = nullptr;
   int* i = nullptr;
   bool* b = nullptr;
+  std::string* s = nullptr;
 };
 
 Status ReadFields(const Json& j, const std::string& path, std::initializer_list<Field> fields) {
@@ -97,7 +140,10 @@ Status ReadFields(const Json& j, const std::string& path, std::initializer_list<
       os << ')';
       return Status::Error(os.str());
     }
-    if (f->b) {
+    if (f->s) {
+      if (!it->is_string()) return Status::Error(where + ": expected a string");
+      *f->s = it->get<std::string>();
+    } else if (f->b) {
       if (!it->is_boolean()) return Status::Error(where + ": expected true or false");
       *f->b = it->get<bool>();
     } else if (f->i) {
@@ -126,7 +172,13 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
                                  {"substeps", nullptr, &c.robot.substeps}});
     } else if (k == "pedestrians") {
       auto& p = c.pedestrians;
-      s = ReadFields(*it, path, {{"radius", &p.radius}, {"pref_speed", &p.pref_speed}, {"max_speed", &p.max_speed},
+      // A profile sets every pedestrian field first; the other keys of the object then override single ones.
+      if (it->is_object() && it->contains("profile")) {
+        const Json& prof = (*it)["profile"];
+        if (!prof.is_string()) return Status::Error(path + ".profile: expected a string (paper or courteous)");
+        if (Status ps = ApplyPedestrianProfile(prof.get<std::string>(), &p); !ps.ok()) return ps.Context("env");
+      }
+      s = ReadFields(*it, path, {{"profile", nullptr, nullptr, nullptr, &p.profile}, {"radius", &p.radius}, {"pref_speed", &p.pref_speed}, {"max_speed", &p.max_speed},
                                  {"personal_space", &p.personal_space}, {"neighbor_dist", &p.neighbor_dist},
                                  {"max_neighbors", nullptr, &p.max_neighbors}, {"time_horizon", &p.time_horizon},
                                  {"time_horizon_obst", &p.time_horizon_obst}, {"goal_tolerance", &p.goal_tolerance},
@@ -134,7 +186,13 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
                                  {"robot_visible", nullptr, nullptr, &p.robot_visible},
                                  {"robot_responsibility", &p.robot_responsibility},
                                  {"robot_margin", &p.robot_margin},
-                                 {"robot_hard", nullptr, nullptr, &p.robot_hard}});
+                                 {"robot_hard", nullptr, nullptr, &p.robot_hard},
+                                 {"keep_right", &p.keep_right},
+                                 {"robot_agent", nullptr, nullptr, nullptr, &p.robot_agent},
+                                 {"backoff_angle", &p.backoff_angle}, {"stop_radius", &p.stop_radius},
+                                 {"stop_patience", nullptr, &p.stop_patience},
+                                 {"collision", nullptr, nullptr, nullptr, &p.collision},
+                                 {"collision_distance", &p.collision_distance}});
     } else if (k == "lidar") {
       s = ReadFields(*it, path, {{"beams", nullptr, &c.lidar.beams}, {"fov", &c.lidar.fov}, {"range_max", &c.lidar.range_max}});
     } else if (k == "reward") {
@@ -171,7 +229,7 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j) { return FromJson(j, EnvCon
 Json EnvConfig::ToJson() const {
   return {{"robot", {{"radius", robot.radius}, {"v_min", robot.v_min}, {"v_max", robot.v_max}, {"w_max", robot.w_max},
                      {"accel_v", robot.accel_v}, {"accel_w", robot.accel_w}, {"substeps", robot.substeps}}},
-          {"pedestrians", {{"radius", pedestrians.radius}, {"pref_speed", pedestrians.pref_speed},
+          {"pedestrians", {{"profile", pedestrians.profile}, {"radius", pedestrians.radius}, {"pref_speed", pedestrians.pref_speed},
                            {"max_speed", pedestrians.max_speed}, {"personal_space", pedestrians.personal_space},
                            {"neighbor_dist", pedestrians.neighbor_dist}, {"max_neighbors", pedestrians.max_neighbors},
                            {"time_horizon", pedestrians.time_horizon}, {"time_horizon_obst", pedestrians.time_horizon_obst},
@@ -179,7 +237,14 @@ Json EnvConfig::ToJson() const {
                            {"robot_visible", pedestrians.robot_visible},
                            {"robot_responsibility", pedestrians.robot_responsibility},
                            {"robot_margin", pedestrians.robot_margin},
-                           {"robot_hard", pedestrians.robot_hard}}},
+                           {"robot_hard", pedestrians.robot_hard},
+                           {"keep_right", pedestrians.keep_right},
+                           {"robot_agent", pedestrians.robot_agent},
+                           {"backoff_angle", pedestrians.backoff_angle},
+                           {"stop_radius", pedestrians.stop_radius},
+                           {"stop_patience", pedestrians.stop_patience},
+                           {"collision", pedestrians.collision},
+                           {"collision_distance", pedestrians.collision_distance}}},
           {"lidar", {{"beams", lidar.beams}, {"fov", lidar.fov}, {"range_max", lidar.range_max}}},
           {"reward", {{"goal", reward.goal}, {"timestep", reward.timestep}, {"collision", reward.collision},
                       {"potential", reward.potential}, {"waypoint", reward.waypoint}}},

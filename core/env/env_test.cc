@@ -33,8 +33,9 @@ Action FollowPath(const NavEnv& env) {
 TEST(Pso, HandComputedCase) {
   // Robot r 0.18, pedestrians r 0.3, personal space 0.1: contact distance 0.48, space until 0.58.
   std::vector<geom::Vec2> peds = {{0.53, 0.0}, {0.0, 0.70}, {-0.40, 0.0}};
-  // First: overlap 0.58 - 0.53 = 0.05; second: none; third: 0.18 (capped at the space, 0.1).
-  EXPECT_NEAR(PsoOverlap({0, 0}, 0.18, peds, 0.3, 0.1), 0.05 + 0.0 + 0.1, 1e-12);
+  // First: overlap 0.58 - 0.53 = 0.05; second: none; third, nearer than touching (possible with the paper's
+  // centre collisions): the whole depth, 0.58 - 0.40 = 0.18.
+  EXPECT_NEAR(PsoOverlap({0, 0}, 0.18, peds, 0.3, 0.1), 0.05 + 0.0 + 0.18, 1e-12);
 }
 
 TEST(NavEnv, ObservationsStayInTheirBounds) {
@@ -161,10 +162,11 @@ TEST(Layouts, EveryShippedLayoutHasAPlannedPathFor100Episodes) {
 }
 
 // The pedestrian model alone (as NavEnv runs it), without a robot that could block a corridor.
-TEST(Pedestrians, CrowdOf16InWallsIKeepsMoving) {
+TEST(Pedestrians, CourteousCrowdOf16InWallsIKeepsMoving) {
   auto scene = SceneOf("WALLS-I");
   const auto& l = *scene->layout;
   EnvConfig config;
+  ASSERT_TRUE(ApplyPedestrianProfile("courteous", &config.pedestrians).ok());
   ped::Crowd crowd(l, scene->router, scene->obstacles, CrowdParamsOf(config));
   Rng rng(5);
   ASSERT_TRUE(crowd.Spawn(16, geom::Vec2(-100, -100), 0.0, rng).ok());
@@ -187,11 +189,47 @@ TEST(Pedestrians, CrowdOf16InWallsIKeepsMoving) {
   EXPECT_GT(min_gap, 0.3);
 }
 
-// Pedestrians see the robot and give way to it: one that stands still in the richest layout, in the middle
-// of their routes, is never walked into (with plain ORCA and a 0.05 m margin it was, in 12 of 100 episodes).
-TEST(Pedestrians, NeverWalkIntoARobotStandingStill) {
+// The paper's pedestrians hold (stop) rather than back off, and jams are cleared by new goals: traffic never
+// dies out, nobody walks into a wall, held pedestrians stand, and they do not walk through each other.
+TEST(Pedestrians, PaperCrowdOf16InWallsIHoldsButKeepsMoving) {
+  auto scene = SceneOf("WALLS-I");
+  const auto& l = *scene->layout;
+  const EnvConfig config;
+  ped::Crowd crowd(l, scene->router, scene->obstacles, CrowdParamsOf(config));
+  Rng rng(5);
+  ASSERT_TRUE(crowd.Spawn(16, geom::Vec2(-100, -100), 0.0, rng).ok());
+  double min_wall = 1e9, min_gap = 1e9;
+  for (int t = 0; t < 2000; ++t) {
+    const std::vector<geom::Vec2> before = crowd.positions();
+    crowd.ComputeVelocities(nullptr, 0.25, rng);
+    crowd.Advance(0.25);
+    const auto& pos = crowd.positions();
+    for (int i = 0; i < 16; ++i) {
+      if (crowd.held(i)) {
+        ASSERT_EQ(pos[i], before[i]);
+        ASSERT_EQ(crowd.velocities()[i], geom::Vec2::Zero());
+      }
+      min_wall = std::min(min_wall, l.Clearance(pos[i]));
+      for (int j = 0; j < i; ++j) min_gap = std::min(min_gap, (pos[i] - pos[j]).norm());
+    }
+  }
+  int moving = 0;
+  for (int i = 0; i < 16; ++i) moving += crowd.arrivals()[i] >= 1;
+  EXPECT_EQ(moving, 16) << "every pedestrian reaches a goal in 500 s";
+  EXPECT_GT(crowd.goals_reached(), 16 * 4);
+  EXPECT_GT(crowd.held_steps(), 0) << "dense two-way traffic makes pedestrians stop";
+  EXPECT_GT(crowd.goals_abandoned(), 0) << "pedestrians held for 20 steps take new goals";
+  EXPECT_GT(min_wall, 0.3 - 0.02);
+  EXPECT_GT(min_gap, 0.2) << "pedestrians squeeze in jams but never walk through each other";
+}
+
+// Courteous pedestrians see the robot and give way to it: one that stands still in the richest layout, in
+// the middle of their routes, is never walked into (with plain ORCA and a 0.05 m margin it was, in 12 of 100
+// episodes).
+TEST(Pedestrians, CourteousNeverWalkIntoARobotStandingStill) {
   auto scene = SceneOf("WALLS-H");
   EnvConfig config;
+  ASSERT_TRUE(ApplyPedestrianProfile("courteous", &config.pedestrians).ok());
   NavEnv env(scene, config);
   int steps = 0;
   for (int k = 0; k < 40; ++k) {
@@ -262,6 +300,64 @@ TEST(EnvConfig, BadOverridesNameTheField) {
   ASSERT_TRUE(r.ok()) << r.status().message();
   EXPECT_EQ(r->max_steps, 300);
   EXPECT_EQ(r->reward.potential, 0.5);
+}
+
+TEST(EnvConfig, ProfilesSetThePedestrianModelAndSingleFieldsOverrideThem) {
+  const EnvConfig paper;
+  EXPECT_EQ(paper.pedestrians.profile, "paper");
+  EXPECT_EQ(paper.pedestrians.robot_agent, "participant");
+  EXPECT_EQ(paper.pedestrians.collision, "centre");
+  EXPECT_EQ(paper.pedestrians.neighbor_dist, 5.0);
+  EXPECT_EQ(paper.pedestrians.time_horizon, 2.0);
+  EXPECT_EQ(paper.pedestrians.max_neighbors, 0);
+  EXPECT_NEAR(paper.pedestrians.backoff_angle, 135.0 * M_PI / 180.0, 1e-12);
+  EXPECT_NEAR(paper.robot.radius + paper.pedestrians.robot_margin, paper.pedestrians.radius, 1e-12)
+      << "the robot enters ORCA with a pedestrian's radius";
+  auto r = EnvConfig::FromJson(nlohmann::json::parse(R"({"pedestrians": {"robot_margin": 0.2, "profile": "courteous"}})"));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->pedestrians.profile, "courteous");
+  EXPECT_EQ(r->pedestrians.robot_agent, "unsteered");
+  EXPECT_EQ(r->pedestrians.collision, "contact");
+  EXPECT_EQ(r->pedestrians.robot_responsibility, 1.0);
+  EXPECT_TRUE(r->pedestrians.robot_hard);
+  EXPECT_EQ(r->pedestrians.robot_margin, 0.2) << "a field beside the profile overrides it, whatever the key order";
+  // The JSON round trip keeps the profile and every field.
+  auto back = EnvConfig::FromJson(r->ToJson());
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(back->ToJson(), r->ToJson());
+  for (const char* bad : {R"({"pedestrians": {"profile": "polite"}})", R"({"pedestrians": {"profile": 1}})",
+                          R"({"pedestrians": {"collision": "near"}})", R"({"pedestrians": {"robot_agent": "x"}})"}) {
+    auto e = EnvConfig::FromJson(nlohmann::json::parse(bad));
+    ASSERT_FALSE(e.ok()) << bad;
+    EXPECT_NE(e.status().message().find("pedestrians."), std::string::npos) << e.status().message();
+  }
+}
+
+// The paper's collision rule: a pedestrian counts when the centres come within 0.3 m, so bodies may touch
+// (0.48 m) without a collision; the courteous profile's rule is the contact.
+TEST(NavEnv, CentreCollisionsLetBodiesTouchContactCollisionsDoNot) {
+  for (const char* rule : {"centre", "contact"}) {
+    EnvConfig config;
+    config.pedestrians.collision = rule;
+    config.pedestrians.pref_speed = 0.0;  // pedestrians stand where they are placed
+    config.pedestrians.robot_visible = false;
+    auto scene = SceneOf("WALLS-A", config);
+    NavEnv env(scene, config);
+    ASSERT_TRUE(env.Reset(2, 0).ok());
+    const geom::Vec2 p = env.RobotPosition();
+    const double h = env.RobotHeading();
+    const geom::Vec2 ahead(std::cos(h), std::sin(h));
+    env.PlaceForTest(p, h, {p + 0.42 * ahead});  // bodies overlap by 0.06 m
+    StepResult r = env.Step({0.0, 0.0});
+    if (std::string(rule) == "contact") {
+      EXPECT_EQ(r.outcome, Outcome::kPedestrianCollision);
+      continue;
+    }
+    EXPECT_EQ(r.outcome, Outcome::kNone) << "touching is not a centre collision";
+    EXPECT_GT(env.Metrics().pso_cm, 100 * (0.58 - 0.42) - 1e-6) << "the whole depth counts in PSO";
+    for (int t = 0; t < 10 && !env.Done(); ++t) r = env.Step({0.5, 0.0});
+    EXPECT_EQ(r.outcome, Outcome::kPedestrianCollision);
+  }
 }
 
 TEST(NavEnv, TooManyPedestriansIsAClearError) {

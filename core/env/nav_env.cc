@@ -47,6 +47,10 @@ ped::CrowdParams CrowdParamsOf(const EnvConfig& c) {
   cp.orca.time_horizon_obst = p.time_horizon_obst;
   cp.orca.unsteered_responsibility = p.robot_responsibility;
   cp.orca.unsteered_hard = p.robot_hard;
+  cp.orca.keep_right = p.keep_right;
+  cp.backoff_angle = p.backoff_angle;
+  cp.stop_radius = p.stop_radius;
+  cp.stop_patience = p.stop_patience;
   return cp;
 }
 
@@ -54,8 +58,7 @@ double PsoOverlap(const Vec2& robot, double robot_radius, const std::vector<Vec2
                   double pedestrian_radius, double personal_space) {
   double sum = 0.0;
   for (const Vec2& p : pedestrians) {
-    const double overlap = robot_radius + pedestrian_radius + personal_space - (robot - p).norm();
-    sum += std::clamp(overlap, 0.0, personal_space);
+    sum += std::max(0.0, robot_radius + pedestrian_radius + personal_space - (robot - p).norm());
   }
   return sum;
 }
@@ -102,6 +105,8 @@ struct NavEnv::Impl {
   Rng rng;
   uint64_t seed = 0;
   sim::DiffDriveState robot;
+  Vec2 robot_orca_velocity = Vec2::Zero();  // robot_agent "participant": ORCA's own velocity for the robot
+  const bool centre_collision = config.pedestrians.collision == "centre";
   Vec2 goal = Vec2::Zero();
   std::vector<Vec2> path;
   int next_wp = 0;
@@ -119,6 +124,7 @@ struct NavEnv::Impl {
   Status Reset(uint64_t episode_seed, int pedestrians);
   StepResult Step(const Action& a);
   void ComputePedestrianVelocities();
+  sim::Contact Touching();
   void Observe();
   void Record(double reward);
 };
@@ -182,8 +188,9 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
   metrics = EpisodeMetrics();
   pso_sum = 0.0;
   done = false;
+  robot_orca_velocity = Vec2::Zero();
   frames = nlohmann::json::array();
-  contacts.SetPoses(robot.position, robot.heading, ped_pos.data(), n);
+  contacts.SetPoses(robot.position, robot.heading, ped_pos.data(), centre_collision ? 0 : n);
   lidar.Scan(robot.position, robot.heading, ped_pos.data(), n, pr, ranges.data());
   Observe();
   if (config.record) Record(0.0);
@@ -192,16 +199,41 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
 
 void NavEnv::Impl::ComputePedestrianVelocities() {
   const auto& pc = config.pedestrians;
+  if (!pc.robot_visible) {
+    crowd.ComputeVelocities(nullptr, config.dt, rng);
+    return;
+  }
   ped::OrcaAgent r;
-  if (pc.robot_visible) {
-    r.position = robot.position;
+  r.position = robot.position;
+  r.radius = config.robot.radius + pc.robot_margin;
+  if (pc.robot_agent == "participant") {
+    // A pedestrian-like ORCA agent that wants to stand still: only its position follows the real robot.
+    r.velocity = robot_orca_velocity;
+    r.pref_velocity = Vec2::Zero();
+    r.max_speed = pc.max_speed;
+    r.steered = true;
+    crowd.ComputeVelocities(&r, config.dt, rng, &robot_orca_velocity);
+  } else {
     r.velocity = robot.v * Vec2(std::cos(robot.heading), std::sin(robot.heading));
     r.pref_velocity = r.velocity;
-    r.radius = config.robot.radius + pc.robot_margin;
     r.max_speed = std::max(std::abs(config.robot.v_max), std::abs(config.robot.v_min));
     r.steered = false;
+    crowd.ComputeVelocities(&r, config.dt, rng);
   }
-  crowd.ComputeVelocities(pc.robot_visible ? &r : nullptr, config.dt, rng);
+}
+
+// The robot's contact for the current poses: with collision "centre" a pedestrian counts when the centres
+// are within collision_distance (Box2D then sees the walls only); a pedestrian wins over an obstacle.
+sim::Contact NavEnv::Impl::Touching() {
+  const int n = crowd.size();
+  contacts.SetPoses(robot.position, robot.heading, crowd.positions().data(), centre_collision ? 0 : n);
+  const sim::Contact contact = contacts.Update();
+  if (!centre_collision || contact == sim::Contact::kPedestrian) return contact;
+  const double limit_sq = config.pedestrians.collision_distance * config.pedestrians.collision_distance;
+  for (const Vec2& p : crowd.positions()) {
+    if ((p - robot.position).squaredNorm() < limit_sq) return sim::Contact::kPedestrian;
+  }
+  return contact;
 }
 
 void NavEnv::Impl::Observe() {
@@ -259,8 +291,7 @@ StepResult NavEnv::Impl::Step(const Action& action) {
     metrics.path_length += sim::StepDiffDrive(&robot, action.v, action.w, limits, h, robot_sub);
     crowd.Advance(h);
     const auto b = profiling ? Clock::now() : Clock::time_point();
-    contacts.SetPoses(robot.position, robot.heading, crowd.positions().data(), crowd.size());
-    contact = contacts.Update();
+    contact = Touching();
     if (profiling) {
       const auto c = Clock::now();
       t_robot += Seconds(a, b);

@@ -72,9 +72,12 @@ class NavEnv {
 // The pedestrian model's parameters as the environment configures them.
 ped::CrowdParams CrowdParamsOf(const EnvConfig& config);
 
-// PSO term of one step: sum over pedestrians of the robot's overlap into the pedestrian's personal space,
-//   overlap_j = clamp(r_robot + r_ped + s - |p_robot - p_j|, 0, s),  s = personal_space,
-// in metres; the episode's PSO (cm) is 100 * mean over steps of this sum.
+// PSO term of one step: sum over pedestrians of how far the robot is inside the pedestrian's personal space
+// (the pedestrian's disc grown by s = personal_space),
+//   overlap_j = max(0, r_robot + r_ped + s - |p_robot - p_j|),
+// in metres; the episode's PSO (cm) is 100 * mean over steps of this sum. With contact collisions the overlap
+// is at most s; with centre collisions (the paper's) the robot may come closer than touching without a
+// collision, and the overlap counts the whole depth, up to r_robot + r_ped + s - collision_distance.
 double PsoOverlap(const geom::Vec2& robot, double robot_radius, const std::vector<geom::Vec2>& pedestrians,
                   double pedestrian_radius, double personal_space);
 

@@ -1,5 +1,6 @@
 #include "core/ped/crowd.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace socnav::ped {
@@ -48,6 +49,7 @@ void Crowd::NewGoal(int i, Rng& rng) {
   goal_[i] = g;
   carrot_age_[i] = kCarrotRefresh;  // refresh at the next step
   stalled_[i] = 0;
+  held_for_[i] = 0;
   best_[i] = router_.Distance(pos_[i], end);
 }
 
@@ -60,6 +62,9 @@ void Crowd::ResetState(size_t m) {
   stalled_.assign(m, 0);
   best_.assign(m, 0.0);
   arrivals_.assign(m, 0);
+  held_.assign(m, 0);
+  held_for_.assign(m, 0);
+  held_steps_total_ = 0;
   home_.assign(m, 0);
   leg_.assign(m, 0);
 }
@@ -109,7 +114,7 @@ void Crowd::Place(const std::vector<Vec2>& positions, Rng& rng) {
   }
 }
 
-void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng) {
+void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng, Vec2* robot_velocity) {
   const int n = size();
   const int patience_steps = static_cast<int>(std::ceil(params_.patience / dt));
   agents_.resize(n + (robot ? 1 : 0));
@@ -145,12 +150,46 @@ void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng) {
     a.steered = true;
   }
   if (robot) agents_[n] = *robot;
-  ComputeOrcaVelocities(agents_, obstacles_, params_.orca, dt, &new_vel_);
+  OrcaParams orca = params_.orca;
+  if (orca.max_neighbors == 0) orca.max_neighbors = std::max(1, n);
+  ComputeOrcaVelocities(agents_, obstacles_, orca, dt, &new_vel_);
   for (int i = 0; i < n; ++i) vel_[i] = new_vel_[i];
+  if (robot && robot_velocity) *robot_velocity = new_vel_[n];
+
+  // No backing off: a pedestrian that ORCA sends away from where it wants to go stays put, and holds the
+  // pedestrians near it too.
+  std::fill(held_.begin(), held_.end(), 0);
+  if (params_.backoff_angle < M_PI) {
+    const double cos_limit = std::cos(params_.backoff_angle);
+    const double stop_sq = params_.stop_radius * params_.stop_radius;
+    for (int i = 0; i < n; ++i) {
+      const Vec2& want = agents_[i].pref_velocity;
+      const double speeds = want.norm() * vel_[i].norm();
+      if (!(speeds > 1e-12) || vel_[i].dot(want) >= cos_limit * speeds) continue;
+      held_[i] = 1;
+      for (int j = 0; j < n; ++j) {
+        if ((pos_[j] - pos_[i]).squaredNorm() <= stop_sq) held_[j] = 1;
+      }
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!held_[i]) {
+      held_for_[i] = 0;
+      continue;
+    }
+    vel_[i] = Vec2::Zero();  // it stands: its neighbours see it standing
+    ++held_steps_total_;
+    if (++held_for_[i] > params_.stop_patience) {
+      ++goals_abandoned_;
+      NewGoal(i, rng);
+    }
+  }
 }
 
 void Crowd::Advance(double h) {
-  for (int i = 0; i < size(); ++i) pos_[i] += vel_[i] * h;
+  for (int i = 0; i < size(); ++i) {
+    if (!held_[i]) pos_[i] += vel_[i] * h;
+  }
 }
 
 }  // namespace socnav::ped

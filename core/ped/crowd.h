@@ -6,6 +6,7 @@
 // ends[k], then back to the end area nearest starts[k], and so on, instead of drawing random end areas.
 #pragma once
 
+#include <cmath>
 #include <vector>
 
 #include "core/base/rng.h"
@@ -22,7 +23,14 @@ struct CrowdParams {
   double max_speed = 2.0;       // m/s
   double goal_tolerance = 0.5;  // m: within this of its goal a pedestrian takes a new one
   double patience = 15.0;       // s without 0.3 m of progress towards its goal before it takes a new one
-  OrcaParams orca;
+  // No backing off: a pedestrian whose ORCA velocity points more than backoff_angle (rad, in (0, pi]; pi
+  // switches this off) away from the direction it wants to walk is held for the step (it does not move and
+  // its velocity is zero), and so is every pedestrian within stop_radius (m) of it; after more than
+  // stop_patience consecutive held steps it takes a new goal.
+  double backoff_angle = M_PI;
+  double stop_radius = 1.0;
+  int stop_patience = 20;
+  OrcaParams orca;  // orca.max_neighbors 0: the number of pedestrians
 };
 
 class Crowd {
@@ -36,14 +44,21 @@ class Crowd {
   Status Spawn(int n, const geom::Vec2& keep_clear, double gap, Rng& rng);
 
   // Computes every pedestrian's velocity for a step of dt seconds from the current state of all (goals are
-  // renewed first). `robot`, if not null, is seen as an unsteered ORCA agent.
-  void ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng);
-  // Moves every pedestrian by its velocity for h seconds.
+  // renewed first), and which pedestrians are held this step. `robot`, if not null, is an ORCA agent among
+  // them: unsteered (the pedestrians see its velocity and avoid it) or steered (a participant: ORCA also
+  // computes its velocity, written to *robot_velocity when that is not null).
+  void ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng, geom::Vec2* robot_velocity = nullptr);
+  // Moves every pedestrian that is not held by its velocity for h seconds.
   void Advance(double h);
 
   int size() const { return static_cast<int>(pos_.size()); }
   const std::vector<geom::Vec2>& positions() const { return pos_; }
+  // The velocities of the step (zero for a held pedestrian).
   const std::vector<geom::Vec2>& velocities() const { return vel_; }
+  // Whether pedestrian i is held (does not move) in the current step.
+  bool held(int i) const { return held_[i] != 0; }
+  // Pedestrian-steps held in this episode.
+  long held_steps() const { return held_steps_total_; }
   const std::vector<geom::Vec2>& goals() const { return goal_; }
   long goals_reached() const { return goals_reached_; }
   // Goals reached by pedestrian i in this episode.
@@ -63,12 +78,13 @@ class Crowd {
   CrowdParams params_;
   std::vector<geom::Vec2> pos_, vel_, goal_, carrot_;
   std::vector<int> end_, carrot_age_, stalled_, arrivals_;
+  std::vector<int> held_, held_for_;  // held this step; consecutive steps held
   std::vector<int> home_, leg_;  // paired layouts: start area of each pedestrian; 0 outbound, 1 on the way back
   std::vector<int> back_end_;    // paired layouts: per start area, the end area nearest its centre
   std::vector<double> best_;  // closest distance to the current goal so far
   std::vector<OrcaAgent> agents_;
   std::vector<geom::Vec2> new_vel_;
-  long goals_reached_ = 0, goals_abandoned_ = 0;
+  long goals_reached_ = 0, goals_abandoned_ = 0, held_steps_total_ = 0;
 };
 
 }  // namespace socnav::ped

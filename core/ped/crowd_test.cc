@@ -44,5 +44,49 @@ TEST(Crowd, PairedPedestriansWalkToTheirAntipodeAndBack) {
   for (int i = 0; i < crowd.size(); ++i) EXPECT_GE(legs[i], 2) << "pedestrian " << i << " did not go back and forth";
 }
 
+// No backing off: a pedestrian that ORCA turns away from where it wants to go (here, with a small
+// backoff_angle, any real deviation) stays put, holds the pedestrians within stop_radius, and takes a new
+// goal after stop_patience held steps; with backoff_angle = pi nobody is held.
+TEST(Crowd, PedestrianSentAwayFromItsWayIsHeldWithItsNeighbours) {
+  auto layout = layout::LoadNamed("CIRCLE");
+  ASSERT_TRUE(layout.ok()) << layout.status().message();
+  PedestrianRouter router(*layout, 0.35);
+  OrcaObstacles obstacles((*layout)->outlines, /*as_given=*/true);
+  for (double backoff : {0.2, M_PI}) {
+    CrowdParams params;
+    params.backoff_angle = backoff;
+    params.stop_radius = 1.0;
+    params.stop_patience = 5;
+    Crowd crowd(**layout, router, obstacles, params);
+    Rng rng(3);
+    // p0 walks towards +x (its antipode), p1 is 0.8 m beside it, p2 far from both.
+    crowd.Place({Vec2(8.0, 10.0), Vec2(8.0, 10.8), Vec2(12.0, 6.0)}, rng);
+    ASSERT_GT(crowd.goals()[0].x(), 11.0);
+    // An agent the crowd does not steer, standing right in p0's way and seen rushing at it.
+    OrcaAgent blocker;
+    blocker.position = Vec2(8.75, 10.0);
+    blocker.velocity = Vec2(-2.0, 0.0);
+    blocker.radius = 0.3;
+    blocker.steered = false;
+    const std::vector<Vec2> before = crowd.positions();
+    crowd.ComputeVelocities(&blocker, 0.25, rng);
+    crowd.Advance(0.25);
+    if (backoff < M_PI) {
+      EXPECT_TRUE(crowd.held(0));
+      EXPECT_TRUE(crowd.held(1)) << "a neighbour within stop_radius is held too";
+      EXPECT_FALSE(crowd.held(2));
+      EXPECT_EQ(crowd.positions()[0], before[0]);
+      EXPECT_EQ(crowd.positions()[1], before[1]);
+      EXPECT_NE(crowd.positions()[2], before[2]);
+      const long abandoned = crowd.goals_abandoned();
+      for (int t = 0; t < params.stop_patience; ++t) crowd.ComputeVelocities(&blocker, 0.25, rng);
+      EXPECT_GT(crowd.goals_abandoned(), abandoned) << "held for more than stop_patience steps: new goal";
+    } else {
+      for (int i = 0; i < 3; ++i) EXPECT_FALSE(crowd.held(i)) << i;
+      EXPECT_EQ(crowd.held_steps(), 0);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace socnav::ped

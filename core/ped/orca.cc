@@ -118,18 +118,22 @@ Vec2 RightTangent(const Vec2& rel, double r, double leg, double dist_sq) {
 // Left normal (the permitted side) of a unit direction.
 Vec2 LeftNormal(const Vec2& d) { return Vec2(-d.y(), d.x()); }
 
+// -1, 0 or 1 as agent p's state sorts before, with or after q's (position, velocity, radius).
+int CompareState(const OrcaAgent& p, const OrcaAgent& q) {
+  const double pk[] = {p.position.x(), p.position.y(), p.velocity.x(), p.velocity.y(), p.radius};
+  const double qk[] = {q.position.x(), q.position.y(), q.velocity.x(), q.velocity.y(), q.radius};
+  for (int k = 0; k < 5; ++k) {
+    if (pk[k] != qk[k]) return pk[k] < qk[k] ? -1 : 1;
+  }
+  return 0;
+}
+
 // Whether `a` comes before `b` in a steered agent's neighbour list: nearer first, ties broken by the agents'
 // own state so that the list does not depend on the order of the input.
 bool NeighborBefore(const AgentNeighbor& a, const AgentNeighbor& b, const std::vector<OrcaAgent>& agents) {
   if (a.dist_sq != b.dist_sq) return a.dist_sq < b.dist_sq;
-  const OrcaAgent& p = agents[a.index];
-  const OrcaAgent& q = agents[b.index];
-  const double pk[] = {p.position.x(), p.position.y(), p.velocity.x(), p.velocity.y(), p.radius};
-  const double qk[] = {q.position.x(), q.position.y(), q.velocity.x(), q.velocity.y(), q.radius};
-  for (int k = 0; k < 5; ++k) {
-    if (pk[k] != qk[k]) return pk[k] < qk[k];
-  }
-  return false;  // identical agents give identical half-planes: their order does not matter
+  // Identical agents give identical half-planes: their order does not matter.
+  return CompareState(agents[a.index], agents[b.index]) < 0;
 }
 
 // Up to max_neighbors other agents strictly within neighbor_dist of agents[self], nearest first.
@@ -305,9 +309,9 @@ void AddObstacleLines(const OrcaAgent& a, const OrcaObstacles& obstacles,
 
 // Half-planes of the velocities that keep agent `a` clear of its neighbours for time_horizon, each taking
 // its share of the avoidance (all of it within dt when they already overlap).
-void AddAgentLines(const OrcaAgent& a, const std::vector<OrcaAgent>& agents,
-                   const std::vector<AgentNeighbor>& neighbors, const OrcaParams& params, double dt,
-                   std::vector<Line>* lines) {
+void AddAgentLines(int self, const std::vector<OrcaAgent>& agents, const std::vector<AgentNeighbor>& neighbors,
+                   const OrcaParams& params, double dt, std::vector<Line>* lines) {
+  const OrcaAgent& a = agents[self];
   const double inv_tau = 1.0 / params.time_horizon;
   for (const AgentNeighbor& nb : neighbors) {
     const OrcaAgent& b = agents[nb.index];
@@ -344,8 +348,16 @@ void AddAgentLines(const OrcaAgent& a, const std::vector<OrcaAgent>& agents,
       const double inv_dt = 1.0 / dt;
       const Vec2 w = rel_vel - inv_dt * rel_pos;
       const double w_len = w.norm();
-      // Coincident agents with equal velocities have no direction to separate in; pick a fixed one.
-      const Vec2 unit_w = w_len > 1e-12 ? Vec2(w / w_len) : Vec2(1.0, 0.0);
+      // Coincident agents with equal velocities have no direction to separate in: the pair is pushed apart
+      // along the x axis, each its own way (the one whose state sorts first, or the lower index for
+      // identical agents, towards +x), so that both half-planes together separate them.
+      Vec2 unit_w(1.0, 0.0);
+      if (w_len > 1e-12) {
+        unit_w = w / w_len;
+      } else {
+        const int order = CompareState(a, b);
+        if (order > 0 || (order == 0 && self > nb.index)) unit_w = Vec2(-1.0, 0.0);
+      }
       line.dir = Vec2(unit_w.y(), -unit_w.x());
       u = (rr * inv_dt - w_len) * unit_w;
     }
@@ -474,11 +486,11 @@ void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObsta
       for (const AgentNeighbor& nb : scratch.agents) {
         (agents[nb.index].steered ? scratch.soft_agents : scratch.hard_agents).push_back(nb);
       }
-      AddAgentLines(a, agents, scratch.hard_agents, params, dt, &scratch.lines);
+      AddAgentLines(i, agents, scratch.hard_agents, params, dt, &scratch.lines);
       num_hard = scratch.lines.size();
-      AddAgentLines(a, agents, scratch.soft_agents, params, dt, &scratch.lines);
+      AddAgentLines(i, agents, scratch.soft_agents, params, dt, &scratch.lines);
     } else {
-      AddAgentLines(a, agents, scratch.agents, params, dt, &scratch.lines);
+      AddAgentLines(i, agents, scratch.agents, params, dt, &scratch.lines);
     }
 
     Vec2 v = ClampToDisc(a.pref_velocity, a.max_speed);

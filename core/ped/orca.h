@@ -31,9 +31,10 @@ struct OrcaParams {
   // relaxed with the other agents'.
   bool unsteered_hard = false;
   // rad, in [0, 0.2]. When its preferred velocity is not permitted, an agent optimises towards that velocity
-  // turned clockwise by this angle: agents then keep right when they meet. A deterministic nudge that breaks
-  // exactly symmetric encounters (head-on on one line, a circle swapping to antipodes), where plain ORCA (0)
-  // stalls for good. An agent whose preferred velocity is permitted gets it unchanged.
+  // turned clockwise by this angle, so that two agents meeting head-on on one line both turn the same way
+  // (each to its right) instead of stalling face to face as plain ORCA (0) does. It does not resolve every
+  // symmetric encounter: agents swapping places across a circle can still jam in the middle.
+  // An agent whose preferred velocity is permitted gets it unchanged.
   double keep_right = 0.01;
 
   // OK, or an error naming the first field out of range.

@@ -282,6 +282,21 @@ TEST(Orca, UnsteeredHardKeepsASqueezedAgentOutOfTheUnsteeredOne) {
   }
 }
 
+TEST(Orca, CoincidentAgentsArePushedApartNotTheSameWay) {
+  // Two agents on the same spot with the same (zero) velocity, and a third elsewhere: the pair must get
+  // velocities that separate them, whichever order they come in.
+  for (bool swap : {false, true}) {
+    std::vector<OrcaAgent> agents = {MakeAgent(Vec2(1.0, 2.0)), MakeAgent(Vec2(1.0, 2.0)), MakeAgent(Vec2(6.0, 2.0))};
+    if (swap) std::swap(agents[0], agents[2]);
+    const int p = swap ? 2 : 0;
+    std::vector<Vec2> v;
+    ComputeOrcaVelocities(agents, OrcaObstacles(), OrcaParams(), kDt, &v);
+    const Vec2 gap_after = (agents[p].position + kDt * v[p]) - (agents[1].position + kDt * v[1]);
+    EXPECT_GT(gap_after.norm(), 0.1) << "swap " << swap << ": v = " << v[p].transpose() << " / " << v[1].transpose();
+    EXPECT_LT(v[p].dot(v[1]), 0.0) << "pushed the same way";
+  }
+}
+
 TEST(Orca, ResultDoesNotDependOnAgentOrder) {
   const OrcaObstacles obstacles({Box(-1, 2, 1, 2.5), {{-3, -2}, {-3, 1}}});
   std::vector<OrcaAgent> agents;
