@@ -580,6 +580,24 @@ void Routes::Register(httplib::Server& http) {
       SendJson(res, 200, table);
     }
   });
+  // The reproduction ledger (docs/reproduction-method.md) over ?experiments=exp-1,exp-2, or every experiment.
+  http.Get("/v1/report", [this](const Request& q, Response& res) {
+    auto stored = StoredExperiments(*s_.store, q.get_param_value("experiments"), "socnavd");
+    if (!stored.ok()) {
+      const std::string& m = stored.status().message();
+      Problem(res, m.rfind("no experiment", 0) == 0 ? 404 : 400, m, {{"experiments", m}});
+      return;
+    }
+    static const auto paper = report::ParsePaperTable(report::BundledPaperTable());
+    if (!paper.ok()) throw std::runtime_error(paper.status().message());
+    const Json rep = report::BuildReport(*paper, *stored);
+    if (q.get_header_value("Accept").find("text/markdown") != std::string::npos ||
+        q.get_param_value("format") == "markdown") {
+      res.set_content(report::RenderMarkdown(rep), "text/markdown; charset=utf-8");
+    } else {
+      SendJson(res, 200, rep);
+    }
+  });
   http.Get("/v1/experiments/" + id + "/curves", [this](const Request& q, Response& res) {
     auto e = FindExperiment(q, res);
     if (!e) return;

@@ -67,6 +67,7 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
         p.contains("train") && p["train"].is_object() ? Json(ProfileOf(p["train"].value("env", Json::object()))) : Json();
     for (const CellKey& cell : cells) {
       std::vector<eval::RunCounts> runs;
+      Json per_run = Json::array();  // each run's counts with the training seed it came from (null: baseline)
       std::vector<int64_t> seeds;
       Json episodes = Json::array();
       int done = 0, total = 0;
@@ -82,7 +83,11 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
           if (row.value("layout", "") != cell.layout || row.value("pedestrians", -1) != cell.pedestrians) continue;
           for (const auto& r : row.value("runs", Json::array())) {
             auto rc = eval::RunCounts::FromJson(r);
-            if (rc.ok()) runs.push_back(*rc);
+            if (!rc.ok()) continue;
+            runs.push_back(*rc);
+            Json counts = rc->ToJson();
+            counts["seed"] = j.seed ? Json(*j.seed) : Json();
+            per_run.push_back(std::move(counts));
           }
         }
         for (const auto& [id, name] : store.JobEpisodes(j.id)) episodes.push_back(EpisodeName(id));
@@ -91,7 +96,7 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
       Json row = {{"policy", policy},          {"layout", cell.layout}, {"pedestrians", cell.pedestrians},
                   {"profile", eval_profile},   {"train_profile", train_profile},
                   {"seeds", seeds},            {"jobs_done", done},     {"jobs_total", total},
-                  {"complete", done == total}, {"episodes_recorded", episodes}};
+                  {"complete", done == total}, {"episodes_recorded", episodes}, {"per_run", per_run}};
       if (runs.empty()) {
         row["runs"] = 0;
         row["episodes"] = 0;
@@ -151,6 +156,43 @@ Json CurvesJson(Store& store, const ExperimentRow& experiment, const std::vector
     }
   }
   return {{"experiment", ExperimentName(experiment.id)}, {"series", series}};
+}
+
+Result<std::vector<report::ExperimentData>> StoredExperiments(Store& store, const std::string& ids,
+                                                              const std::string& source) {
+  std::vector<ExperimentRow> chosen;
+  if (ids.empty()) {
+    int64_t before = 0;
+    for (;;) {
+      auto page = store.ListExperiments(500, before);
+      if (page.empty()) break;
+      for (auto& e : page) chosen.push_back(std::move(e));
+      before = chosen.back().id;
+    }
+    std::reverse(chosen.begin(), chosen.end());
+  } else {
+    std::stringstream ss(ids);
+    std::string name;
+    while (std::getline(ss, name, ',')) {
+      if (name.empty()) continue;
+      auto id = ParseId(name, "exp");
+      if (!id) return Status::Error("experiments: \"" + name + "\" is not an experiment id (exp-000001)");
+      auto e = store.GetExperiment(*id);
+      if (!e) return Status::Error("no experiment " + name);
+      chosen.push_back(std::move(*e));
+    }
+    if (chosen.empty()) return Status::Error("experiments: no experiment id given");
+  }
+  std::vector<report::ExperimentData> out;
+  for (const auto& e : chosen) {
+    report::ExperimentData d;
+    d.id = ExperimentName(e.id);
+    d.source = source;
+    d.spec = e.spec;
+    d.results = ResultsTable(store, e, store.ExperimentJobs(e.id));
+    out.push_back(std::move(d));
+  }
+  return out;
 }
 
 }  // namespace socnav::server

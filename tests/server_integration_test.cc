@@ -103,6 +103,66 @@ TEST(ServerIntegration, SubmitPollResultsEndToEnd) {
   EXPECT_FALSE(std::filesystem::exists(d.data_dir() + "/data/artifacts/" + train["id"].get<std::string>()));
 }
 
+// The reproduction ledger through the daemon: a finished ROS-NAV experiment fills the paper's ROS-NAV cells
+// of WALLS-I with 4 pedestrians (Tables II and IV), with a verdict; what did not run stays missing.
+TEST(ServerIntegration, ReportJudgesFinishedExperimentsAgainstThePaper) {
+  Daemon d;
+  d.Start();
+  const Json spec = {{"name", "Table IV: ROS-NAV, tiny"},
+                     {"policies", {{{"name", "ROS-NAV"}, {"baseline", "ros-nav"}}}},
+                     {"evaluate", {{"layouts", {{"WALLS-I", {4}}}}, {"runs", 2}, {"episodes", 2}, {"record", 0}}}};
+  const std::string exp = Submit(d, spec);
+  ASSERT_FALSE(exp.empty());
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+
+  const Json rep = d.GetJson("/v1/report?experiments=" + exp);
+  EXPECT_EQ(rep["format"], "socnav-reproduction/1");
+  ASSERT_EQ(rep["experiments"].size(), 1u);
+  EXPECT_EQ(rep["experiments"][0]["table"], "IV");
+  ASSERT_EQ(rep["profiles"].size(), 1u);
+  const Json& g = rep["profiles"][0];
+  EXPECT_EQ(g["profile"], "paper");
+  int measured = 0;
+  for (const auto& row : g["rows"]) {
+    const bool ros_i4 = row["policy"] == "ROS-NAV" && row["test"] == "WALLS-I" && row["pedestrians"] == 4;
+    for (const auto& [metric, m] : row["metrics"].items()) {
+      if (!ros_i4) {
+        EXPECT_EQ(m["verdict"], "missing") << row.dump();
+        continue;
+      }
+      ++measured;
+      EXPECT_EQ(row["ours"]["experiment"], exp);
+      EXPECT_EQ(m["episodes"], 4);
+      EXPECT_EQ(m["seeds"], 1);
+      EXPECT_TRUE(m["verdict"] == "reproduced" || m["verdict"] == "better" || m["verdict"] == "worse") << m.dump();
+      const double mean = m["mean"];
+      EXPECT_LE(m["ci"][0].get<double>(), mean);
+      EXPECT_GE(m["ci"][1].get<double>(), mean);
+    }
+  }
+  EXPECT_EQ(measured, 12) << "S, C, PC, OC, TO, PSO of Table II's and Table IV's ROS-NAV rows";
+  // Claim 3 also needs T1: not yet run.
+  EXPECT_EQ(g["claims"][2]["verdict"], "not yet run");
+
+  auto md = d.Get("/v1/report?experiments=" + exp, {{"Accept", "text/markdown"}});
+  ASSERT_TRUE(md);
+  EXPECT_EQ(md->status, 200);
+  EXPECT_EQ(md->get_header_value("Content-Type").rfind("text/markdown", 0), 0u);
+  EXPECT_NE(md->body.find("## Pedestrian profile: paper"), std::string::npos);
+  EXPECT_NE(md->body.find("| " + exp + " |"), std::string::npos) << md->body.substr(0, 2000);
+
+  EXPECT_EQ(d.GetJson("/v1/report")["experiments"].size(), 1u);  // no ids: every stored experiment
+  auto unknown = d.Get("/v1/report?experiments=" + exp + ",exp-999999");
+  ASSERT_TRUE(unknown);
+  EXPECT_EQ(unknown->status, 404);
+  EXPECT_NE(unknown->body.find("no experiment exp-999999"), std::string::npos) << unknown->body;
+  auto bad = d.Get("/v1/report?experiments=table2");
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->status, 400);
+  EXPECT_EQ(bad->get_header_value("Content-Type"), "application/problem+json");
+}
+
 TEST(ServerIntegration, InvalidSpecsGetProblemJsonAndNothingIsStored) {
   Daemon d;
   d.Start();

@@ -3,6 +3,7 @@
 //   #/experiments/{id}      one experiment (curves, results, sweep, jobs)
 //   #/episodes/{id}         episode replay
 //   #/layouts               layout gallery;  #/layouts/{name} one layout, large
+//   #/report                the reproduction ledger (#/report?experiments=exp-1,exp-2 for some experiments)
 import "uplot/dist/uPlot.min.css";
 import "./style.css";
 import { probe } from "./probe";
@@ -12,6 +13,7 @@ import { renderExperiments } from "./pages/experiments";
 import { renderExperiment } from "./pages/experiment";
 import { renderReplay } from "./pages/replay";
 import { renderLayouts, renderLayout } from "./pages/layouts";
+import { renderReport } from "./pages/report";
 
 type Render = (root: HTMLElement, ctx: PageContext, ...params: string[]) => void | Promise<void>;
 
@@ -21,6 +23,7 @@ const routes: [RegExp, string, Render][] = [
   [/^\/episodes\/([^/]+)$/, "experiments", renderReplay],
   [/^\/layouts\/?$/, "layouts", renderLayouts],
   [/^\/layouts\/([^/]+)$/, "layouts", renderLayout],
+  [/^\/report\/?$/, "report", renderReport],
 ];
 
 const app = document.getElementById("app")!;

@@ -6,7 +6,7 @@ import { existsSync, writeFileSync, mkdirSync } from "node:fs";
 import { join } from "node:path";
 import { after, before, describe, test } from "node:test";
 import { kArtifacts, kChromium, launch, shot, shotOf } from "./lib/browser.mjs";
-import { api, checkCurves, checkJobs, checkLayouts, checkList, checkReplay, checkResults } from "./lib/checks.mjs";
+import { api, checkCurves, checkJobs, checkLayouts, checkList, checkReplay, checkReport, checkResults } from "./lib/checks.mjs";
 import { startMock } from "./mock-server.mjs";
 
 const dist = new URL("../dist/index.html", import.meta.url);
@@ -133,6 +133,20 @@ describe("dashboard against the mock API", { skip }, () => {
     await page.waitForSelector('canvas[data-layout="WALLS-H"]');
     assert.match(await page.locator("#app").innerText(), /20\.0 × 20\.0 m · \d+ obstacles · 3 robot routes/);
     await shot(page, "mock-layout-walls-h");
+  });
+
+  test("reproduction page shows every cell and claim verdict of the report", async () => {
+    const { rep, cells } = await checkReport(page, mock.url, "mock");
+    // The fixture: bench run 8 (T1 with 4 seeds, T2 and T4 with 2) under the courteous profile, Table II.
+    assert.deepEqual(rep.profiles.map((g) => g.profile), ["paper", "courteous"]);
+    assert.ok(cells.filter((c) => c.profile === "paper").every((c) => c.verdict === "missing"));
+    const t2h = cells.find((c) => c.profile === "courteous" && c.policy === "PI_T2" && c.test === "WALLS-H" && c.metric === "S");
+    assert.equal(t2h.verdict, "better");
+    assert.equal(await page.locator('section[data-profile="courteous"] tr[data-claim="2"]').getAttribute("data-verdict"), "does not hold");
+    // Only measured rows under a profile other than the paper's: 3 policies x G/H/I of Table II, and T1's
+    // WALLS-H (Table III) and WALLS-I/4 (Table IV) filled from the same experiment.
+    const measured = cells.filter((c) => c.profile === "courteous" && c.metric === "S");
+    assert.deepEqual(measured.map((c) => c.table).sort(), [...Array(9).fill("II"), "III", "IV"]);
   });
 
   test("no page errors", () => {

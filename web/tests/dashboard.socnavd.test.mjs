@@ -13,7 +13,7 @@ import { dirname, join, resolve } from "node:path";
 import { fileURLToPath } from "node:url";
 import { after, before, describe, test } from "node:test";
 import { kArtifacts, kChromium, launch, shot } from "./lib/browser.mjs";
-import { api, checkCurves, checkJobs, checkLayouts, checkList, checkReplay, checkResults } from "./lib/checks.mjs";
+import { api, checkCurves, checkJobs, checkLayouts, checkList, checkReplay, checkReport, checkResults } from "./lib/checks.mjs";
 
 const here = dirname(fileURLToPath(import.meta.url));
 const repo = resolve(here, "..", "..");
@@ -182,6 +182,16 @@ describe("dashboard against the real socnavd", { skip }, () => {
   test("layout gallery draws every layout the daemon has", async () => {
     const n = await checkLayouts(page, base, "socnavd");
     assert.ok(n >= 1, "the daemon serves layouts");
+  });
+
+  test("reproduction page: the finished ROS-NAV cells judged against the paper, the rest missing", async () => {
+    const { cells } = await checkReport(page, base, "socnavd");
+    // The e2e spec evaluates ROS-NAV on WALLS-I with 4 pedestrians: Tables II and IV have that cell.
+    const ros = cells.filter((c) => c.profile === "paper" && c.policy === "ROS-NAV" && c.test === "WALLS-I" && c.pedestrians === 4);
+    assert.equal(ros.length, 12);
+    assert.ok(ros.every((c) => ["reproduced", "better", "worse"].includes(c.verdict)), JSON.stringify(ros));
+    // Its T1 trained on WALLS-A alone is not the paper's PI_T1 (trained on A+B+F): those cells stay missing.
+    assert.ok(cells.filter((c) => c.policy === "PI_T1").every((c) => c.verdict === "missing"));
   });
 
   test("no page errors", () => {

@@ -42,6 +42,9 @@ export function startMock({ port = 0, host = "127.0.0.1", dist = join(here, ".."
   const geometry = load("layout-geometry.json");
   const episodes = load("episodes.json");
   const logs = load("logs.json");
+  // The reproduction report as socnav-report made it from the committed bench/results/paper experiments.
+  const report = load("report.json");
+  const reportMd = readFileSync(join(fixtures, "report.md"), "utf8");
   const started = Date.now();
   const runS = runSeconds ?? Number(process.env.SOCNAV_MOCK_RUN_S ?? 60);
 
@@ -106,6 +109,13 @@ export function startMock({ port = 0, host = "127.0.0.1", dist = join(here, ".."
         return res.end([head.join(","), ...lines].join("\n") + "\n");
       }
       return json(res, { experiment: m[1], rows });
+    }
+    if (p === "/v1/report") {
+      if ((req.headers.accept ?? "").includes("text/markdown") || url.searchParams.get("format") === "markdown") {
+        res.writeHead(200, { "Content-Type": "text/markdown; charset=utf-8" });
+        return res.end(reportMd);
+      }
+      return json(res, report);
     }
     if ((m = /^\/v1\/experiments\/([^/]+)\/curves$/.exec(p))) {
       if (!experiments.some((x) => x.id === m[1])) return problem(res, 404, "Not Found", `no experiment ${m[1]}`);

@@ -209,3 +209,58 @@ export async function checkLayouts(page, base, tag) {
   await shot(page, `${tag}-layouts`);
   return items.length;
 }
+
+/**
+ * The Reproduction page: for every profile of GET /v1/report, each claim's verdict and each cell's paper
+ * value, our value with its interval and the verdict, exactly as the report JSON has them (the page must
+ * not judge anything itself). The paper profile shows every cell; other profiles only the measured ones.
+ * Returns the report and the cells read from the page.
+ */
+export async function checkReport(page, base, tag) {
+  await page.goto(`${base}/?r=${Date.now()}#/report`);
+  await page.waitForSelector("body[data-ready=report]");
+  const rep = await api(base, "/v1/report");
+  const fmt = (m, v) => v.toFixed(m === "PSO" ? 2 : 1);
+  const range = (m, ci) => `[${fmt(m, ci[0])}, ${fmt(m, ci[1])}]`;
+  const shown = await page.$$eval("section.ledger", (secs) => secs.map((s) => ({
+    profile: s.dataset.profile,
+    claims: [...s.querySelectorAll("tr[data-claim]")].map((tr) => ({
+      number: Number(tr.dataset.claim), verdict: tr.lastElementChild.innerText.trim(),
+      results: [...tr.querySelectorAll("li[data-result]")].map((li) => li.dataset.result),
+    })),
+    cells: [...s.querySelectorAll("tr[data-metric]")].map((tr) => ({
+      table: tr.dataset.table, policy: tr.dataset.policy, test: tr.dataset.test,
+      pedestrians: Number(tr.dataset.pedestrians), metric: tr.dataset.metric,
+      paper: tr.children[5].innerText.trim(), ours: tr.children[6].innerText.trim(),
+      verdict: tr.children[9].innerText.trim(),
+    })),
+  })));
+  assert.deepEqual(shown.map((s) => s.profile), rep.profiles.map((g) => g.profile));
+  const cells = [];
+  rep.profiles.forEach((g, gi) => {
+    const sec = shown[gi];
+    assert.deepEqual(sec.claims.map((c) => [c.number, c.verdict, c.results]),
+      g.claims.map((c) => [c.number, c.verdict, c.conditions.map((cd) => cd.result)]), `${g.profile}: claims`);
+    const expected = [];
+    for (const r of g.rows) {
+      if (g.profile !== "paper" && !r.ours) continue;
+      for (const m of ["S", "C", "PC", "OC", "TO", "PSO"]) {
+        const c = r.metrics[m];
+        if (!c) continue;
+        expected.push({
+          table: r.table, policy: r.policy, test: r.test, pedestrians: r.pedestrians, metric: m,
+          paper: `${fmt(m, c.paper)} ${range(m, c.paper_ci)}`,
+          ours: c.verdict === "missing" ? "—" : `${fmt(m, c.mean)} ${range(m, c.ci)}`, verdict: c.verdict,
+        });
+      }
+    }
+    // Same cells in the same order: the page groups rows by table, which keeps results.csv's order.
+    const byTable = (xs) => [...xs].sort((a, b) => a.table.localeCompare(b.table));
+    assert.deepEqual(byTable(sec.cells), byTable(expected), `${g.profile}: cells`);
+    cells.push(...sec.cells.map((c) => ({ ...c, profile: g.profile })));
+  });
+  const md = await api(base, "/v1/report", "text/markdown");
+  assert.match(md, /^# Reproduction ledger/);
+  await shot(page, `${tag}-report`);
+  return { rep, cells };
+}
