@@ -223,10 +223,16 @@ std::string ProfileGroup(const Json& spec, const Json& p) {
 std::string ExperimentTable(const Json& spec) {
   if (!spec.is_object() || !spec.contains("name") || !spec["name"].is_string()) return "";
   const std::string name = spec["name"];
-  for (const char* t : {"IV", "III", "II", "I"}) {  // longest first: "Table II" starts with "Table I"
-    const std::string prefix = std::string("Table ") + t;
-    if (name.rfind(prefix, 0) == 0 && (name.size() == prefix.size() || !std::isalnum(name[prefix.size()]))) {
-      return t;
+  // "Table <numeral>" as a word anywhere ("Paper suite: Table I, ..."); "Tables II-IV" names several.
+  for (size_t at = name.find("Table "); at != std::string::npos; at = name.find("Table ", at + 1)) {
+    if (at > 0 && std::isalnum(static_cast<unsigned char>(name[at - 1]))) continue;
+    for (const char* t : {"IV", "III", "II", "I"}) {  // longest first: "II" starts with "I"
+      const std::string n = t;
+      const size_t end = at + 6 + n.size();
+      if (name.compare(at + 6, n.size(), n) == 0 &&
+          (end == name.size() || !std::isalnum(static_cast<unsigned char>(name[end])))) {
+        return n;
+      }
     }
   }
   std::string lower = name.substr(0, 6);

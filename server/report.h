@@ -60,8 +60,8 @@ std::string TrainProfile(const Json& spec_policy);
 std::string EvalProfile(const Json& spec);
 std::string ProfileGroup(const Json& spec, const Json& spec_policy);
 
-// The paper table an experiment reproduces, from its spec's name: "Table II: ..." -> "II", "Circle ..." ->
-// "circle"; "" for any other name.
+// The paper table an experiment reproduces, from its spec's name: "Table II" as a word in it ("Paper suite:
+// Table II, ...") -> "II"; a name beginning "Circle" -> "circle"; "" for any other name ("Tables II-IV").
 std::string ExperimentTable(const Json& spec);
 
 // One finished (or partly finished) experiment.

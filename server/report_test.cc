@@ -3,6 +3,9 @@
 #include "server/report.h"
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 
 #include <gtest/gtest.h>
 
@@ -152,6 +155,9 @@ TEST(ReportNames, MapOurNamesToThePapersBothWays) {
   EXPECT_EQ(ExperimentTable({{"name", "Table I: single"}}), "I");
   EXPECT_EQ(ExperimentTable({{"name", "Circle crossing (CrowdNav)"}}), "circle");
   EXPECT_EQ(ExperimentTable({{"name", "Tablet"}}), "");
+  EXPECT_EQ(ExperimentTable({{"name", "Paper suite: Table III, real buildings"}}), "III");
+  EXPECT_EQ(ExperimentTable({{"name", "Paper suite: T1 on every cell (Tables II-IV, circle)"}}), "");
+  EXPECT_EQ(ExperimentTable({{"name", "Table IVa"}}), "");
 }
 
 TEST(ReportProfiles, AbsentMeansPaperAndMismatchesGetTheirOwnGroup) {
@@ -323,6 +329,62 @@ TEST(ReportLedger, ProfilesAreSeparateLedgersAndPartialDataIsNotYetRun) {
   EXPECT_EQ(ClaimVerdict(Group(report, "paper"), 3), "holds");
   const std::string md = RenderMarkdown(report);
   EXPECT_LT(md.find("## Pedestrian profile: paper"), md.find("## Pedestrian profile: courteous"));
+}
+
+// The experiment specs that will run (configs/paper/*.json), with made-up counts for every cell they
+// evaluate: together they must fill every cell of the paper's tables but SARL's under the paper profile,
+// and T1's and ROS-NAV's under the courteous one. This checks the name mapping against the real specs.
+TEST(ReportLedger, ThePaperSuiteSpecsFillEveryPaperCell) {
+  const char* root = std::getenv("SOCNAV_ROOT");
+  const std::filesystem::path dir = std::filesystem::path(root ? root : ".") / "configs" / "paper";
+  std::vector<ExperimentData> experiments;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".json") continue;
+    ExperimentData e;
+    e.id = entry.path().stem().string();
+    std::ifstream f(entry.path());
+    e.spec = Json::parse(f);
+    e.results = {{"rows", Json::array()}};
+    for (const auto& p : e.spec["policies"]) {
+      const bool baseline = p.contains("baseline");
+      const Json seeds = baseline ? Json::array({nullptr}) : p["train"].value("seeds", Json::array({1}));
+      for (const auto& [layout, counts] : e.spec["evaluate"]["layouts"].items()) {
+        for (const auto& n : counts.is_array() ? counts : Json::array({counts})) {
+          Json runs = Json::array();
+          for (const auto& seed : seeds) {
+            for (int r = 0; r < 3; ++r) {
+              runs.push_back(RunJson(seed.is_null() ? std::nullopt : std::optional<long>(seed.get<long>()), r, 100,
+                                     90, 5, 3, 1.0));
+            }
+          }
+          e.results["rows"].push_back(Row(p["name"], layout, n.get<int>(), runs));
+        }
+      }
+    }
+    ASSERT_TRUE(CheckExperiment(e).ok()) << CheckExperiment(e).message();
+    experiments.push_back(std::move(e));
+  }
+  ASSERT_GE(experiments.size(), 4u) << dir;
+  const Json report = BuildReport(Paper(), experiments);
+  const Json& paper = Group(report, "paper");
+  for (const auto& r : paper["rows"]) {
+    if (r["policy"] == "SARL") {
+      EXPECT_TRUE(r["ours"].is_null());
+      continue;
+    }
+    EXPECT_FALSE(r["ours"].is_null()) << "no experiment of configs/paper fills " << r["table"] << " " << r["policy"]
+                                      << " " << r["test"] << " " << r["pedestrians"];
+  }
+  EXPECT_EQ(paper["cells"]["missing"], 1) << "SARL only";
+  const Json& courteous = Group(report, "courteous");
+  for (const auto& r : courteous["rows"]) {
+    const bool t1_or_ros = r["policy"] == "PI_T1" || r["policy"] == "ROS-NAV";
+    EXPECT_EQ(!r["ours"].is_null(), t1_or_ros) << r["table"] << " " << r["policy"] << " " << r["test"];
+  }
+  // WALLS-C (validation) is in no paper table: listed apart.
+  bool walls_c = false;
+  for (const auto& o : paper["other_figures"]) walls_c = walls_c || o["layout"] == "WALLS-C";
+  EXPECT_TRUE(walls_c);
 }
 
 TEST(ReportLedger, APolicyTrainedElsewhereIsNotThePapersPolicy) {
