@@ -381,9 +381,11 @@ void Routes::Claim(const Request& req, Response& res) {
   }
   Json inputs = Json::array();
   for (auto it = claimed->inputs.begin(); it != claimed->inputs.end(); ++it) {
-    const int64_t from = it.value()["job"];
     const std::string name = it.value()["artifact"];
-    inputs.push_back({{"pointer", it.key()}, {"name", name}, {"url", "/v1/jobs/" + JobName(from) + "/artifacts/" + name}});
+    const std::string url = it.value().contains("model")
+                                ? "/v1/models/" + it.value()["model"].get<std::string>() + "/" + name
+                                : "/v1/jobs/" + JobName(it.value()["job"].get<int64_t>()) + "/artifacts/" + name;
+    inputs.push_back({{"pointer", it.key()}, {"name", name}, {"url", url}});
   }
   Json restore = Json::array();
   for (const auto& a : s_.store->Artifacts(j->id)) {
@@ -704,6 +706,27 @@ void Routes::Register(httplib::Server& http) {
            [this](const Request& q, Response& r, const httplib::ContentReader& reader) { UploadArtifact(q, r, reader); });
   http.Post("/v1/jobs/" + id + "/result", [this](const Request& q, Response& r) { Result(q, r); });
 
+  // Exported policies (the models folder): the list, and each one's policy.json for evaluation jobs.
+  http.Get("/v1/models", [this](const Request&, Response& res) {
+    Json list = Json::array();
+    for (const std::string& name : s_.catalog.models) {
+      list.push_back({{"name", name}, {"url", "/v1/models/" + name + "/policy.json"}});
+    }
+    SendJson(res, 200, {{"models", list}});
+  });
+  http.Get("/v1/models/([A-Za-z0-9_.-]+)/policy.json", [this](const Request& q, Response& res) {
+    const std::string name = q.matches[1];
+    if (!s_.catalog.models.count(name)) {
+      Problem(res, 404, "no model " + name + " in the models folder");
+      return;
+    }
+    const std::string body = ReadFile(s_.options.models_dir + "/" + name + "/policy.json");
+    if (body.empty()) {
+      Problem(res, 503, "model " + name + ": its policy.json cannot be read now");
+      return;
+    }
+    res.set_content(body, "application/json");
+  });
   http.Get("/v1/layouts", [this](const Request&, Response& res) {
     Json items = Json::array();
     for (const auto& [name, info] : s_.layouts) items.push_back(info.summary);
@@ -741,6 +764,20 @@ void Routes::Register(httplib::Server& http) {
 }
 
 }  // namespace
+
+void LoadModels(Service& service) {
+  std::error_code ec;
+  const std::string& dir = service.options.models_dir;
+  if (dir.empty() || !fs::is_directory(dir, ec)) return;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    const bool plain = !name.empty() && name[0] != '.' &&
+                       std::all_of(name.begin(), name.end(), [](char ch) {
+                         return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' || ch == '.';
+                       });
+    if (plain && fs::is_regular_file(entry.path() / "policy.json", ec)) service.catalog.models.insert(name);
+  }
+}
 
 void LoadLayouts(Service& service) {
   for (const char* set : {"T1", "T2", "T3", "T4"}) service.catalog.training_sets[set] = layout::TrainingSet(set);

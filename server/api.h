@@ -43,6 +43,8 @@ struct Service {
 
 // Reads the shipped layouts into the catalog and the drawing cache (socnav_layout).
 void LoadLayouts(Service& service);
+// Lists the folders of options.models_dir that hold a policy.json into catalog.models.
+void LoadModels(Service& service);
 
 void RegisterRoutes(httplib::Server& server, Service& service);
 

@@ -60,6 +60,7 @@ int main(int argc, char** argv) {
   const std::string self = SelfDir();
   if (options.worker_path.empty()) options.worker_path = (fs::path(self) / "../worker/socnav-worker").lexically_normal();
   if (options.static_dir.empty()) options.static_dir = std::string(SOCNAV_SOURCE_DIR) + "/web/dist";
+  if (options.models_dir.empty()) options.models_dir = std::string(SOCNAV_SOURCE_DIR) + "/models";
   if (options.max_parallel == 0) options.max_parallel = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   if (!std::getenv("SOCNAV_ROOT")) setenv("SOCNAV_ROOT", SOCNAV_SOURCE_DIR, 0);
 
@@ -94,6 +95,7 @@ int main(int argc, char** argv) {
     service.validator = &validator;
     service.started_at = Now();
     LoadLayouts(service);
+    LoadModels(service);
     RegisterRoutes(http, service);
 
     struct sigaction sa{};

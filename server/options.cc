@@ -31,6 +31,7 @@ std::string ServerOptions::Usage() {
   --config FILE           JSON config file (configs/server.json); flags given after it override it
   --token TOKEN           require "Authorization: Bearer TOKEN" on mutating calls (also $SOCNAV_TOKEN)
   --static DIR            dashboard files served at / and /ui/ (default <repo>/web/dist)
+  --models DIR            exported policies specs evaluate by name, "model": NAME (default <repo>/models)
   --worker PATH           socnav-worker executable (default: next to socnavd)
   --public-url URL        URL the workers report to (default http://HOST:PORT)
   --max-parallel N        workers at once (default: number of cores)
@@ -67,6 +68,8 @@ Status ServerOptions::MergeFile(const std::string& path) {
         token = v.get<std::string>();
       } else if (k == "static") {
         static_dir = v.get<std::string>();
+      } else if (k == "models") {
+        models_dir = v.get<std::string>();
       } else if (k == "worker") {
         worker_path = v.get<std::string>();
       } else if (k == "public_url") {
@@ -129,6 +132,8 @@ Status ServerOptions::MergeArgs(int argc, char** argv) {
       s = value(&token);
     } else if (a == "--static") {
       s = value(&static_dir);
+    } else if (a == "--models") {
+      s = value(&models_dir);
     } else if (a == "--worker") {
       s = value(&worker_path);
     } else if (a == "--public-url") {

@@ -15,6 +15,7 @@ struct ServerOptions {
   std::string data_dir = "data";    // SQLite database, artifacts, work folders, logs
   std::string token;                // bearer token for mutating calls; empty: auth off (also SOCNAV_TOKEN)
   std::string static_dir;           // dashboard files; default <repo>/web/dist
+  std::string models_dir;           // exported policies a spec can evaluate by name; default <repo>/models
   std::string worker_path;          // socnav-worker; default next to socnavd (../worker/socnav-worker)
   std::string public_url;           // URL workers report to; default http://HOST:PORT
   int max_parallel = 0;             // workers at once; 0: the number of cores

@@ -302,13 +302,14 @@ std::vector<FieldError> ValidateExperiment(const Json& spec, const LayoutCatalog
     for (size_t i = 0; i < pit->size(); ++i) {
       const Json& p = (*pit)[i];
       const std::string path = At("policies", i);
-      if (!c.Keys(p, path, {"name", "train", "baseline"})) continue;
+      if (!c.Keys(p, path, {"name", "train", "baseline", "model"})) continue;
       if (auto name = c.StringKey(p, "name", path, 100, true); name && !names.insert(*name).second) {
         c.Error(At(path, "name"), "policy name \"" + *name + "\" used twice");
       }
-      const bool has_train = p.contains("train"), has_baseline = p.contains("baseline");
-      if (has_train == has_baseline) {
-        c.Error(path, "give exactly one of \"train\" or \"baseline\"");
+      const bool has_train = p.contains("train"), has_baseline = p.contains("baseline"),
+                 has_model = p.contains("model");
+      if (int(has_train) + int(has_baseline) + int(has_model) != 1) {
+        c.Error(path, "give exactly one of \"train\", \"baseline\" or \"model\"");
         continue;
       }
       long seeds = 1;
@@ -318,6 +319,15 @@ std::vector<FieldError> ValidateExperiment(const Json& spec, const LayoutCatalog
           seeds = static_cast<long>(p["train"]["seeds"].size());
         }
         jobs += seeds;
+      } else if (has_model) {
+        const Json& m = p["model"];
+        if (!m.is_string() || !layouts.models.count(m.get<std::string>())) {
+          std::string known;
+          for (const std::string& n : layouts.models) known += (known.empty() ? "" : ", ") + n;
+          c.Error(At(path, "model"), "unknown model (the daemon's models folder has: " +
+                                         (known.empty() ? std::string("none") : known) + ")");
+        }
+        if (!has_eval) c.Error(At(path, "model"), "a model needs an \"evaluate\" section to run in");
       } else {
         const Json& b = p["baseline"];
         if (!b.is_string() || !Baselines().count(b.get<std::string>())) {
@@ -406,13 +416,17 @@ Expansion Expand(const Json& spec, const LayoutCatalog& layouts) {
         job.pedestrians = cell.pedestrians;
         job.weight = static_cast<double>(runs * episodes) * 60.0;  // ~ an episode's steps, no updates
         job.origin = "evaluate";
-        job.policy_origin = train_index >= 0 ? At(path, "train") : At(path, "baseline");
+        job.policy_origin = train_index >= 0 ? At(path, "train") : At(path, p.contains("model") ? "model" : "baseline");
         std::string who;
         if (train_index >= 0) {
           js["policy"] = {{"type", "sac"}, {"path", "policy.json"}};
           job.depends_on = {train_index};
           job.inputs["/policy/path"] = {{"job", train_index}, {"artifact", "policy.json"}};
           who = "job" + std::to_string(train_index);
+        } else if (p.contains("model")) {
+          js["policy"] = {{"type", "sac"}, {"path", "policy.json"}};
+          job.inputs["/policy/path"] = {{"model", p["model"]}, {"artifact", "policy.json"}};
+          who = "model " + p["model"].get<std::string>();
         } else {
           js["policy"] = {{"type", "baseline"}, {"name", p["baseline"]}};
           who = "baseline " + p["baseline"].get<std::string>();

@@ -11,6 +11,7 @@
 #include <functional>
 #include <map>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,9 @@ struct FieldError {
 struct LayoutCatalog {
   std::map<std::string, int> max_pedestrians;        // name -> most pedestrians the layout supports
   std::map<std::string, std::vector<std::string>> training_sets;  // "T1" -> {"WALLS-A", ...}
+  // Exported policies a spec may evaluate by name ("model": "t1"): the folders of the daemon's models folder
+  // that hold a policy.json (served at /v1/models/NAME/policy.json).
+  std::set<std::string> models;
   bool Has(const std::string& name) const { return max_pedestrians.count(name) > 0; }
 };
 

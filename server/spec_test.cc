@@ -42,6 +42,32 @@ TEST(SpecTest, ValidSpecExpandsToTrainPerSeedAndEvalPerSeedAndCell) {
   EXPECT_EQ(evals_with_dep, 4);
 }
 
+TEST(SpecTest, ModelPolicyEvaluatesAnExportedPolicyWithoutTraining) {
+  LayoutCatalog catalog = Catalog();
+  catalog.models = {"t1"};
+  const Json spec = Json::parse(R"js({
+    "name": "m",
+    "policies": [{"name": "T1 (models/t1)", "model": "t1"}, {"name": "ROS-NAV", "baseline": "ros-nav"}],
+    "evaluate": {"layouts": {"WALLS-H": [6]}, "runs": 1, "episodes": 3}})js");
+  ASSERT_TRUE(ValidateExperiment(spec, catalog).empty());
+  const Expansion e = Expand(spec, catalog);
+  ASSERT_EQ(e.jobs.size(), 2u);  // one eval each, no training
+  EXPECT_EQ(e.jobs[0].kind, "eval");
+  EXPECT_TRUE(e.jobs[0].depends_on.empty());
+  EXPECT_EQ(e.jobs[0].spec["policy"]["type"], "sac");
+  EXPECT_EQ(e.jobs[0].inputs["/policy/path"]["model"], "t1");
+  EXPECT_EQ(e.jobs[0].policy_origin, "policies[0].model");
+
+  Json bad = spec;
+  bad["policies"][0]["model"] = "t9";
+  auto errors = ValidateExperiment(bad, catalog);
+  ASSERT_TRUE(HasField(errors, "policies[0].model"));
+  EXPECT_NE(errors[0].message.find("t1"), std::string::npos) << "names the models there are: " << errors[0].message;
+  bad["policies"][0]["train"] = {{"set", "T1"}, {"env_steps", 300}};
+  bad["policies"][0]["model"] = "t1";
+  EXPECT_TRUE(HasField(ValidateExperiment(bad, catalog), "policies[0]")) << "train and model together";
+}
+
 TEST(SpecTest, IdenticalTrainingIsOneJobSharedByPolicies) {
   const Json spec = Json::parse(R"({
     "name": "dup",

@@ -218,7 +218,11 @@ CreateResult Store::CreateExperiment(const Json& spec, const Expansion& expansio
     for (int d : j.depends_on) deps.push_back(ids.at(d));
     Json inputs = Json::object();
     for (auto it = j.inputs.begin(); it != j.inputs.end(); ++it) {
-      inputs[it.key()] = {{"job", ids.at(it.value()["job"].get<int>())}, {"artifact", it.value()["artifact"]}};
+      if (it.value().contains("job")) {
+        inputs[it.key()] = {{"job", ids.at(it.value()["job"].get<int>())}, {"artifact", it.value()["artifact"]}};
+      } else {
+        inputs[it.key()] = it.value();  // {"model": name, "artifact": file}: served from the models folder
+      }
     }
     job.Bind(1, exp_id).Bind(2, j.kind).Bind(3, Json(j.policies).dump());
     if (j.seed) job.Bind(4, static_cast<int64_t>(*j.seed)); else job.BindNull(4);

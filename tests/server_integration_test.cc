@@ -103,6 +103,36 @@ TEST(ServerIntegration, SubmitPollResultsEndToEnd) {
   EXPECT_FALSE(std::filesystem::exists(d.data_dir() + "/data/artifacts/" + train["id"].get<std::string>()));
 }
 
+// An exported policy in the models folder is evaluated by name, beside a baseline, without training.
+TEST(ServerIntegration, ModelPolicyIsEvaluatedFromTheModelsFolder) {
+  Daemon d({"--models", RepoRoot() + "/models"});
+  d.Start();
+  const Json models = d.GetJson("/v1/models");
+  ASSERT_FALSE(models["models"].empty()) << models.dump();
+  EXPECT_EQ(models["models"][0]["name"], "t1");
+  auto unknown = d.Post("/v1/experiments", Json({{"name", "m"},
+                                                 {"policies", {{{"name", "x"}, {"model", "nope"}}}},
+                                                 {"evaluate", {{"layouts", {{"WALLS-A", {1}}}}}}})
+                                               .dump(),
+                        {{"Content-Type", "application/json"}});
+  ASSERT_TRUE(unknown);
+  EXPECT_EQ(unknown->status, 422);
+  EXPECT_NE(unknown->body.find("policies[0].model"), std::string::npos) << unknown->body;
+
+  const Json spec = {{"name", "committed T1 on WALLS-A"},
+                     {"policies", {{{"name", "T1 (models/t1)"}, {"model", "t1"}}}},
+                     {"evaluate", {{"layouts", {{"WALLS-A", {1}}}}, {"runs", 1}, {"episodes", 3}, {"record", 0}}}};
+  const std::string exp = Submit(d, spec);
+  ASSERT_FALSE(exp.empty());
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+  ASSERT_EQ(done["jobs"].size(), 1u);
+  const Json row = d.GetJson("/v1/experiments/" + exp + "/results")["rows"][0];
+  EXPECT_EQ(row["policy"], "T1 (models/t1)");
+  EXPECT_EQ(row["episodes"], 3);
+  EXPECT_TRUE(row["train_profile"].is_null());
+}
+
 // The reproduction ledger through the daemon: a finished ROS-NAV experiment fills the paper's ROS-NAV cells
 // of WALLS-I with 4 pedestrians (Tables II and IV), with a verdict; what did not run stays missing.
 TEST(ServerIntegration, ReportJudgesFinishedExperimentsAgainstThePaper) {
