@@ -223,6 +223,30 @@ TEST(Pedestrians, PaperCrowdOf16InWallsIHoldsButKeepsMoving) {
   EXPECT_GT(min_gap, 0.2) << "pedestrians squeeze in jams but never walk through each other";
 }
 
+// The paper's pedestrians see the robot as a participant ORCA agent that will do its half of every avoidance
+// (and whose ORCA velocity says it is dodging): a robot that stands still is walked into, which courteous
+// pedestrians never do. Measured: WALLS-C, 4 pedestrians, 40 episodes: 25 hit under paper, 0 courteous.
+TEST(Pedestrians, PaperPedestriansWalkIntoARobotThatDoesNotDoItsHalf) {
+  auto scene = SceneOf("WALLS-C");
+  for (const char* profile : {"paper", "courteous"}) {
+    EnvConfig config;
+    ASSERT_TRUE(ApplyPedestrianProfile(profile, &config.pedestrians).ok());
+    NavEnv env(scene, config);
+    int hit = 0;
+    for (int k = 0; k < 20; ++k) {
+      ASSERT_TRUE(env.Reset(500 + k, 4).ok());
+      StepResult r;
+      while (!env.Done()) r = env.Step({0.0, 0.0});
+      hit += r.outcome == Outcome::kPedestrianCollision;
+    }
+    if (std::string(profile) == "paper") {
+      EXPECT_GE(hit, 3) << "pedestrians expect the robot to step aside";
+    } else {
+      EXPECT_EQ(hit, 0);
+    }
+  }
+}
+
 // Courteous pedestrians see the robot and give way to it: one that stands still in the richest layout, in
 // the middle of their routes, is never walked into (with plain ORCA and a 0.05 m margin it was, in 12 of 100
 // episodes).
