@@ -192,6 +192,12 @@ describe("dashboard against the real socnavd", { skip }, () => {
     assert.ok(ros.every((c) => ["reproduced", "better", "worse"].includes(c.verdict)), JSON.stringify(ros));
     // Its T1 trained on WALLS-A alone is not the paper's PI_T1 (trained on A+B+F): those cells stay missing.
     assert.ok(cells.filter((c) => c.policy === "PI_T1").every((c) => c.verdict === "missing"));
+    // The experiment page links to the ledger of that experiment alone.
+    await page.goto(`${base}/?r=ledger#/experiments/${exp.id}`);
+    await page.waitForSelector("body[data-ready=experiment]");
+    await page.locator("#ledger-link").click();
+    await page.waitForSelector("body[data-ready=report]");
+    assert.deepEqual(await page.$$eval("#report-sources tr[data-experiment]", (trs) => trs.map((t) => t.dataset.experiment)), [exp.id]);
   });
 
   test("no page errors", () => {

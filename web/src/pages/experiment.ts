@@ -129,7 +129,10 @@ export async function renderExperiment(root: HTMLElement, ctx: PageContext, id: 
   const resultsBody = h("div", null, h("p", { class: "muted" }, "Loading…"));
   const sweepEl = h("section", { id: "sweep", hidden: true });
   const csvBtn = h("button", { id: "csv" }, "Download CSV");
-  root.append(h("section", { id: "results" }, h("h2", null, "Results ", csvBtn), resultsBody), sweepEl);
+  // The verdicts against the paper's tables and claims for this experiment alone (pages/report.ts).
+  const ledger = h("a", { id: "ledger-link", class: "small", href: `#/report?experiments=${encodeURIComponent(exp.id)}` },
+    "judged against the paper");
+  root.append(h("section", { id: "results" }, h("h2", null, "Results ", csvBtn, " ", ledger), resultsBody), sweepEl);
   let results: Results | null = null;
   let resultsKey = "";
   const drawResults = () => {
