@@ -176,6 +176,8 @@ std::string OurLayoutName(const std::string& paper) {
 }
 
 std::string TrainedOn(const Json& p) {
+  // An exported policy evaluated as it is: what it was trained on is not in the spec.
+  if (p.is_object() && p.contains("model") && p["model"].is_string()) return "model " + p["model"].get<std::string>();
   if (!p.is_object() || !p.contains("train") || !p["train"].is_object()) return "none";
   const Json& t = p["train"];
   std::vector<std::string> layouts;
@@ -563,6 +565,8 @@ Json PolicyInfo(const Json& spec, const Json& p) {
     info["seeds"] = t.value("seeds", Json::array({1}));
     info["train_pedestrians"] = t.value("pedestrians", Json());
     if (t.contains("env")) info["train_env"] = t["env"];
+  } else if (p.contains("model")) {
+    info["model"] = p["model"];
   } else {
     info["baseline"] = p.value("baseline", Json());
   }
@@ -786,6 +790,7 @@ std::string RenderMarkdown(const Json& report) {
         if (p.contains("seeds")) pols += ", seeds " + SeedsText(p["seeds"]);
         if (p.contains("env_steps") && !p["env_steps"].is_null()) pols += ", " + Cell(p["env_steps"]) + " steps";
         if (p.contains("baseline")) pols += ", baseline";
+        if (p.contains("model")) pols += ", exported model " + Cell(p["model"]);
         pols += ")";
       }
       os << "| " << e["id"].get<std::string>() << " | " << e["name"].get<std::string>() << " | "

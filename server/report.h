@@ -50,7 +50,8 @@ std::string PaperPolicyName(const std::string& ours);
 std::string PaperLayoutName(const std::string& ours);
 std::string OurLayoutName(const std::string& paper);
 // What a spec policy was trained on, in the paper's spelling: set "T1" -> "WALLS-A+B+F", layouts
-// ["REAL-HOME"] -> "MESH-HOME", a baseline -> "none".
+// ["REAL-HOME"] -> "MESH-HOME", a baseline -> "none", an exported model -> "model NAME" (its training is not
+// in the spec, so it stands for no paper policy).
 std::string TrainedOn(const Json& spec_policy);
 
 // The pedestrian profile a spec's policy was trained and evaluated under ("paper" where the spec names

@@ -150,6 +150,7 @@ TEST(ReportNames, MapOurNamesToThePapersBothWays) {
   EXPECT_EQ(TrainedOn({{"name", "x"}, {"train", {{"layouts", {"WALLS-F", "WALLS-A", "WALLS-B"}}}}}), "WALLS-A+B+F");
   EXPECT_EQ(TrainedOn({{"name", "x"}, {"train", {{"layouts", {"REAL-HOME"}}}}}), "MESH-HOME");
   EXPECT_EQ(TrainedOn({{"name", "ROS-NAV"}, {"baseline", "ros-nav"}}), "none");
+  EXPECT_EQ(TrainedOn({{"name", "T1"}, {"model", "t1"}}), "model t1");
   EXPECT_EQ(ExperimentTable({{"name", "Table II: multi-layout"}}), "II");
   EXPECT_EQ(ExperimentTable({{"name", "Table IV: sweep"}}), "IV");
   EXPECT_EQ(ExperimentTable({{"name", "Table I: single"}}), "I");
