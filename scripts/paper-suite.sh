@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# Runs the paper's experiments (configs/paper/*.json) through socnavd and turns what finished into the
+# reproduction ledger. The daemon's data folder lives outside the work tree, so that a later run of this
+# script on the same folder resumes the jobs from their checkpoints.
+#
+#   scripts/paper-suite.sh start  [DATA]   start socnavd on DATA (default /work/data) and submit every spec
+#                                          (idempotent: a spec already submitted is not submitted again)
+#   scripts/paper-suite.sh status [DATA]   one line per experiment: state, jobs done, ETA
+#   scripts/paper-suite.sh report [DATA]   export the experiments' raw data to bench/results/paper/ and
+#                                          regenerate docs/reproduction.md from it
+# Environment: SOCNAV_PORT (8090), BUILD_DIR (build), SOCNAV_SUITE_BIN (a copy of the binaries the daemon
+# runs, so that rebuilding the tree does not swap them under running jobs; default DATA/bin).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+cmd=${1:-status}
+data=${2:-/work/data}
+port=${SOCNAV_PORT:-8090}
+url="http://127.0.0.1:$port"
+build=${BUILD_DIR:-build}
+bin=${SOCNAV_SUITE_BIN:-$data/bin}
+specs=(t1 table2 courteous table1 table3)  # the order the queue runs them in
+
+case $cmd in
+  start)
+    mkdir -p "$data" "$bin"
+    if ! curl -fsS "$url/healthz" >/dev/null 2>&1; then
+      cp "$build/server/socnavd" "$build/worker/socnav-worker" "$bin/"
+      setsid nohup "$bin/socnavd" --listen "127.0.0.1:$port" --data "$data" --worker "$bin/socnav-worker" \
+        --models "$root/models" --max-parallel 2 --lease-timeout 120 --quiet >>"$data/socnavd.out" 2>&1 &
+      for _ in $(seq 1 100); do curl -fsS "$url/healthz" >/dev/null 2>&1 && break; sleep 0.2; done
+      curl -fsS "$url/healthz" >/dev/null || { echo "paper-suite: socnavd did not come up ($data/socnavd.out)"; exit 1; }
+      echo "paper-suite: socnavd on $url, data $data"
+    fi
+    # A spec whose name an experiment already carries (and that did not fail or get cancelled) is running or
+    # done: not submitted again.
+    have=$(curl -fsS "$url/v1/experiments?limit=100" | node -e '
+      let s = ""; process.stdin.on("data", (d) => (s += d)).on("end", () => {
+        for (const e of JSON.parse(s).items ?? []) if (!["failed", "cancelled"].includes(e.status)) console.log(e.name);
+      });')
+    for s in "${specs[@]}"; do
+      name=$(node -e 'console.log(JSON.parse(require("fs").readFileSync(process.argv[1], "utf8")).name)' "configs/paper/$s.json")
+      if grep -qxF "$name" <<<"$have"; then
+        echo "paper-suite: $s already submitted"
+        continue
+      fi
+      key="paper-$s-$(sha256sum "configs/paper/$s.json" | cut -c1-16)"
+      reply=$(curl -sS -X POST "$url/v1/experiments" -H 'Content-Type: application/json' \
+        -H "Idempotency-Key: $key" --data-binary @"configs/paper/$s.json")
+      echo "paper-suite: $s -> $(printf '%s' "$reply" | sed -n 's/.*"id":"\(exp-[0-9]*\)".*/\1/p' | head -n1)"
+    done
+    ;;
+  status)
+    curl -fsS "$url/v1/experiments?limit=100" | node -e '
+      let s = ""; process.stdin.on("data", (d) => (s += d)).on("end", () => {
+        for (const e of JSON.parse(s).items ?? []) {
+          const c = e.job_counts ?? {};
+          const done = (c.succeeded ?? 0) + (c.failed ?? 0) + (c.cancelled ?? 0);
+          const total = Object.values(c).reduce((a, b) => a + b, 0);
+          console.log(`${e.id} ${e.status} ${done}/${total} jobs, eta ${Math.round((e.eta_seconds ?? 0) / 60)} min: ${e.name}`);
+        }
+      });'
+    ;;
+  report)
+    rm -rf bench/results/paper
+    "$build/server/socnav-report" --data "$data" --all --export bench/results/paper >/dev/null
+    "$build/server/socnav-report" --exported bench/results/paper --out docs/reproduction.md \
+      --json "$build/reproduction.json"
+    echo "paper-suite: docs/reproduction.md regenerated from bench/results/paper"
+    ;;
+  *)
+    echo "usage: scripts/paper-suite.sh start|status|report [DATA]" >&2
+    exit 2
+    ;;
+esac
