@@ -69,11 +69,16 @@ export interface ResultRow {
   path_length?: number;
   time_to_goal?: number;
   episodes_recorded?: string[];
+  /** The pedestrian profile of the evaluation ("paper" or "courteous"), and of the training (null: not trained). */
+  profile?: string;
+  train_profile?: string | null;
   [key: string]: unknown;
 }
 
 export interface Results {
   experiment: string;
+  /** The pedestrian profile the experiment was evaluated under. */
+  profile?: string;
   rows: ResultRow[];
 }
 

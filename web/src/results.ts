@@ -29,8 +29,15 @@ export function resultTable(rows: ResultRow[], experiment: string): HTMLElement 
   const find = (p: string, layout: string, n: number) =>
     rows.find((r) => r.policy === p && r.layout === layout && r.pedestrians === n);
 
+  // A policy trained among other pedestrians than it is evaluated with says so in its header.
+  const trainedUnder = (p: string) => rows.find((r) => r.policy === p && r.train_profile)?.train_profile ?? null;
   const head1 = h("tr", null, h("th", { rowspan: 2 }, "Test"), h("th", { rowspan: 2 }, "# ped."),
-    ...policies.map((p) => h("th", { colspan: kMetrics.length, class: "group" }, p)));
+    ...policies.map((p) => {
+      const t = trainedUnder(p);
+      const evalProfile = rows.find((r) => r.policy === p)?.profile;
+      return h("th", { colspan: kMetrics.length, class: "group", "data-train-profile": t ?? "" }, p,
+        t && evalProfile && t !== evalProfile ? h("span", { class: "muted" }, ` (trained ${t})`) : null);
+    }));
   const head2 = h("tr", null, ...policies.flatMap(() => kMetrics.map((m) => h("th", { class: "metric" }, m))));
   const body = h("tbody");
   let anyPaper = false;
@@ -79,7 +86,9 @@ export function resultTable(rows: ResultRow[], experiment: string): HTMLElement 
     body.append(tr);
   }
   const table = h("table", { class: "results", id: "results-table" }, h("thead", null, head1, head2), body);
+  const profiles = uniq(rows.map((r) => r.profile ?? "paper"));
   const note = h("p", { class: "hint" },
+    h("span", { class: "profile", id: "results-profile" }, `Pedestrians: ${profiles.join(", ")} profile. `),
     "S, C, PC, OC, TO in % of episodes, PSO in cm; ours pooled over runs and seeds. ",
     h("span", { class: "low-key" }, "orange"), ": S below 90 %, as in the paper. ",
     anyPaper ? h("span", null, h("span", { class: "paper-key" }, "grey"), ": the paper's number for the same policy, layout and pedestrian count.") : "No cell matches a row of the paper's tables.");
@@ -97,12 +106,12 @@ function episodesList(rows: ResultRow[], experiment: string): HTMLElement {
 
 /** Client-side CSV of the table (used when the daemon's text/csv answer is unavailable). */
 export function resultsCsv(rows: ResultRow[]): string {
-  const cols = ["policy", "layout", "pedestrians", "runs", "episodes", ...kMetrics,
+  const cols = ["policy", "layout", "pedestrians", "profile", "runs", "episodes", ...kMetrics,
     ...kMetrics.flatMap((m) => [`${m}_lo`, `${m}_hi`]), "paper_S"];
   const lines = [cols.join(",")];
   for (const r of rows) {
     const paper = paperMatches(r.policy, r.layout, r.pedestrians).map((p) => p.values.S).filter((v) => v !== undefined);
-    const vals: (string | number)[] = [JSON.stringify(r.policy), r.layout, r.pedestrians, r.runs, r.episodes,
+    const vals: (string | number)[] = [JSON.stringify(r.policy), r.layout, r.pedestrians, r.profile ?? "paper", r.runs, r.episodes,
       ...kMetrics.map((m) => r[m] as number),
       ...kMetrics.flatMap((m): (string | number)[] => {
         const ci = r[`${m}_ci`] as [number, number] | undefined;

@@ -140,6 +140,10 @@ export async function checkResults(page, base, expId, tag) {
       if (m === "S") assert.equal(c.low, r.S < 90, `S ${r.S} highlighted iff below 90`);
     }
   }
+  // The pedestrian profile that produced the figures is on the page (mock rows without one are the paper's).
+  const profiles = [...new Set(rows.map((r) => r.profile ?? "paper"))];
+  const shown = await page.locator("#results-profile").innerText();
+  for (const p of profiles) assert.ok(shown.includes(p), `profile ${p} shown: "${shown}"`);
   const download = page.waitForEvent("download");
   await page.locator("#csv").click();
   const file = await download;
