@@ -6,8 +6,9 @@
 #   scripts/paper-suite.sh start  [DATA]   start socnavd on DATA (default /work/data) and submit every spec
 #                                          (idempotent: a spec already submitted is not submitted again)
 #   scripts/paper-suite.sh status [DATA]   one line per experiment: state, jobs done, ETA
-#   scripts/paper-suite.sh report [DATA]   export the experiments' raw data to bench/results/paper/ and
-#                                          regenerate docs/reproduction.md from it
+#   scripts/paper-suite.sh report [DATA]   export the experiments' raw data to bench/results/paper/ (one
+#                                          folder per experiment, beside the folders already there) and
+#                                          regenerate docs/reproduction.md from all of them
 # Environment: SOCNAV_PORT (8090), BUILD_DIR (build), SOCNAV_SUITE_BIN (a copy of the binaries the daemon
 # runs, so that rebuilding the tree does not swap them under running jobs; default DATA/bin).
 set -euo pipefail
@@ -62,7 +63,6 @@ case $cmd in
       });'
     ;;
   report)
-    rm -rf bench/results/paper
     "$build/server/socnav-report" --data "$data" --all --export bench/results/paper >/dev/null
     "$build/server/socnav-report" --exported bench/results/paper --out docs/reproduction.md \
       --json "$build/reproduction.json"
