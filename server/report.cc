@@ -585,6 +585,7 @@ Json BuildReport(const std::vector<PaperRow>& paper, const std::vector<Experimen
     for (const auto& p : x.spec["policies"]) policies.push_back(PolicyInfo(x.spec, p));
     Json src = {{"id", x.id},
                 {"name", x.spec.value("name", "")},
+                {"description", x.spec.value("description", "")},
                 {"source", x.source},
                 {"table", ExperimentTable(x.spec)},
                 {"eval_profile", EvalProfile(x.spec)},
@@ -796,6 +797,11 @@ std::string RenderMarkdown(const Json& report) {
       os << "| " << e["id"].get<std::string>() << " | " << e["name"].get<std::string>() << " | "
          << e["source"].get<std::string>() << " | " << Cell(e["table"]) << " | " << Cell(e.value("runs", Json()))
          << " x " << Cell(e.value("episodes", Json())) << " | " << pols << " |\n";
+    }
+    os << "\n";
+    for (const auto& e : report["experiments"]) {
+      const std::string d = e.value("description", "");
+      if (!d.empty()) os << "- " << e["id"].get<std::string>() << ": " << d << "\n";
     }
     os << "\n";
   }

@@ -7,4 +7,5 @@ target_compile_definitions(socnav_daemon_harness PUBLIC
   SOCNAV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 socnav_test(server_integration_test SOURCES server_integration_test.cc LIBS socnav_daemon_harness GTest::gtest)
-add_dependencies(server_integration_test socnavd socnav-worker)
+target_compile_definitions(server_integration_test PRIVATE SOCNAV_REPORT_PATH="$<TARGET_FILE:socnav-report>")
+add_dependencies(server_integration_test socnavd socnav-worker socnav-report)

@@ -191,6 +191,29 @@ TEST(ServerIntegration, ReportJudgesFinishedExperimentsAgainstThePaper) {
   ASSERT_TRUE(bad);
   EXPECT_EQ(bad->status, 400);
   EXPECT_EQ(bad->get_header_value("Content-Type"), "application/problem+json");
+
+  // socnav-report reads the same store (the daemon still running) and exports the raw data; the report made
+  // again from the exported files alone has the same verdicts and figures.
+  const std::string out = MakeTempDir("report");
+  const std::string report = SOCNAV_REPORT_PATH;
+  const std::string from_store = report + " --data " + d.data_dir() + "/data --all --export " + out + "/raw --json " +
+                                 out + "/a.json --out " + out + "/a.md 2>" + out + "/a.err";
+  ASSERT_EQ(std::system(from_store.c_str()), 0) << from_store;
+  const std::string from_files =
+      report + " --exported " + out + "/raw --json " + out + "/b.json --out " + out + "/b.md 2>" + out + "/b.err";
+  ASSERT_EQ(std::system(from_files.c_str()), 0) << from_files;
+  EXPECT_TRUE(std::filesystem::exists(out + "/raw/" + exp + "/spec.json"));
+  auto read = [](const std::string& path) {
+    std::ifstream f(path);
+    return Json::parse(f);
+  };
+  Json a = read(out + "/a.json"), b = read(out + "/b.json");
+  EXPECT_EQ(a["profiles"], rep["profiles"]) << "socnav-report --data and GET /v1/report agree";
+  EXPECT_EQ(a["profiles"], b["profiles"]) << "the exported files give the same ledger";
+  EXPECT_EQ(b["experiments"][0]["id"], exp);
+  const std::string bad_call = report + " --data " + out + "/nowhere --all 2>" + out + "/c.err";
+  EXPECT_EQ(WEXITSTATUS(std::system(bad_call.c_str())), 2) << "a folder without socnav.db is refused";
+  EXPECT_FALSE(std::filesystem::exists(out + "/nowhere")) << "and not created";
 }
 
 TEST(ServerIntegration, InvalidSpecsGetProblemJsonAndNothingIsStored) {
