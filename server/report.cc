@@ -752,7 +752,7 @@ std::string Range(const Json& ci, int digits = 1) {
 
 std::string SeedsText(const Json& seeds) {
   std::string s;
-  for (const auto& v : seeds) s += (s.empty() ? "" : ",") + (v.is_null() ? std::string("-") : Cell(v));
+  for (const auto& v : seeds) s += (s.empty() ? "" : ",") + (v.is_null() ? std::string("baseline") : Cell(v));
   return s;
 }
 
