@@ -179,7 +179,7 @@ void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng, Vec2*
     }
     vel_[i] = Vec2::Zero();  // it stands: its neighbours see it standing
     ++held_steps_total_;
-    if (++held_for_[i] > params_.stop_patience) {
+    if (++held_for_[i] >= params_.stop_patience) {
       ++goals_abandoned_;
       NewGoal(i, rng);
     }

@@ -25,7 +25,7 @@ struct CrowdParams {
   double patience = 15.0;       // s without 0.3 m of progress towards its goal before it takes a new one
   // No backing off: a pedestrian whose ORCA velocity points more than backoff_angle (rad, in (0, pi]; pi
   // switches this off) away from the direction it wants to walk is held for the step (it does not move and
-  // its velocity is zero), and so is every pedestrian within stop_radius (m) of it; after more than
+  // its velocity is zero), and so is every pedestrian within stop_radius (m) of it; after
   // stop_patience consecutive held steps it takes a new goal.
   double backoff_angle = M_PI;
   double stop_radius = 1.0;

@@ -79,7 +79,7 @@ TEST(Crowd, PedestrianSentAwayFromItsWayIsHeldWithItsNeighbours) {
       EXPECT_EQ(crowd.positions()[1], before[1]);
       EXPECT_NE(crowd.positions()[2], before[2]);
       const long abandoned = crowd.goals_abandoned();
-      for (int t = 0; t < params.stop_patience; ++t) crowd.ComputeVelocities(&blocker, 0.25, rng);
+      for (int t = 1; t < params.stop_patience; ++t) crowd.ComputeVelocities(&blocker, 0.25, rng);
       EXPECT_GT(crowd.goals_abandoned(), abandoned) << "held for more than stop_patience steps: new goal";
     } else {
       for (int i = 0; i < 3; ++i) EXPECT_FALSE(crowd.held(i)) << i;
