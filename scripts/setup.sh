@@ -12,8 +12,11 @@ packages=(
   libcpp-httplib-dev nlohmann-json3-dev libsqlite3-dev sqlite3
   libpng-dev
   chromium wrk librsvg2-bin
+  slurm-wlm munge
 )
 
+# slurm-wlm + munge: `socnavd --executor slurm` and tests/slurm_integration_test.cc, which starts its own
+# single-node cluster (scripts/slurm-single-node.sh). Their packages start no daemon here.
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

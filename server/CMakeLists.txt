@@ -13,7 +13,7 @@ target_include_directories(socnav_report PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(socnav_report PUBLIC socnav_base socnav_eval_stats nlohmann_json::nlohmann_json)
 
 add_library(socnav_server_lib STATIC
-  sqlite.cc store.cc spec.cc options.cc results.cc scheduler.cc local_executor.cc job_validator.cc api.cc
+  sqlite.cc store.cc spec.cc options.cc results.cc scheduler.cc local_executor.cc slurm_executor.cc job_validator.cc api.cc
   ${CMAKE_CURRENT_BINARY_DIR}/openapi.cc)
 target_include_directories(socnav_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(socnav_server_lib PUBLIC socnav_base socnav_layout socnav_eval_stats socnav_report

@@ -363,6 +363,7 @@ void Routes::JobDetail(const Request& req, Response& res) {
   out["episodes"] = eps;
   out["log_url"] = "/v1/jobs/" + JobName(j->id) + "/log";
   out["worker_pid"] = j->pid > 0 ? Json(j->pid) : Json();  // local executor only
+  if (!j->slurm.empty()) out["slurm"] = j->slurm;           // Slurm executor: one entry per attempt
   SendJson(res, 200, out);
 }
 
@@ -523,8 +524,11 @@ void Routes::PrometheusMetrics(const Request&, Response& res) {
      << "# TYPE socnav_attempts_started_total counter\nsocnav_attempts_started_total " << c.attempts_started << "\n"
      << "# HELP socnav_attempts_lost_total Attempts lost to worker crashes or expired leases.\n"
      << "# TYPE socnav_attempts_lost_total counter\nsocnav_attempts_lost_total " << c.attempts_lost << "\n"
-     << "# HELP socnav_workers_running Local worker processes.\n# TYPE socnav_workers_running gauge\n"
-     << "socnav_workers_running " << s_.scheduler->running() << "\n"
+     << "# HELP socnav_workers_running Workers the executor runs (local processes or Slurm jobs).\n"
+     << "# TYPE socnav_workers_running gauge\nsocnav_workers_running " << s_.scheduler->running() << "\n"
+     << "# HELP socnav_executor_up 1 when the executor can start workers (the Slurm controller answers).\n"
+     << "# TYPE socnav_executor_up gauge\nsocnav_executor_up{executor=\"" << s_.scheduler->executor().Name()
+     << "\"} " << (s_.scheduler->executor().Health().empty() ? 1 : 0) << "\n"
      << "# HELP socnav_experiments Stored experiments.\n# TYPE socnav_experiments gauge\n"
      << "socnav_experiments " << s_.store->ExperimentCount() << "\n"
      << "# HELP socnav_metric_points Stored metric points.\n# TYPE socnav_metric_points gauge\n"
@@ -544,7 +548,13 @@ void Routes::PrometheusMetrics(const Request&, Response& res) {
 
 void Routes::Register(httplib::Server& http) {
   const std::string id = R"(([A-Za-z0-9-]+))";
-  http.Get("/healthz", [](const Request&, Response& res) { SendJson(res, 200, {{"status", "ok"}}); });
+  http.Get("/healthz", [this](const Request&, Response& res) {
+    const Executor& ex = s_.scheduler->executor();
+    const std::string problem = ex.Health();
+    Json executor = {{"kind", ex.Name()}, {"ok", problem.empty()}};
+    if (!problem.empty()) executor["error"] = problem;
+    SendJson(res, problem.empty() ? 200 : 503, {{"status", problem.empty() ? "ok" : "degraded"}, {"executor", executor}});
+  });
   http.Get("/metrics", [this](const Request& q, Response& r) { PrometheusMetrics(q, r); });
   http.Get("/v1/openapi.json", [](const Request&, Response& res) {
     res.set_content(OpenApiDocument(), "application/json");

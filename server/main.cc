@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <thread>
 
 #include <httplib.h>
@@ -23,6 +24,7 @@
 #include "server/local_executor.h"
 #include "server/options.h"
 #include "server/scheduler.h"
+#include "server/slurm_executor.h"
 #include "server/store.h"
 
 namespace fs = std::filesystem;
@@ -61,12 +63,28 @@ int main(int argc, char** argv) {
   if (options.worker_path.empty()) options.worker_path = (fs::path(self) / "../worker/socnav-worker").lexically_normal();
   if (options.static_dir.empty()) options.static_dir = std::string(SOCNAV_SOURCE_DIR) + "/web/dist";
   if (options.models_dir.empty()) options.models_dir = std::string(SOCNAV_SOURCE_DIR) + "/models";
-  if (options.max_parallel == 0) options.max_parallel = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (options.max_parallel == 0) {
+    // Slurm decides where and when its jobs run: submit many, let it queue them.
+    options.max_parallel = options.executor == "slurm" ? 64
+                                                       : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  }
   if (!std::getenv("SOCNAV_ROOT")) setenv("SOCNAV_ROOT", SOCNAV_SOURCE_DIR, 0);
 
   try {
     Store store(options.data_dir);
-    LocalExecutor executor(options.worker_path, options.max_parallel);
+    std::unique_ptr<Executor> executor_holder;
+    if (options.executor == "slurm") {
+      auto slurm = std::make_unique<SlurmExecutor>(options.slurm, options.worker_path, options.max_parallel);
+      if (socnav::Status s = slurm->Check(); !s.ok()) {
+        std::cerr << "socnavd: " << s.message() << "\n";
+        return 2;
+      }
+      if (!slurm->Health().empty()) std::cerr << "socnavd: " << slurm->Health() << " (retrying)\n";
+      executor_holder = std::move(slurm);
+    } else {
+      executor_holder = std::make_unique<LocalExecutor>(options.worker_path, options.max_parallel);
+    }
+    Executor& executor = *executor_holder;
     JobValidator validator(options.worker_path);
 
     httplib::Server http;
@@ -105,8 +123,8 @@ int main(int argc, char** argv) {
 
     std::thread server_thread([&] { http.listen_after_bind(); });
     scheduler.Start();
-    std::cout << "socnavd: listening on " << url << " (data " << store.data_dir() << ", " << options.max_parallel
-              << " workers at once, auth " << (options.token.empty() ? "off" : "on") << ", "
+    std::cout << "socnavd: listening on " << url << " (data " << store.data_dir() << ", " << executor.Name()
+              << " executor, " << options.max_parallel << " workers at once, auth " << (options.token.empty() ? "off" : "on") << ", "
               << service.layouts.size() << " layouts)" << std::endl;
     while (!g_stop) std::this_thread::sleep_for(std::chrono::milliseconds(100));
     std::cout << "socnavd: stopping" << std::endl;

@@ -1,5 +1,6 @@
 #include "server/options.h"
 
+#include <cctype>
 #include <fstream>
 #include <sstream>
 
@@ -34,6 +35,9 @@ std::string ServerOptions::Usage() {
   --models DIR            exported policies specs evaluate by name, "model": NAME (default <repo>/models)
   --worker PATH           socnav-worker executable (default: next to socnavd)
   --public-url URL        URL the workers report to (default http://HOST:PORT)
+  --advertise-url URL     the same (with --executor slurm: the URL the compute nodes reach the daemon at)
+  --executor local|slurm  run workers as local processes (default) or as Slurm batch jobs
+  --slurm-partition P     Slurm partition (default: the cluster's default); more Slurm keys in --config
   --max-parallel N        workers at once (default: number of cores)
   --lease-timeout S       seconds without heartbeat before a job's attempt is lost (default 30)
   --start-timeout S       seconds a started worker has to claim its job (default 120)
@@ -72,7 +76,11 @@ Status ServerOptions::MergeFile(const std::string& path) {
         models_dir = v.get<std::string>();
       } else if (k == "worker") {
         worker_path = v.get<std::string>();
-      } else if (k == "public_url") {
+      } else if (k == "executor") {
+        executor = v.get<std::string>();
+      } else if (k == "slurm") {
+        if (Status s = slurm.MergeJson(v, path + ": slurm"); !s.ok()) return s;
+      } else if (k == "public_url" || k == "advertise_url") {
         public_url = v.get<std::string>();
       } else if (k == "max_parallel") {
         max_parallel = v.get<int>();
@@ -136,7 +144,11 @@ Status ServerOptions::MergeArgs(int argc, char** argv) {
       s = value(&models_dir);
     } else if (a == "--worker") {
       s = value(&worker_path);
-    } else if (a == "--public-url") {
+    } else if (a == "--executor") {
+      s = value(&executor);
+    } else if (a == "--slurm-partition") {
+      s = value(&slurm.partition);
+    } else if (a == "--public-url" || a == "--advertise-url") {
       s = value(&public_url);
     } else if (a == "--max-parallel") {
       if (s = number(&d); s.ok()) max_parallel = static_cast<int>(d);
@@ -174,6 +186,81 @@ Status ServerOptions::Validate() const {
   if (!(kill_grace_s >= 0)) return Status::Error("kill-grace must be >= 0 s");
   if (max_body_bytes < 1024) return Status::Error("max-body must be at least 1024 bytes");
   if (http_threads < 2 || http_threads > 256) return Status::Error("http-threads must be in [2, 256]");
+  if (executor != "local" && executor != "slurm") {
+    return Status::Error("executor must be \"local\" or \"slurm\", got \"" + executor + "\"");
+  }
+  if (executor == "slurm") {
+    if (Status s = slurm.Validate(); !s.ok()) return s;
+  }
+  return Status::Ok();
+}
+
+Status SlurmOptions::MergeJson(const nlohmann::json& j, const std::string& where) {
+  if (!j.is_object()) return Status::Error(where + ": expected an object");
+  try {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      const std::string& k = it.key();
+      const auto& v = it.value();
+      if (k == "partition") {
+        partition = v.get<std::string>();
+      } else if (k == "account") {
+        account = v.get<std::string>();
+      } else if (k == "qos") {
+        qos = v.get<std::string>();
+      } else if (k == "time_limit") {
+        if (!v.is_object()) return Status::Error(where + ": time_limit: expected {\"train\": ..., \"eval\": ...}");
+        for (auto t = v.begin(); t != v.end(); ++t) {
+          if (t.key() == "train") time_train = t.value().get<std::string>();
+          else if (t.key() == "eval") time_eval = t.value().get<std::string>();
+          else return Status::Error(where + ": time_limit: " + t.key() + ": unknown job kind (train, eval)");
+        }
+      } else if (k == "cpus_per_job") {
+        cpus_per_job = v.get<int>();
+      } else if (k == "sbatch_args") {
+        sbatch_args = v.get<std::vector<std::string>>();
+      } else if (k == "worker") {
+        worker_path = v.get<std::string>();
+      } else if (k == "work_dir") {
+        work_dir = v.get<std::string>();
+      } else if (k == "log_dir") {
+        log_dir = v.get<std::string>();
+      } else if (k == "bin_dir") {
+        bin_dir = v.get<std::string>();
+      } else if (k == "poll_interval_s") {
+        poll_interval_s = v.get<double>();
+      } else if (k == "command_timeout_s") {
+        command_timeout_s = v.get<double>();
+      } else if (k == "comment") {
+      } else {
+        return Status::Error(where + ": " + k + ": unknown key");
+      }
+    }
+  } catch (const nlohmann::json::exception& e) {
+    return Status::Error(where + ": " + e.what());
+  }
+  return Status::Ok();
+}
+
+Status SlurmOptions::Validate() const {
+  if (cpus_per_job < 1 || cpus_per_job > 256) return Status::Error("slurm.cpus_per_job must be in [1, 256]");
+  if (!(poll_interval_s >= 0.2 && poll_interval_s <= 600)) {
+    return Status::Error("slurm.poll_interval_s must be in [0.2, 600] s");
+  }
+  if (!(command_timeout_s >= 1 && command_timeout_s <= 600)) {
+    return Status::Error("slurm.command_timeout_s must be in [1, 600] s");
+  }
+  for (const std::string* t : {&time_train, &time_eval}) {
+    for (char c : *t) {
+      if (!(std::isdigit(static_cast<unsigned char>(c)) || c == ':' || c == '-')) {
+        return Status::Error("slurm.time_limit: \"" + *t + "\" is not a Slurm time (MM, HH:MM:SS, D-HH:MM)");
+      }
+    }
+  }
+  for (const std::string& a : sbatch_args) {
+    if (a.rfind("--", 0) != 0 && a.rfind("-", 0) != 0) {
+      return Status::Error("slurm.sbatch_args: \"" + a + "\" is not an option (write \"--mem=4G\", one string each)");
+    }
+  }
   return Status::Ok();
 }
 

@@ -2,12 +2,35 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "core/base/status.h"
 
 namespace socnav::server {
+
+// The Slurm executor (`"executor": "slurm"`; docs/server.md, "Running on Slurm"). Every attempt is one
+// batch job of one task running `socnav-worker serve`.
+struct SlurmOptions {
+  std::string partition;            // --partition; "": the cluster's default partition
+  std::string account;              // --account; "": none
+  std::string qos;                  // --qos; "": none
+  std::string time_train;           // --time of train jobs, Slurm's format ("2:00:00", "1-0"); "": partition default
+  std::string time_eval;            // --time of eval jobs
+  int cpus_per_job = 1;             // --cpus-per-task, in [1, 256]
+  std::vector<std::string> sbatch_args;  // appended to every sbatch command line as they are ("--mem=4G")
+  std::string worker_path;          // socnav-worker as seen on the compute nodes; "": the daemon's --worker
+  std::string work_dir;             // checkpoint folder on the nodes, DIR/job-N; "": the daemon's DATA/work/job-N
+  std::string log_dir;              // worker output on the nodes, DIR/job-N.log (must exist there); "": the
+                                    // daemon's DATA/logs/job-N.log (same host or shared filesystem)
+  std::string bin_dir;              // where sbatch, squeue, scancel, sinfo are; "": PATH
+  double poll_interval_s = 2.0;     // squeue at most this often, in [0.2, 600] s
+  double command_timeout_s = 30.0;  // a Slurm command running longer is killed (controller unreachable)
+
+  Status MergeJson(const nlohmann::json& j, const std::string& where);
+  Status Validate() const;
+};
 
 struct ServerOptions {
   std::string host = "127.0.0.1";   // listen address; loopback by default
@@ -17,7 +40,7 @@ struct ServerOptions {
   std::string static_dir;           // dashboard files; default <repo>/web/dist
   std::string models_dir;           // exported policies a spec can evaluate by name; default <repo>/models
   std::string worker_path;          // socnav-worker; default next to socnavd (../worker/socnav-worker)
-  std::string public_url;           // URL workers report to; default http://HOST:PORT
+  std::string public_url;           // URL workers report to (--advertise-url); default http://HOST:PORT
   int max_parallel = 0;             // workers at once; 0: the number of cores
   double lease_timeout_s = 30.0;    // a running job without a heartbeat for this long loses its attempt
   double start_timeout_s = 120.0;   // a started worker must claim its job within this time
@@ -28,6 +51,8 @@ struct ServerOptions {
   size_t max_artifact_bytes = size_t{1} << 30;  // one uploaded artifact
   int http_threads = 8;             // request handler threads
   bool quiet = false;               // no request log on stderr
+  std::string executor = "local";   // "local": worker processes here; "slurm": sbatch jobs (SlurmOptions)
+  SlurmOptions slurm;
 
   // Reads a JSON config file {"listen": "127.0.0.1:8080", "data": ..., ...}; unknown keys are errors.
   Status MergeFile(const std::string& path);

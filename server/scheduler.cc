@@ -32,11 +32,29 @@ std::string Scheduler::NewLease() {
 
 void Scheduler::RecoverOrphans() {
   for (const JobRow& job : store_.JobsInState("running")) {
+    // A Slurm job of the current attempt that still runs or waits keeps its lease: its worker goes on.
+    if (!job.slurm.empty() && job.slurm.back().value("attempt", 0) == job.attempts &&
+        executor_.Adopt(job.id, JobName(job.id), job.lease, job.slurm.back().value("job_id", ""))) {
+      store_.Heartbeat(job.id, job.lease, job.progress, job.message, Now() + options_.lease_timeout_s);
+      RecordEngineUpdates();
+      std::ofstream(store_.LogPath(job.id), std::ios::app)
+          << "socnavd: restarted; adopted Slurm job " << job.slurm.back().value("job_id", "") << "\n";
+      std::cerr << "socnavd: adopted " << JobName(job.id) << " (Slurm job " << job.slurm.back().value("job_id", "")
+                << ")\n";
+      continue;
+    }
     if (job.pid > 0) KillOrphanWorker(job.pid, JobName(job.id), Ms(options_.kill_grace_s));
     const std::string next = store_.EndAttemptWithoutResult(job.id, job.lease, "daemon restarted during the attempt",
                                                             false, options_.max_failures, 0, Now());
     ++counters_.attempts_requeued;
     std::cerr << "socnavd: recovered " << JobName(job.id) << " (was running) -> " << next << "\n";
+  }
+}
+
+void Scheduler::RecordEngineUpdates() {
+  for (const EngineJob& e : executor_.EngineUpdates()) {
+    store_.RecordSlurmJob(e.job_id, {{"job_id", e.engine_id}, {"state", e.state}, {"reason", e.reason},
+                                     {"node", e.node}});
   }
 }
 
@@ -103,9 +121,17 @@ void Scheduler::Tick() {
     if (lost) ++counters_.attempts_lost;
     std::ofstream(store_.LogPath(job->id), std::ios::app) << "socnavd: " << reason << " -> " << next << "\n";
   }
+  RecordEngineUpdates();
   // (2) Expired leases, (3) cancels.
   for (const JobRow& job : store_.JobsInState("running")) {
     const bool local = executor_.Runs(job.id, job.lease);
+    // A worker the cluster engine has not started yet cannot claim: its start timeout begins when it starts.
+    if (const std::string waiting = local ? executor_.WaitingFor(job.id) : "";
+        !waiting.empty() && !job.cancel_requested &&
+        (job.lease_expires - now < options_.start_timeout_s / 2 || job.message != waiting)) {
+      store_.Heartbeat(job.id, job.lease, job.progress, waiting, now + options_.start_timeout_s);
+      continue;
+    }
     if (job.lease_expires < now) {
       if (local) {
         if (expired_.insert(job.id).second) executor_.Terminate(job.id, std::chrono::milliseconds(2000));
@@ -132,7 +158,7 @@ void Scheduler::Tick() {
       std::error_code ec;
       std::filesystem::create_directories(store_.WorkDir(job.id), ec);
       LaunchRequest r{job.id, JobName(job.id), lease, server_url_, options_.token, store_.WorkDir(job.id),
-                      store_.LogPath(job.id)};
+                      store_.LogPath(job.id), job.kind};
       int64_t pid = 0;
       std::ofstream(store_.LogPath(job.id), std::ios::app)
           << "socnavd: starting attempt " << job.attempts + 1 << " of " << JobName(job.id) << "\n";
@@ -145,6 +171,7 @@ void Scheduler::Tick() {
       store_.SetPid(job.id, lease, pid);
     }
   }
+  RecordEngineUpdates();
   running_ = executor_.Running();
 }
 

@@ -35,7 +35,8 @@ class Scheduler {
   ~Scheduler();
 
   // Before serving, after a restart: jobs the database holds as running belong to workers of the previous
-  // daemon. Their processes are stopped (if still there) and the jobs requeued, keeping their checkpoints.
+  // daemon. A Slurm job of the current attempt that still runs or waits is adopted (its worker keeps its
+  // lease); other workers are stopped (if still there) and their jobs requeued, keeping their checkpoints.
   void RecoverOrphans();
 
   void Start();
@@ -45,10 +46,12 @@ class Scheduler {
 
   const SchedulerCounters& counters() const { return counters_; }
   int running() const { return running_.load(); }
+  const Executor& executor() const { return executor_; }
 
  private:
   void Loop();
   void Tick();
+  void RecordEngineUpdates();
   std::string NewLease();
 
   Store& store_;

@@ -45,7 +45,8 @@ CREATE TABLE IF NOT EXISTS jobs(
   weight REAL NOT NULL DEFAULT 1,
   started_at REAL, finished_at REAL,
   error TEXT NOT NULL DEFAULT '',
-  result TEXT);
+  result TEXT,
+  slurm TEXT NOT NULL DEFAULT '[]');
 CREATE INDEX IF NOT EXISTS jobs_by_experiment ON jobs(experiment_id);
 CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs(state, not_before);
 CREATE TABLE IF NOT EXISTS series(
@@ -81,7 +82,7 @@ CREATE TABLE IF NOT EXISTS episodes(
 constexpr const char* kJobColumns =
     "id, experiment_id, kind, policies, seed, layout, pedestrians, spec, depends_on, inputs, state, attempts, "
     "failures, progress, message, lease, lease_expires, not_before, pid, cancel_requested, weight, started_at, "
-    "finished_at, error, result";
+    "finished_at, error, result, slurm";
 
 JobRow ReadJob(const Stmt& s) {
   JobRow j;
@@ -110,6 +111,7 @@ JobRow ReadJob(const Stmt& s) {
   if (!s.IsNull(22)) j.finished_at = s.Real(22);
   j.error = s.Text(23);
   if (!s.IsNull(24)) j.result = Json::parse(s.Text(24));
+  j.slurm = Json::parse(s.Text(25));
   return j;
 }
 
@@ -179,6 +181,10 @@ Store::Store(const std::string& data_dir) : data_dir_(fs::absolute(data_dir).lex
   db_path_ = data_dir_ + "/socnav.db";
   writer_ = std::make_unique<Db>(db_path_);
   writer_->Exec(kSchema);
+  // Databases made before the Slurm executor lack its column.
+  bool has_slurm = false;
+  for (Stmt q(writer_->get(), "SELECT name FROM pragma_table_info('jobs')"); q.Step();) has_slurm |= q.Text(0) == "slurm";
+  if (!has_slurm) writer_->Exec("ALTER TABLE jobs ADD COLUMN slurm TEXT NOT NULL DEFAULT '[]'");
 }
 
 std::string Store::ArtifactDir(int64_t job_id) const { return data_dir_ + "/artifacts/" + JobName(job_id); }
@@ -424,6 +430,28 @@ bool Store::StartAttempt(int64_t job_id, const std::string& lease, double lease_
           "started_at = COALESCE(started_at, ?), message = 'starting' WHERE id = ? AND state = 'queued'");
   up.Bind(1, lease).Bind(2, lease_expires).Bind(3, now).Bind(4, job_id).Exec();
   return db.Changes() > 0;
+}
+
+void Store::RecordSlurmJob(int64_t job_id, const Json& info) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  Stmt q(db.get(), "SELECT slurm, attempts FROM jobs WHERE id = ?");
+  q.Bind(1, job_id);
+  if (!q.Step()) return;
+  Json list = Json::parse(q.Text(0));
+  const int64_t attempts = q.Int(1);
+  auto it = std::find_if(list.begin(), list.end(), [&](const Json& e) { return e.value("job_id", "") == info["job_id"]; });
+  if (it == list.end()) {
+    Json entry = info;
+    entry["attempt"] = attempts;
+    list.push_back(entry);
+  } else {
+    for (auto kv = info.begin(); kv != info.end(); ++kv) (*it)[kv.key()] = kv.value();
+  }
+  Stmt up(db.get(), "UPDATE jobs SET slurm = ? WHERE id = ?");
+  up.Bind(1, list.dump()).Bind(2, job_id).Exec();
+  tx.Commit();
 }
 
 void Store::SetPid(int64_t job_id, const std::string& lease, int64_t pid) {

@@ -59,6 +59,9 @@ struct JobRow {
   std::optional<double> started_at, finished_at;
   std::string error;
   Json result;                   // null until an eval job succeeded
+  // Slurm executor: one entry per attempt that was a Slurm job, oldest first:
+  // {"attempt", "job_id" (Slurm's, a string), "state", "reason", "node"}.
+  Json slurm = Json::array();
 };
 
 struct ExperimentRow {
@@ -126,6 +129,9 @@ class Store {
   // queued -> running with a new attempt and lease; false if the job was no longer queued.
   bool StartAttempt(int64_t job_id, const std::string& lease, double lease_expires, double now);
   void SetPid(int64_t job_id, const std::string& lease, int64_t pid);
+  // Adds or updates (matched by info["job_id"]) the job's entry in JobRow::slurm; a new entry gets the
+  // job's current attempt number.
+  void RecordSlurmJob(int64_t job_id, const Json& info);
   // The current attempt ended without a result. `count_failure`: a crash or an expired lease (counts against
   // max_failures; the job fails when reached), otherwise (daemon restart, worker asked to stop) the job is
   // simply requeued. A cancel_requested job becomes cancelled. Returns the new state.

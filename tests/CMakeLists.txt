@@ -9,3 +9,6 @@ target_compile_definitions(socnav_daemon_harness PUBLIC
 socnav_test(server_integration_test SOURCES server_integration_test.cc LIBS socnav_daemon_harness GTest::gtest)
 target_compile_definitions(server_integration_test PRIVATE SOCNAV_REPORT_PATH="$<TARGET_FILE:socnav-report>")
 add_dependencies(server_integration_test socnavd socnav-worker socnav-report)
+
+socnav_test(slurm_integration_test SOURCES slurm_integration_test.cc LIBS socnav_daemon_harness GTest::gtest)
+add_dependencies(slurm_integration_test socnavd socnav-worker)

@@ -111,7 +111,8 @@ void Daemon::Start() {
     httplib::Client c(url());
     c.set_connection_timeout(1);
     auto r = c.Get("/healthz");
-    return r && r->status == 200;
+    // 503: up, but its executor cannot start workers yet (the Slurm controller does not answer).
+    return r && (r->status == 200 || r->status == 503);
   }, std::chrono::seconds(30), std::chrono::milliseconds(100));
   if (!up) throw std::runtime_error("socnavd did not come up: " + LogTail());
 }
