@@ -23,4 +23,5 @@ COPY configs /opt/socnav/configs
 COPY web/dist /opt/socnav/web/dist
 COPY docker/slurm.conf /etc/slurm/slurm.conf
 COPY docker/entrypoint.sh /usr/local/bin/socnav-entrypoint
+COPY docker/compose-server.json /etc/socnav/server.json
 ENTRYPOINT ["/usr/local/bin/socnav-entrypoint"]

@@ -32,8 +32,13 @@ stop_pidfile() {
 if [[ $cmd == stop ]]; then
   # Jobs first, so that no slurmstepd outlives its slurmd.
   if [[ -f $dir/slurm.conf ]]; then
-    SLURM_CONF=$dir/slurm.conf timeout 10 scancel --quiet --user=root 2>/dev/null || true
-    sleep 1
+    export SLURM_CONF=$dir/slurm.conf
+    if timeout 10 scancel --quiet --user=root 2>/dev/null; then
+      for _ in $(seq 50); do
+        [[ -z $(timeout 5 squeue --noheader --format=%i 2>/dev/null) ]] && break
+        sleep 0.1
+      done
+    fi
   fi
   stop_pidfile "$dir/slurmd.pid"
   stop_pidfile "$dir/slurmctld.pid"

@@ -10,5 +10,9 @@ socnav_test(server_integration_test SOURCES server_integration_test.cc LIBS socn
 target_compile_definitions(server_integration_test PRIVATE SOCNAV_REPORT_PATH="$<TARGET_FILE:socnav-report>")
 add_dependencies(server_integration_test socnavd socnav-worker socnav-report)
 
-socnav_test(slurm_integration_test SOURCES slurm_integration_test.cc LIBS socnav_daemon_harness GTest::gtest)
+# One ctest entry, one process: the test suite starts its single-node Slurm cluster once for all its tests.
+add_executable(slurm_integration_test slurm_integration_test.cc)
+target_link_libraries(slurm_integration_test PRIVATE socnav_daemon_harness GTest::gtest GTest::gtest_main)
 add_dependencies(slurm_integration_test socnavd socnav-worker)
+add_test(NAME SlurmCluster COMMAND slurm_integration_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(SlurmCluster PROPERTIES ENVIRONMENT "SOCNAV_ROOT=${PROJECT_SOURCE_DIR}" TIMEOUT 600)

@@ -105,6 +105,10 @@ class SlurmCluster : public ::testing::Test {
     return j["state"] == "running" && j.contains("slurm") && !j["slurm"].empty() &&
            j["slurm"].back()["state"] == "RUNNING" && j["progress"].get<double>() > 0;
   }
+  static bool Ended(const Json& slurm_entry) {
+    const std::string s = slurm_entry["state"];
+    return s != "PENDING" && s != "RUNNING" && s != "COMPLETING" && s != "CONFIGURING";
+  }
   // Slurm jobs of this job that are not over (pending, running, completing).
   static std::string LiveSlurmJobs(const std::string& job) {
     return Sh("squeue --noheader --states=PENDING,RUNNING,CONFIGURING,COMPLETING,SUSPENDED --name=socnav-" + job +
@@ -121,7 +125,7 @@ TEST_F(SlurmCluster, ExperimentRunsToTheEndAsSlurmJobsWithSecretsOffTheCommandLi
   d.Start();
   unsetenv("SOCNAV_TOKEN");
   const httplib::Headers auth = {{"Authorization", "Bearer tok-secret-1234"}};
-  const std::string exp = Submit(d, TinyExperiment("slurm-e2e", 3000, true), auth);
+  const std::string exp = Submit(d, TinyExperiment("slurm-e2e", 2000, true), auth);
   const Json e = d.GetJson("/v1/experiments/" + exp);
   ASSERT_EQ(e["jobs"].size(), 2u);
   const std::string train = e["jobs"][0]["id"];
@@ -153,7 +157,7 @@ TEST_F(SlurmCluster, ExperimentRunsToTheEndAsSlurmJobsWithSecretsOffTheCommandLi
     Json jj;
     EXPECT_TRUE(WaitFor([&] {
       jj = Job(d, brief["id"]);
-      return jj["slurm"].size() == 1 && jj["slurm"][0]["state"] != "RUNNING";
+      return jj["slurm"].size() == 1 && Ended(jj["slurm"][0]);
     }, 20s));
     ASSERT_EQ(jj["slurm"].size(), 1u) << jj.dump(2);
     EXPECT_EQ(jj["slurm"][0]["state"], "COMPLETED") << jj["slurm"].dump();
@@ -193,7 +197,7 @@ TEST_F(SlurmCluster, CancelLeavesNoSlurmJob) {
 TEST_F(SlurmCluster, DaemonSigkillAndRestartAdoptsTheRunningSlurmJob) {
   Daemon d({"--config", Config(), "--lease-timeout", "20"}, "slurm-adopt");
   d.Start();
-  const std::string exp = Submit(d, TinyExperiment("slurm-adopt", 6000, false, 500));
+  const std::string exp = Submit(d, TinyExperiment("slurm-adopt", 3000, false, 500));
   const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
   Json j;
   ASSERT_TRUE(WaitFor([&] { return RunningOnSlurm(j = Job(d, job)); }, 60s)) << j.dump(2) << d.LogTail();
@@ -208,7 +212,7 @@ TEST_F(SlurmCluster, DaemonSigkillAndRestartAdoptsTheRunningSlurmJob) {
   EXPECT_NE(d.LogTail().find("adopted " + job + " (Slurm job " + slurm_id + ")"), std::string::npos) << d.LogTail();
   const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 120s);
   ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
-  EXPECT_TRUE(WaitFor([&] { return (j = Job(d, job))["slurm"].back()["state"] != "RUNNING"; }, 20s));
+  EXPECT_TRUE(WaitFor([&] { return Ended((j = Job(d, job))["slurm"].back()); }, 20s));
   EXPECT_EQ(j["attempts"], 1) << j.dump(2);
   ASSERT_EQ(j["slurm"].size(), 1u) << j["slurm"].dump();
   EXPECT_EQ(j["slurm"][0]["job_id"], slurm_id);
@@ -219,7 +223,7 @@ TEST_F(SlurmCluster, DaemonSigkillAndRestartAdoptsTheRunningSlurmJob) {
 TEST_F(SlurmCluster, ScancelFromOutsideIsNoticedAndRetried) {
   Daemon d({"--config", Config(), "--retry-backoff", "0.5"}, "slurm-scancel");
   d.Start();
-  const std::string exp = Submit(d, TinyExperiment("slurm-scancel", 3000, false, 500));
+  const std::string exp = Submit(d, TinyExperiment("slurm-scancel", 2000, false, 500));
   const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
   Json j;
   ASSERT_TRUE(WaitFor([&] { return RunningOnSlurm(j = Job(d, job)); }, 60s)) << j.dump(2) << d.LogTail();
@@ -229,7 +233,7 @@ TEST_F(SlurmCluster, ScancelFromOutsideIsNoticedAndRetried) {
   ASSERT_EQ(rc, 0);
   const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 120s);
   ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
-  EXPECT_TRUE(WaitFor([&] { return (j = Job(d, job))["slurm"].back()["state"] != "RUNNING"; }, 20s));
+  EXPECT_TRUE(WaitFor([&] { return Ended((j = Job(d, job))["slurm"].back()); }, 20s));
   EXPECT_EQ(j["attempts"], 2) << j.dump(2);
   ASSERT_EQ(j["slurm"].size(), 2u) << j["slurm"].dump();
   EXPECT_EQ(j["slurm"][0]["job_id"], first);
