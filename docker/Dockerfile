@@ -20,6 +20,7 @@ ENV SOCNAV_ROOT=/opt/socnav PATH=/opt/socnav/bin:$PATH
 COPY ${SOCNAV_BUILD}/server/socnavd ${SOCNAV_BUILD}/worker/socnav-worker /opt/socnav/bin/
 COPY layouts /opt/socnav/layouts
 COPY configs /opt/socnav/configs
+COPY models /opt/socnav/models
 COPY web/dist /opt/socnav/web/dist
 COPY docker/slurm.conf /etc/slurm/slurm.conf
 COPY docker/entrypoint.sh /usr/local/bin/socnav-entrypoint

@@ -33,11 +33,13 @@ done
 # --- the private dockerd, and what it changes on the host ---------------------------------------------------
 mkdir -p "$state"
 iptables_before=$(iptables-save)
+rules_before=$(iptables -S; iptables -t nat -S)
 forward_before=$(sysctl -n net.ipv4.ip_forward)
 links_before=$(ip -o link show | awk -F': ' '{print $2}' | cut -d@ -f1 | sort)
 sock=$state/docker.sock
 export DOCKER_HOST=unix://$sock
 export COMPOSE_PROJECT_NAME=socnavtest SOCNAV_PORT=$port
+export PATH=/usr/bin:$PATH  # compose builds through `docker`: Debian's, not another one first on PATH
 
 dockerd_pid=""
 cleanup() {
@@ -59,7 +61,12 @@ cleanup() {
   local now
   now=$(iptables-save)
   for t in $(grep -o '^\*[a-z]*' <<<"$now" | tr -d '*'); do
-    if ! grep -q "^\*$t\$" <<<"$iptables_before"; then iptables -t "$t" -F; iptables -t "$t" -X; fi
+    grep -q "^\*$t\$" <<<"$iptables_before" && continue
+    # A table that was not there (iptables-save printed nothing for it): empty, with every built-in chain
+    # accepting, as the kernel behaves without it.
+    iptables -t "$t" -F
+    iptables -t "$t" -X
+    for c in $(iptables-save -t "$t" | awk -F'[: ]' '/^:/ && $3 != "-" {print $2}'); do iptables -t "$t" -P "$c" ACCEPT; done
   done
   iptables-restore <<<"$iptables_before"
   sysctl -qw net.ipv4.ip_forward="$forward_before"
@@ -67,7 +74,11 @@ cleanup() {
     case $l in docker0|br-*|veth*) ip link delete "$l" 2>/dev/null ;; esac
   done
   if [[ ${SOCNAV_COMPOSE_KEEP:-0} != 1 ]]; then rm -rf "$state"; else rm -rf "$state/exec" "$sock"; fi
-  say "host restored (iptables, ip_forward=$forward_before, links)"
+  if [[ $(iptables -S; iptables -t nat -S) != "$rules_before" ]]; then
+    echo "compose-test: WARNING: iptables differ from before:"
+    diff <(echo "$rules_before") <(iptables -S; iptables -t nat -S)
+  fi
+  say "host restored (iptables rules and policies, ip_forward=$forward_before, no docker0/br-*/veth left)"
   exit $rc
 }
 trap cleanup EXIT
