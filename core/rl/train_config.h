@@ -13,7 +13,7 @@ namespace socnav::rl {
 
 // Soft Actor-Critic hyper-parameters. Paper values where the paper gives them (Adam, gamma, learning rates,
 // buffer); the rest are our documented choices: the configuration of the T1 benchmark that meets its bar on
-// 2 cores (bench/results/t1_README.md, run 8).
+// 2 cores (bench/results/t1_run8_*, courteous pedestrians).
 struct SacConfig {
   int batch_size = 128;             // transitions per gradient update, [1, 65536]
   int hidden = 128;                 // width of every hidden layer of actor and critics, [1, 4096]
