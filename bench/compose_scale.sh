@@ -48,6 +48,13 @@ for b in e["jobs"]:
 print(json.dumps({"nodes": nodes, "experiment": e["id"], "status": status, "wall_s": round(wall, 1), "jobs": jobs}))
 ' "$url" "$nodes" "$status" "$(echo "$t1 - $t0" | bc)"
 }
+# Both nodes up and idle (a node stopped by scripts/compose-test.sh comes back with ReturnToService=2).
+"$compose" up -d node1 node2 >/dev/null 2>&1
+for _ in $(seq 120); do
+  [[ $("$compose" exec -T slurmctld sinfo -h -N -o '%N %T' | grep -c ' idle') == 2 ]] && break
+  "$compose" exec -T slurmctld scontrol update NodeName=node1,node2 State=RESUME >/dev/null 2>&1 || true
+  sleep 1
+done
 one=$(run 1)
 two=$(run 2)
 python3 -c '

@@ -9,7 +9,8 @@
 #
 # Prints "compose-test: SKIP ..." and exits 0 when no private dockerd can run here. Environment:
 #   BUILD_DIR (build), SOCNAV_COMPOSE_PORT (18080), SOCNAV_COMPOSE_KEEP=1 keeps the image cache in
-#   /var/tmp/socnav-compose for a faster next run (the host is otherwise left as it was).
+#   /var/tmp/socnav-compose for a faster next run (the host is otherwise left as it was),
+#   SOCNAV_COMPOSE_AFTER="bash bench/compose_scale.sh 4000 18080" runs a command on the cluster before `down`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${BUILD_DIR:-build}
@@ -154,4 +155,13 @@ assert s[0]["node"] == stopped and s[-1]["node"] != stopped and len(s) >= 2, s
 print("compose-test: training: attempt 1 on %s, finished as attempt %d on %s" % (s[0]["node"], s[-1]["attempt"], s[-1]["node"]))
 ' "$url" "$node"
 curl -sf "$url/v1/jobs/$train/log" | grep -E 'resuming|restored' | head -n 3 | sed 's/^/compose-test:   log: /' || true
+echo "compose-test: Slurm's job-completion log (node, start, end of every attempt):"
+"$compose" exec -T slurmctld cat /var/log/slurm/jobcomp.txt |
+  sed -E 's/.*JobId=([0-9]+) .*Name=([^ ]+) JobState=([A-Z_]+) .*StartTime=([^ ]+) EndTime=([^ ]+) NodeList=([^ ]+).*/compose-test:   Slurm job \1 \2 \3 on \6, \4 -> \5/'
 say "PASS"
+# SOCNAV_COMPOSE_AFTER: a command to run on the cluster before it comes down (e.g. bench/compose_scale.sh).
+if [[ -n ${SOCNAV_COMPOSE_AFTER:-} ]]; then
+  say "running: $SOCNAV_COMPOSE_AFTER"
+  bash -c "$SOCNAV_COMPOSE_AFTER"
+  say "done: $SOCNAV_COMPOSE_AFTER"
+fi

@@ -15,6 +15,9 @@ packages=(
   slurm-wlm munge
 )
 
+# docker.io, docker-compose (1.29, Debian 12 has no v2 plugin) and debootstrap: docker-compose.yml and
+# scripts/compose-test.sh, only when that test is asked for (SOCNAV_COMPOSE_TEST=1).
+if [[ ${SOCNAV_COMPOSE_TEST:-0} == 1 ]]; then packages+=(docker.io docker-compose debootstrap iptables); fi
 # slurm-wlm + munge: `socnavd --executor slurm` and tests/slurm_integration_test.cc, which starts its own
 # single-node cluster (scripts/slurm-single-node.sh). Their packages start no daemon here.
 missing=()
