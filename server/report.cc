@@ -81,15 +81,20 @@ const std::map<std::string, std::string>& TrainingSetNames() {
 }
 
 std::string ProfileAt(const Json& holder) {
-  // holder["env"]["pedestrians"]["profile"], "paper" where absent.
+  // holder["env"]["pedestrians"]["profile"], "paper" where absent. Any other environment override changes the
+  // task the profile defines (e.g. {"pedestrians": {"collision": "contact"}}): the group then names it, so
+  // that such figures never fill the profile's own ledger.
   if (!holder.is_object()) return "paper";
   auto env = holder.find("env");
   if (env == holder.end() || !env->is_object()) return "paper";
-  auto peds = env->find("pedestrians");
-  if (peds == env->end() || !peds->is_object()) return "paper";
-  auto p = peds->find("profile");
-  if (p == peds->end() || !p->is_string()) return "paper";
-  return p->get<std::string>();
+  std::string profile = "paper";
+  Json rest = *env;
+  if (auto peds = rest.find("pedestrians"); peds != rest.end() && peds->is_object()) {
+    if (auto p = peds->find("profile"); p != peds->end() && p->is_string()) profile = p->get<std::string>();
+    peds->erase("profile");
+    if (peds->empty()) rest.erase("pedestrians");
+  }
+  return rest.empty() ? profile : profile + " with env " + rest.dump();
 }
 
 }  // namespace

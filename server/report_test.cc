@@ -168,6 +168,10 @@ TEST(ReportProfiles, AbsentMeansPaperAndMismatchesGetTheirOwnGroup) {
   EXPECT_EQ(ProfileGroup(spec, {{"name", "ROS-NAV"}, {"baseline", "ros-nav"}}), "courteous");
   EXPECT_EQ(ProfileGroup(spec, TrainPolicy("T1", {{"set", "T1"}})), "trained paper, evaluated courteous");
   EXPECT_EQ(ProfileGroup(spec, TrainPolicy("T1", {{"set", "T1"}}, "courteous")), "courteous");
+  // An override beside the profile is another task: its figures form their own group.
+  const Json contact = {{"evaluate", {{"env", {{"pedestrians", {{"profile", "paper"}, {"collision", "contact"}}}}}}}};
+  EXPECT_EQ(EvalProfile(contact), R"(paper with env {"pedestrians":{"collision":"contact"}})");
+  EXPECT_EQ(EvalProfile({{"evaluate", {{"env", {{"pedestrians", {{"profile", "paper"}}}}}}}}), "paper");
 }
 
 TEST(ReportIntervals, OneSeedIsTheWilsonIntervalOfThePooledEpisodes) {
