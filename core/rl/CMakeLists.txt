@@ -8,9 +8,12 @@ socnav_test(replay_buffer_test SOURCES replay_buffer_test.cc LIBS socnav_rl_core
 
 # socnav_rl_torch: the SAC agent, the only code that sees torch headers (sac.h is torch-free: pimpl).
 # Each torch translation unit costs ~15-30 s and ~1 GB to compile; a precompiled header shares that.
-add_library(socnav_rl_torch sac.cc)
+# sac_fused.cc (the "fused" update engine) is torch-free; it calls the BLAS libtorch links (libblas.so.3).
+find_library(SOCNAV_BLAS NAMES libblas.so.3 blas REQUIRED)
+add_library(socnav_rl_torch sac.cc sac_fused.cc)
+set_source_files_properties(sac_fused.cc PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "-O3")
 target_include_directories(socnav_rl_torch PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(socnav_rl_torch PUBLIC socnav_rl_core PRIVATE ${TORCH_LIBRARIES})
+target_link_libraries(socnav_rl_torch PUBLIC socnav_rl_core PRIVATE ${TORCH_LIBRARIES} ${SOCNAV_BLAS})
 target_precompile_headers(socnav_rl_torch PRIVATE <torch/torch.h> <torch/script.h>)
 socnav_test(sac_test SOURCES sac_test.cc LIBS socnav_rl_torch ${TORCH_LIBRARIES})
 target_precompile_headers(sac_test REUSE_FROM socnav_rl_torch)

@@ -8,6 +8,8 @@
 #include <torch/script.h>
 #include <torch/torch.h>
 
+#include "core/rl/sac_fused.h"
+
 namespace socnav::rl {
 namespace {
 
@@ -141,6 +143,62 @@ nlohmann::json DenseJson(const nn::Linear& l) {
           {"bias", ToVector(l->bias)}};
 }
 
+// Makes the parameters of `modules` (in order) views into one new flat float tensor, keeping their values, and
+// returns it. Called again after anything that replaces a parameter's storage (Module::load does).
+torch::Tensor Flatten(const std::vector<nn::Module*>& modules, torch::Tensor flat = {}) {
+  torch::NoGradGuard guard;
+  int64_t total = 0;
+  for (nn::Module* mod : modules)
+    for (const auto& p : mod->parameters()) total += p.numel();
+  if (!flat.defined()) flat = torch::empty({total}, torch::kFloat32);
+  assert(flat.numel() == total);
+  int64_t off = 0;
+  for (nn::Module* mod : modules) {
+    for (auto& p : mod->parameters()) {
+      torch::Tensor view = flat.narrow(0, off, p.numel()).view(p.sizes());
+      if (view.data_ptr() != p.data_ptr()) view.copy_(p);
+      p.set_data(view);
+      off += p.numel();
+    }
+  }
+  return flat;
+}
+
+// The fused engine's Adam moments <-> torch's Adam state (the checkpoint format of both engines): one
+// AdamParamState per parameter, as torch's Adam creates them at its first step.
+void ExportAdam(const fused::Adam& a, const std::vector<torch::Tensor>& params, torch::optim::Adam& opt) {
+  opt.state().clear();
+  if (a.step == 0) return;
+  int64_t off = 0;
+  for (const auto& p : params) {
+    auto st = std::make_unique<torch::optim::AdamParamState>();
+    st->step(a.step);
+    st->exp_avg(torch::from_blob(const_cast<float*>(a.m.data() + off), p.sizes(), torch::kFloat32).clone());
+    st->exp_avg_sq(torch::from_blob(const_cast<float*>(a.v.data() + off), p.sizes(), torch::kFloat32).clone());
+    st->max_exp_avg_sq(torch::zeros_like(p));
+    opt.state()[c10::guts::to_string(p.unsafeGetTensorImpl())] = std::move(st);
+    off += p.numel();
+  }
+}
+
+void ImportAdam(const torch::optim::Adam& opt, const std::vector<torch::Tensor>& params, fused::Adam& a) {
+  std::fill(a.m.begin(), a.m.end(), 0.0f);
+  std::fill(a.v.begin(), a.v.end(), 0.0f);
+  a.step = 0;
+  int64_t off = 0;
+  for (const auto& p : params) {
+    auto it = opt.state().find(c10::guts::to_string(p.unsafeGetTensorImpl()));
+    if (it != opt.state().end()) {
+      const auto& st = static_cast<const torch::optim::AdamParamState&>(*it->second);
+      a.step = std::max<long>(a.step, st.step());
+      torch::Tensor m = st.exp_avg().contiguous(), v = st.exp_avg_sq().contiguous();
+      std::copy(m.data_ptr<float>(), m.data_ptr<float>() + p.numel(), a.m.begin() + off);
+      std::copy(v.data_ptr<float>(), v.data_ptr<float>() + p.numel(), a.v.begin() + off);
+    }
+    off += p.numel();
+  }
+}
+
 }  // namespace
 
 struct SacAgent::Impl {
@@ -160,6 +218,31 @@ struct SacAgent::Impl {
     CopyParams(*q2, *q2_target);
     for (auto& p : q1_target->parameters()) p.set_requires_grad(false);
     for (auto& p : q2_target->parameters()) p.set_requires_grad(false);
+    if (c.engine == "fused" && c.lidar_head == "mlp") {
+      engine = std::make_unique<fused::FusedSac>(c, s);
+      Rebind();
+    }
+  }
+
+  // Fused engine: the modules' parameters become views of three flat buffers the engine updates in place.
+  void Rebind() {
+    actor_flat = Flatten({actor.ptr().get()}, actor_flat);
+    critics_flat = Flatten({q1.ptr().get(), q2.ptr().get()}, critics_flat);
+    targets_flat = Flatten({q1_target.ptr().get(), q2_target.ptr().get()}, targets_flat);
+    assert(static_cast<size_t>(actor_flat.numel()) == engine->actor_size());
+    assert(static_cast<size_t>(critics_flat.numel()) == 2 * engine->critic_size());
+    engine->Bind(actor_flat.data_ptr<float>(), critics_flat.data_ptr<float>(), targets_flat.data_ptr<float>(),
+                 log_alpha.data_ptr<float>());
+  }
+  void ExportOptimizers() {
+    ExportAdam(engine->actor_opt, actor->parameters(), actor_opt);
+    ExportAdam(engine->critic_opt, CriticParams(), critic_opt);
+    ExportAdam(engine->alpha_opt, {log_alpha}, alpha_opt);
+  }
+  void ImportOptimizers() {
+    ImportAdam(actor_opt, actor->parameters(), engine->actor_opt);
+    ImportAdam(critic_opt, CriticParams(), engine->critic_opt);
+    ImportAdam(alpha_opt, {log_alpha}, engine->alpha_opt);
   }
 
   std::vector<torch::Tensor> CriticParams() {
@@ -218,6 +301,8 @@ struct SacAgent::Impl {
   torch::Tensor log_alpha;
   torch::optim::Adam actor_opt, critic_opt, alpha_opt;
   long updates = 0;
+  std::unique_ptr<fused::FusedSac> engine;  // null: the torch engine
+  torch::Tensor actor_flat, critics_flat, targets_flat;
 };
 
 SacAgent::SacAgent(const SacConfig& config, const NetSpec& spec, uint64_t init_seed) {
@@ -261,6 +346,11 @@ UpdateStats SacAgent::Update(const Batch& b, Rng& rng) {
   torch::Tensor act = FromRows(b.action, n, kActDim), rew = FromVec(b.reward), term = FromVec(b.terminated);
   std::vector<float> eps_next = Normals(rng, static_cast<size_t>(n) * kActDim);
   std::vector<float> eps_pi = Normals(rng, static_cast<size_t>(n) * kActDim);
+  if (m.engine) {
+    UpdateStats fst = m.engine->Update(b, eps_next.data(), eps_pi.data());
+    ++m.updates;
+    return fst;
+  }
   UpdateStats st;
 
   torch::Tensor q1v;
@@ -342,6 +432,7 @@ void SacAgent::SetParameters(const std::string& network, const std::vector<std::
 Status SacAgent::Save(std::ostream& os) const {
   try {
     torch::serialize::OutputArchive archive;
+    if (impl_->engine) impl_->ExportOptimizers();
     const Impl& m = *impl_;
     for (auto [name, module] : {std::pair<const char*, nn::Module*>{"actor", m.actor.ptr().get()},
                                 {"q1", m.q1.ptr().get()},
@@ -410,6 +501,10 @@ Status SacAgent::Load(std::istream& is) {
     m.updates = upd.item<int64_t>();
     for (auto& p : m.q1_target->parameters()) p.set_requires_grad(false);
     for (auto& p : m.q2_target->parameters()) p.set_requires_grad(false);
+    if (m.engine) {
+      m.Rebind();
+      m.ImportOptimizers();
+    }
   } catch (const std::exception& e) {
     return Status::Error(std::string("loading the learner (different network config?): ") + e.what());
   }

@@ -187,8 +187,9 @@ TEST(SacAgent, SameSeedSameUpdatesSameWeightsAndSaveLoadIsExact) {
   c.hidden = 16;
   c.batch_size = 8;
   c.buffer_size = 64;
-  for (const char* head : {"mlp", "conv"}) {
-    c.lidar_head = head;
+  for (const char* head : {"mlp", "mlp-torch", "conv"}) {
+    c.engine = std::string(head) == "mlp-torch" ? "torch" : "fused";
+    c.lidar_head = std::string(head) == "conv" ? "conv" : "mlp";
     c.lidar_near = c.lidar_head == "conv" ? 0.0 : 0.5;
     NetSpec s;
     s.obs_dim = 24;
@@ -242,6 +243,122 @@ TEST(SacAgent, SameSeedSameUpdatesSameWeightsAndSaveLoadIsExact) {
     EXPECT_NEAR((*ts)[0], env_a[0], 1e-5);
     EXPECT_NEAR((*ts)[1], env_a[1], 1e-5);
     std::remove(path.c_str());
+  }
+}
+
+// Two agents with the same weights, one per engine.
+struct EnginePair {
+  SacConfig c;
+  NetSpec s;
+  std::unique_ptr<SacAgent> torch_agent, fused_agent;
+  ReplayBuffer buf{256, 24, 2};
+  EnginePair(int layers) {
+    c.hidden = 32;
+    c.hidden_layers = layers;
+    c.batch_size = 16;
+    c.buffer_size = 256;
+    s.obs_dim = 24;
+    s.lidar_offset = 3;
+    s.lidar_beams = 16;
+    s.action_low = {-0.2, -0.5};
+    s.action_high = {1.0, 0.5};
+    c.engine = "torch";
+    torch_agent = std::make_unique<SacAgent>(c, s, 7);
+    c.engine = "fused";
+    fused_agent = std::make_unique<SacAgent>(c, s, 7);
+    Rng data(9);
+    for (int k = 0; k < 200; ++k) {
+      std::vector<float> o(24), o2(24);
+      for (auto& x : o) x = static_cast<float>(data.Uniform());
+      for (auto& x : o2) x = static_cast<float>(data.Uniform());
+      float a[2] = {static_cast<float>(data.Uniform(-1, 1)), static_cast<float>(data.Uniform(-1, 1))};
+      buf.Add(o.data(), a, static_cast<float>(data.Uniform(-1, 1)), o2.data(), k % 9 == 0);
+    }
+  }
+  // Largest |difference| over every parameter of every network, relative to the parameter's scale.
+  double MaxDiff() const {
+    double worst = 0;
+    for (const char* net : {"actor", "q1", "q2", "q1_target", "q2_target", "log_alpha"}) {
+      auto a = torch_agent->Parameters(net), b = fused_agent->Parameters(net);
+      for (size_t t = 0; t < a.size(); ++t)
+        for (size_t i = 0; i < a[t].size(); ++i)
+          worst = std::max(worst, std::abs(static_cast<double>(a[t][i]) - b[t][i]) / (1e-3 + std::abs(a[t][i])));
+    }
+    return worst;
+  }
+};
+
+// The fused engine computes the torch engine's update: after 20 updates on the same batches and noise every
+// parameter (actor, critics, targets, log_alpha) and every statistic agree to float rounding. A wrong
+// gradient term (the entropy term of the actor, min's routing, a bias) or a wrong Adam step moves parameters
+// by ~lr = 3e-4 per update, far beyond the tolerance.
+TEST(SacAgent, FusedEngineMatchesTorchEngine) {
+  for (int layers : {1, 2, 3}) {
+    EnginePair p(layers);
+    EXPECT_EQ(p.MaxDiff(), 0.0);
+    Rng rt(3), rf(3);
+    Batch b;
+    for (int i = 0; i < 20; ++i) {
+      p.buf.Sample(16, rt, &b);
+      UpdateStats st = p.torch_agent->Update(b, rt);
+      p.buf.Sample(16, rf, &b);
+      UpdateStats sf = p.fused_agent->Update(b, rf);
+      EXPECT_NEAR(sf.critic_loss, st.critic_loss, 1e-4 * (1 + std::abs(st.critic_loss))) << i;
+      EXPECT_NEAR(sf.actor_loss, st.actor_loss, 1e-4 * (1 + std::abs(st.actor_loss))) << i;
+      EXPECT_NEAR(sf.alpha_loss, st.alpha_loss, 1e-5) << i;
+      EXPECT_NEAR(sf.alpha, st.alpha, 1e-7) << i;
+      EXPECT_NEAR(sf.q_mean, st.q_mean, 1e-5) << i;
+      EXPECT_NEAR(sf.entropy, st.entropy, 1e-4) << i;
+    }
+    EXPECT_LT(p.MaxDiff(), 1e-4) << layers << " layers";
+    float at[2], af[2];
+    std::vector<float> o(24, 0.2f);
+    p.torch_agent->ActDeterministic(o.data(), 1, at);
+    p.fused_agent->ActDeterministic(o.data(), 1, af);
+    EXPECT_NEAR(at[0], af[0], 1e-5);
+    EXPECT_NEAR(at[1], af[1], 1e-5);
+  }
+}
+
+// A checkpoint written by either engine resumes on the other with Adam's moments and step count: the next
+// updates agree as above (a lost moment would make the resumed step a fresh Adam step of size lr).
+TEST(SacAgent, CheckpointsCrossEngines) {
+  for (bool torch_first : {true, false}) {
+    EnginePair p(2);
+    SacAgent& writer = torch_first ? *p.torch_agent : *p.fused_agent;
+    Rng r(5);
+    Batch b;
+    for (int i = 0; i < 10; ++i) {
+      p.buf.Sample(16, r, &b);
+      writer.Update(b, r);
+    }
+    std::stringstream s1, s2;
+    ASSERT_TRUE(writer.Save(s1).ok());
+    s2.str(s1.str());
+    SacConfig c = p.c;
+    c.engine = "torch";
+    SacAgent t(c, p.s, 99);
+    c.engine = "fused";
+    SacAgent f(c, p.s, 98);
+    ASSERT_TRUE(t.Load(s1).ok());
+    ASSERT_TRUE(f.Load(s2).ok());
+    EXPECT_EQ(t.Parameters("q2_target"), f.Parameters("q2_target"));
+    EXPECT_EQ(f.updates(), 10);
+    Rng rt = r, rf = r;
+    for (int i = 0; i < 5; ++i) {
+      p.buf.Sample(16, rt, &b);
+      t.Update(b, rt);
+      p.buf.Sample(16, rf, &b);
+      f.Update(b, rf);
+    }
+    double worst = 0;
+    for (const char* net : {"actor", "q1", "q2_target"}) {
+      auto x = t.Parameters(net), y = f.Parameters(net);
+      for (size_t k = 0; k < x.size(); ++k)
+        for (size_t i = 0; i < x[k].size(); ++i)
+          worst = std::max(worst, std::abs(static_cast<double>(x[k][i]) - y[k][i]) / (1e-3 + std::abs(x[k][i])));
+    }
+    EXPECT_LT(worst, 1e-4) << (torch_first ? "torch -> fused" : "fused -> torch");
   }
 }
 

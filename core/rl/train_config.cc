@@ -26,7 +26,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
                            {"batch_size", "hidden", "hidden_layers", "lidar_head", "conv_channels", "conv_features", "lidar_near",
                             "gamma", "tau", "actor_lr", "critic_lr", "alpha_lr", "init_alpha", "target_entropy",
                             "updates_per_step", "warmup_steps", "buffer_size", "threads", "log_std_min",
-                            "log_std_max"});
+                            "log_std_max", "engine"});
       !s.ok())
     return s;
   Status s;
@@ -51,6 +51,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (!(s = ReadIntInto(j, "threads", path, 1, 64, &c->threads)).ok()) return s;
   if (!(s = ReadNumber(j, "log_std_min", path, -20.0, 5.0, &c->log_std_min, false)).ok()) return s;
   if (!(s = ReadNumber(j, "log_std_max", path, -20.0, 5.0, &c->log_std_max, false)).ok()) return s;
+  if (!(s = ReadString(j, "engine", path, &c->engine, false)).ok()) return s;
   return c->Validate().Context(path);
 }
 
@@ -59,6 +60,9 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
 Status SacConfig::Validate() const {
   if (lidar_head != "mlp" && lidar_head != "conv") {
     return Status::Error("lidar_head: must be \"mlp\" or \"conv\", got \"" + lidar_head + "\"");
+  }
+  if (engine != "fused" && engine != "torch") {
+    return Status::Error("engine: must be \"fused\" or \"torch\", got \"" + engine + "\"");
   }
   if (lidar_near > 0.0 && lidar_head != "mlp") {
     return Status::Error("lidar_near: only with lidar_head \"mlp\", got \"" + lidar_head + "\"");
@@ -154,7 +158,8 @@ nlohmann::json TrainConfig::ToJson() const {
                              {"buffer_size", sac.buffer_size},
                              {"threads", sac.threads},
                              {"log_std_min", sac.log_std_min},
-                             {"log_std_max", sac.log_std_max}};
+                             {"log_std_max", sac.log_std_max},
+                             {"engine", sac.engine}};
   nlohmann::json peds = pedestrians_min == pedestrians_max ? nlohmann::json(pedestrians_min)
                                                            : nlohmann::json::array({pedestrians_min, pedestrians_max});
   return {{"kind", "train"},

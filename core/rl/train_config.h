@@ -44,6 +44,12 @@ struct SacConfig {
                                     // idle 2-core machine, much slower on a busy one)
   double log_std_min = -5.0;        // actor log standard deviation range (squashed by tanh into it)
   double log_std_max = 1.0;
+  // How an update is computed (the same math; not the same rounding, so runs differ between engines):
+  // "fused" (hand-written forward and backward on flat parameter buffers: core/rl/sac_fused.h; 2-3x faster
+  // at the defaults, measured in bench/results/bench_sac.txt) or "torch" (libtorch autograd and optimisers,
+  // the original path). The conv head always runs on "torch". Not part of a checkpoint's identity: both
+  // write the same checkpoint format, and either resumes the other's.
+  std::string engine = "fused";
 
   Status Validate() const;
 };

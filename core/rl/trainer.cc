@@ -30,6 +30,7 @@ nlohmann::json Identity(const TrainConfig& c) {
                         "log_every", "env_threads"})
     j.erase(k);
   j["sac"].erase("threads");
+  j["sac"].erase("engine");  // both engines write and read the same checkpoint
   return j;
 }
 

@@ -1,0 +1,339 @@
+#include "core/rl/sac_fused.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+
+#include "core/rl/sac.h"
+
+extern "C" void sgemm_(const char* transa, const char* transb, const int* m, const int* n, const int* k,
+                       const float* alpha, const float* a, const int* lda, const float* b, const int* ldb,
+                       const float* beta, float* c, const int* ldc);
+
+namespace socnav::rl::fused {
+
+void Gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda, const float* b,
+          int ldb, float beta, float* c, int ldc) {
+  // Row-major C = op(A) op(B) is column-major C^T = op(B)^T op(A)^T: the same buffers, operands swapped.
+  const char ta = trans_a ? 'T' : 'N', tb = trans_b ? 'T' : 'N';
+  sgemm_(&tb, &ta, &n, &m, &k, &alpha, b, &ldb, a, &lda, &beta, c, &ldc);
+}
+
+namespace {
+
+// The element-wise passes over whole buffers: compiled for AVX2 as well where the CPU has it (chosen at load
+// time; the result on one machine is always the same).
+#define SOCNAV_VECTOR_LOOP __attribute__((target_clones("avx2", "default")))
+
+SOCNAV_VECTOR_LOOP void AdamLoop(size_t n, float* p, const float* g, float* m, float* v, float b1, float c1, float b2,
+                                 float c2, float inv_sqrt_bc2, float eps, float neg_step) {
+  for (size_t i = 0; i < n; ++i) {
+    m[i] = m[i] * b1 + g[i] * c1;
+    v[i] = v[i] * b2 + c2 * g[i] * g[i];
+    const float denom = std::sqrt(v[i]) * inv_sqrt_bc2 + eps;
+    p[i] = p[i] + neg_step * m[i] / denom;
+  }
+}
+
+SOCNAV_VECTOR_LOOP void PolyakLoop(size_t n, float* t, const float* s, float keep, float tau) {
+  for (size_t i = 0; i < n; ++i) t[i] = t[i] * keep + tau * s[i];
+}
+
+// y (n x out) += bias, then ReLU if asked.
+SOCNAV_VECTOR_LOOP void BiasAct(float* y, const float* bias, int n, int out, bool relu) {
+  for (int r = 0; r < n; ++r) {
+    float* row = y + static_cast<size_t>(r) * out;
+    if (relu) {
+      for (int o = 0; o < out; ++o) row[o] = std::max(row[o] + bias[o], 0.0f);
+    } else {
+      for (int o = 0; o < out; ++o) row[o] += bias[o];
+    }
+  }
+}
+
+// db (out) = column sums of dy (n x out).
+SOCNAV_VECTOR_LOOP void ColSum(const float* dy, int n, int out, float* db) {
+  std::fill(db, db + out, 0.0f);
+  for (int r = 0; r < n; ++r) {
+    const float* row = dy + static_cast<size_t>(r) * out;
+    for (int o = 0; o < out; ++o) db[o] += row[o];
+  }
+}
+
+// dh *= (h > 0): the ReLU's backward, h its output.
+SOCNAV_VECTOR_LOOP void ReluMask(float* dh, const float* h, size_t n) {
+  for (size_t i = 0; i < n; ++i) dh[i] = h[i] > 0.0f ? dh[i] : 0.0f;
+}
+
+float Softplus(float x) { return x > 20.0f ? x : std::log1p(std::exp(x)); }
+
+}  // namespace
+
+void Adam::Init(size_t n, double learning_rate) {
+  lr = learning_rate;
+  step = 0;
+  m.assign(n, 0.0f);
+  v.assign(n, 0.0f);
+}
+
+void Adam::Step(float* params, const float* grads) {
+  ++step;
+  const double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
+  const double bc1 = 1.0 - std::pow(beta1, static_cast<double>(step));
+  const double bc2 = 1.0 - std::pow(beta2, static_cast<double>(step));
+  AdamLoop(m.size(), params, grads, m.data(), v.data(), static_cast<float>(beta1), static_cast<float>(1.0 - beta1),
+           static_cast<float>(beta2), static_cast<float>(1.0 - beta2), static_cast<float>(1.0 / std::sqrt(bc2)),
+           static_cast<float>(eps), static_cast<float>(-lr / bc1));
+}
+
+FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
+    : config_(c), obs_dim_(s.obs_dim), lidar_offset_(s.lidar_offset), lidar_beams_(s.lidar_beams) {
+  assert(c.lidar_head == "mlp");
+  const double near_scale = c.lidar_near / s.lidar_range;
+  near_inv_ = near_scale > 0.0 ? static_cast<float>(-1.0 / near_scale) : 0.0f;
+  feat_dim_ = obs_dim_ + (near_scale > 0.0 ? lidar_beams_ : 0);
+  auto layout = [&](Net& net, int in, const std::vector<int>& heads) {
+    size_t off = 0;
+    auto add = [&](int i, int o) {
+      Dense d{i, o, off, off + static_cast<size_t>(i) * o};
+      off = d.b + o;
+      return d;
+    };
+    for (int l = 0; l < c.hidden_layers; ++l) net.trunk.push_back(add(l == 0 ? in : c.hidden, c.hidden));
+    for (int h : heads) net.heads.push_back(add(c.hidden, h));
+    return off;
+  };
+  actor_size_ = layout(actor_net_, feat_dim_, {kActDim, kActDim});
+  critic_size_ = layout(critic_net_, feat_dim_ + kActDim, {1});
+  actor_grad_.assign(actor_size_, 0.0f);
+  critic_grad_.assign(2 * critic_size_, 0.0f);
+  alpha_grad_.assign(1, 0.0f);
+  actor_opt.Init(actor_size_, c.actor_lr);
+  critic_opt.Init(2 * critic_size_, c.critic_lr);
+  alpha_opt.Init(1, c.alpha_lr);
+}
+
+void FusedSac::Bind(float* actor, float* critics, float* targets, float* log_alpha) {
+  actor_ = actor;
+  critics_ = critics;
+  targets_ = targets;
+  log_alpha_ = log_alpha;
+}
+
+void FusedSac::Features(const float* obs, int n, float* feat) const {
+  const int d = obs_dim_, f = feat_dim_;
+  for (int r = 0; r < n; ++r) {
+    const float* o = obs + static_cast<size_t>(r) * d;
+    float* x = feat + static_cast<size_t>(r) * f;
+    std::copy(o, o + d, x);
+    if (f > d) {
+      const float* lidar = o + lidar_offset_;
+      for (int i = 0; i < lidar_beams_; ++i) x[d + i] = std::exp(lidar[i] * near_inv_);
+    }
+  }
+}
+
+void FusedSac::TrunkForward(const Net& net, const float* p, const float* feat, const float* act, int n,
+                            std::vector<std::vector<float>>& hs) const {
+  const int h = config_.hidden, f = feat_dim_;
+  hs.resize(net.trunk.size());
+  for (size_t l = 0; l < net.trunk.size(); ++l) {
+    const Dense& d = net.trunk[l];
+    hs[l].resize(static_cast<size_t>(n) * h);
+    if (l == 0) {
+      // The first layer reads [features, action] without building it: the weight's column blocks.
+      Gemm(false, true, n, h, f, 1.0f, feat, f, p + d.w, d.in, 0.0f, hs[0].data(), h);
+      if (act) Gemm(false, true, n, h, kActDim, 1.0f, act, kActDim, p + d.w + f, d.in, 1.0f, hs[0].data(), h);
+    } else {
+      Gemm(false, true, n, h, h, 1.0f, hs[l - 1].data(), h, p + d.w, h, 0.0f, hs[l].data(), h);
+    }
+    BiasAct(hs[l].data(), p + d.b, n, h, true);
+  }
+}
+
+void FusedSac::CriticForward(const float* p, const float* feat, const float* act, int n,
+                             std::vector<std::vector<float>>& hs, float* q) const {
+  TrunkForward(critic_net_, p, feat, act, n, hs);
+  const Dense& out = critic_net_.heads[0];
+  Gemm(false, true, n, 1, config_.hidden, 1.0f, hs.back().data(), config_.hidden, p + out.w, config_.hidden, 0.0f, q, 1);
+  BiasAct(q, p + out.b, n, 1, false);
+}
+
+void FusedSac::CriticBackward(const float* p, float* g, const float* feat, const float* act, int n,
+                              const std::vector<std::vector<float>>& hs, const float* dq, float* da) {
+  const int h = config_.hidden, f = feat_dim_;
+  const Dense& out = critic_net_.heads[0];
+  const size_t nh = static_cast<size_t>(n) * h;
+  dh_.resize(nh);
+  dh2_.resize(nh);
+  if (g) {
+    Gemm(true, false, 1, h, n, 1.0f, dq, 1, hs.back().data(), h, 0.0f, g + out.w, h);
+    ColSum(dq, n, 1, g + out.b);
+  }
+  Gemm(false, false, n, h, 1, 1.0f, dq, 1, p + out.w, h, 0.0f, dh_.data(), h);
+  ReluMask(dh_.data(), hs.back().data(), nh);
+  for (size_t l = critic_net_.trunk.size(); l-- > 0;) {
+    const Dense& d = critic_net_.trunk[l];
+    if (l > 0) {
+      if (g) {
+        Gemm(true, false, h, h, n, 1.0f, dh_.data(), h, hs[l - 1].data(), h, 0.0f, g + d.w, h);
+        ColSum(dh_.data(), n, h, g + d.b);
+      }
+      Gemm(false, false, n, h, h, 1.0f, dh_.data(), h, p + d.w, h, 0.0f, dh2_.data(), h);
+      ReluMask(dh2_.data(), hs[l - 1].data(), nh);
+      dh_.swap(dh2_);
+    } else {
+      if (g) {
+        Gemm(true, false, h, f, n, 1.0f, dh_.data(), h, feat, f, 0.0f, g + d.w, d.in);
+        Gemm(true, false, h, kActDim, n, 1.0f, dh_.data(), h, act, kActDim, 0.0f, g + d.w + f, d.in);
+        ColSum(dh_.data(), n, h, g + d.b);
+      }
+      if (da) Gemm(false, false, n, kActDim, h, 1.0f, dh_.data(), h, p + d.w + f, d.in, 0.0f, da, kActDim);
+    }
+  }
+}
+
+UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float* eps_pi) {
+  assert(actor_ && critics_ && targets_ && log_alpha_);
+  const int n = b.size, h = config_.hidden;
+  const size_t n2 = static_cast<size_t>(n) * kActDim;
+  if (n != batch_) {
+    batch_ = n;
+    feat_o_.resize(static_cast<size_t>(n) * feat_dim_);
+    feat_n_.resize(static_cast<size_t>(n) * feat_dim_);
+    for (auto* v : {&mean_, &raw_, &a_, &u_, &da_, &da2_, &gmean_, &graw_}) v->resize(n2);
+    for (auto* v : {&logp_, &y_, &q1_, &q2_, &dq1_, &dq2_}) v->resize(n);
+  }
+  const float lo = static_cast<float>(config_.log_std_min);
+  const float half_range = static_cast<float>(0.5 * (config_.log_std_max - config_.log_std_min));
+  const float half_log_2pi = static_cast<float>(0.5 * std::log(2.0 * M_PI));
+  const float log2 = static_cast<float>(std::log(2.0));
+  const Dense& mean_head = actor_net_.heads[0];
+  const Dense& std_head = actor_net_.heads[1];
+  // Actor forward on feat -> mean_, raw_ (pre-tanh log std), then a_ = tanh(u_) and logp_ for eps.
+  auto actor_sample = [&](const float* feat, const float* eps) {
+    TrunkForward(actor_net_, actor_, feat, nullptr, n, hs_a_);
+    const float* hl = hs_a_.back().data();
+    Gemm(false, true, n, kActDim, h, 1.0f, hl, h, actor_ + mean_head.w, h, 0.0f, mean_.data(), kActDim);
+    BiasAct(mean_.data(), actor_ + mean_head.b, n, kActDim, false);
+    Gemm(false, true, n, kActDim, h, 1.0f, hl, h, actor_ + std_head.w, h, 0.0f, raw_.data(), kActDim);
+    BiasAct(raw_.data(), actor_ + std_head.b, n, kActDim, false);
+    for (int r = 0; r < n; ++r) {
+      float lp = 0.0f;
+      for (int k = 0; k < kActDim; ++k) {
+        const size_t i = static_cast<size_t>(r) * kActDim + k;
+        const float ls = lo + half_range * (std::tanh(raw_[i]) + 1.0f);
+        const float u = mean_[i] + std::exp(ls) * eps[i];
+        u_[i] = u;
+        a_[i] = std::tanh(u);
+        const float normal = -0.5f * eps[i] * eps[i] - ls - half_log_2pi;
+        const float log_det = 2.0f * (log2 - u - Softplus(-2.0f * u));
+        lp += normal - log_det;
+      }
+      logp_[r] = lp;
+    }
+  };
+
+  Features(b.obs.data(), n, feat_o_.data());
+  Features(b.next_obs.data(), n, feat_n_.data());
+  const float alpha = std::exp(*log_alpha_);
+  UpdateStats st;
+
+  // 1. Target y from the target critics at (o', a' ~ pi(.|o')); nothing here needs a gradient.
+  actor_sample(feat_n_.data(), eps_next);
+  CriticForward(targets_, feat_n_.data(), a_.data(), n, hs_1_, q1_.data());
+  CriticForward(targets_ + critic_size_, feat_n_.data(), a_.data(), n, hs_2_, q2_.data());
+  const float gamma = static_cast<float>(config_.gamma);
+  for (int r = 0; r < n; ++r) {
+    y_[r] = b.reward[r] + gamma * (1.0f - b.terminated[r]) * (std::min(q1_[r], q2_[r]) - alpha * logp_[r]);
+  }
+
+  // 2. Critic loss and its gradient; Adam step on both critics.
+  CriticForward(critics_, feat_o_.data(), b.action.data(), n, hs_1_, q1_.data());
+  CriticForward(critics_ + critic_size_, feat_o_.data(), b.action.data(), n, hs_2_, q2_.data());
+  double l1 = 0, l2 = 0, qsum = 0;
+  const float inv_n = 1.0f / static_cast<float>(n);
+  for (int r = 0; r < n; ++r) {
+    const float e1 = q1_[r] - y_[r], e2 = q2_[r] - y_[r];
+    l1 += e1 * e1;
+    l2 += e2 * e2;
+    qsum += q1_[r];
+    dq1_[r] = 2.0f * e1 * inv_n;
+    dq2_[r] = 2.0f * e2 * inv_n;
+  }
+  st.critic_loss = (l1 + l2) / n;
+  st.q_mean = qsum / n;
+  CriticBackward(critics_, critic_grad_.data(), feat_o_.data(), b.action.data(), n, hs_1_, dq1_.data(), nullptr);
+  CriticBackward(critics_ + critic_size_, critic_grad_.data() + critic_size_, feat_o_.data(), b.action.data(), n,
+                 hs_2_, dq2_.data(), nullptr);
+  critic_opt.Step(critics_, critic_grad_.data());
+
+  // 3. Actor loss through the updated critics (dQ/da only); Adam step on the actor.
+  actor_sample(feat_o_.data(), eps_pi);
+  CriticForward(critics_, feat_o_.data(), a_.data(), n, hs_1_, q1_.data());
+  CriticForward(critics_ + critic_size_, feat_o_.data(), a_.data(), n, hs_2_, q2_.data());
+  double la = 0, lpsum = 0;
+  for (int r = 0; r < n; ++r) {
+    const float q = std::min(q1_[r], q2_[r]);
+    la += alpha * logp_[r] - q;
+    lpsum += logp_[r];
+    // min's gradient goes to the smaller one (half to each on a tie, as torch's minimum).
+    const float w1 = q1_[r] < q2_[r] ? 1.0f : (q1_[r] == q2_[r] ? 0.5f : 0.0f);
+    dq1_[r] = -w1 * inv_n;
+    dq2_[r] = -(1.0f - w1) * inv_n;
+  }
+  st.actor_loss = la / n;
+  st.entropy = -lpsum / n;
+  CriticBackward(critics_, nullptr, feat_o_.data(), a_.data(), n, hs_1_, dq1_.data(), da_.data());
+  CriticBackward(critics_ + critic_size_, nullptr, feat_o_.data(), a_.data(), n, hs_2_, dq2_.data(), da2_.data());
+  const float dlogp = alpha * inv_n;
+  for (size_t i = 0; i < n2; ++i) {
+    const float a = a_[i], u = u_[i];
+    const float dlogp_du = 2.0f - 4.0f / (1.0f + std::exp(2.0f * u));  // d/du of -log(1 - tanh(u)^2)
+    const float gu = (da_[i] + da2_[i]) * (1.0f - a * a) + dlogp * dlogp_du;
+    const float t = std::tanh(raw_[i]);
+    const float ls = lo + half_range * (t + 1.0f);
+    gmean_[i] = gu;
+    graw_[i] = (gu * std::exp(ls) * eps_pi[i] - dlogp) * half_range * (1.0f - t * t);
+  }
+  {
+    const float* hl = hs_a_.back().data();
+    float* g = actor_grad_.data();
+    const size_t nh = static_cast<size_t>(n) * h;
+    dh_.resize(nh);
+    dh2_.resize(nh);
+    Gemm(true, false, kActDim, h, n, 1.0f, gmean_.data(), kActDim, hl, h, 0.0f, g + mean_head.w, h);
+    ColSum(gmean_.data(), n, kActDim, g + mean_head.b);
+    Gemm(true, false, kActDim, h, n, 1.0f, graw_.data(), kActDim, hl, h, 0.0f, g + std_head.w, h);
+    ColSum(graw_.data(), n, kActDim, g + std_head.b);
+    Gemm(false, false, n, h, kActDim, 1.0f, gmean_.data(), kActDim, actor_ + mean_head.w, h, 0.0f, dh_.data(), h);
+    Gemm(false, false, n, h, kActDim, 1.0f, graw_.data(), kActDim, actor_ + std_head.w, h, 1.0f, dh_.data(), h);
+    ReluMask(dh_.data(), hl, nh);
+    for (size_t l = actor_net_.trunk.size(); l-- > 0;) {
+      const Dense& d = actor_net_.trunk[l];
+      const float* x = l > 0 ? hs_a_[l - 1].data() : feat_o_.data();
+      Gemm(true, false, h, d.in, n, 1.0f, dh_.data(), h, x, d.in, 0.0f, g + d.w, d.in);
+      ColSum(dh_.data(), n, h, g + d.b);
+      if (l > 0) {
+        Gemm(false, false, n, h, h, 1.0f, dh_.data(), h, actor_ + d.w, h, 0.0f, dh2_.data(), h);
+        ReluMask(dh2_.data(), x, nh);
+        dh_.swap(dh2_);
+      }
+    }
+  }
+  actor_opt.Step(actor_, actor_grad_.data());
+
+  // 4. Temperature: L = -mean(log_alpha (logp + target_entropy)).
+  double ent_sum = 0;
+  for (int r = 0; r < n; ++r) ent_sum += logp_[r] + config_.target_entropy;
+  st.alpha_loss = -static_cast<double>(*log_alpha_) * ent_sum / n;
+  alpha_grad_[0] = static_cast<float>(-ent_sum / n);
+  alpha_opt.Step(log_alpha_, alpha_grad_.data());
+  st.alpha = std::exp(static_cast<double>(*log_alpha_));
+
+  // 5. Polyak averaging of both target critics: one pass over the flat buffers.
+  PolyakLoop(2 * critic_size_, targets_, critics_, static_cast<float>(1.0 - config_.tau), static_cast<float>(config_.tau));
+  return st;
+}
+
+}  // namespace socnav::rl::fused

@@ -1,0 +1,101 @@
+// FusedSac: the SAC update of sac.h written out by hand (forward and backward of every layer as BLAS GEMMs,
+// the element-wise parts as plain loops over flat buffers), with no autograd and no per-tensor dispatch.
+// Torch-free. Same math as the libtorch path in sac.cc (the "torch" engine), not the same floating-point
+// rounding: both are deterministic with one thread, they are not bit-identical to each other.
+//
+// Why: at the T1 configuration (batch 128, 2 x 128) libtorch's per-op cost (autograd bookkeeping, Adam and
+// Polyak per parameter tensor, features recomputed for every network) is most of an update; here an update is
+// its GEMMs plus a few passes over flat buffers (bench_sac prints both beside the GEMM floor).
+//
+// Parameter storage belongs to the caller (sac.cc, so that torch modules can alias it): one flat float buffer
+// per network in torch's registration order (weight out x in row-major, then bias, per Linear):
+//   actor:   trunk layers, mean head, log_std head;
+//   critics: q1 (trunk layers, out) then q2, back to back;   targets: q1_target then q2_target, same layout;
+//   log_alpha: one float.
+// Gradients and Adam moments are owned here, with the same layouts (the moments are what torch's Adam keeps
+// per parameter: exp_avg, exp_avg_sq; the step count is shared by a network's parameters).
+//
+// Only the "mlp" lidar head (with or without near features) is implemented; the conv head uses the torch engine.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "core/rl/replay_buffer.h"
+#include "core/rl/train_config.h"
+
+namespace socnav::rl {
+
+struct NetSpec;
+struct UpdateStats;
+
+namespace fused {
+
+// Row-major C (m x n) = alpha op(A) op(B) + beta C through the BLAS that libtorch links (libblas.so.3, OpenBLAS
+// here), with its thread setting.
+void Gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda, const float* b,
+          int ldb, float beta, float* c, int ldc);
+
+// One Linear layer's place in a network's flat buffer.
+struct Dense {
+  int in = 0, out = 0;
+  size_t w = 0, b = 0;  // offsets of weight (out x in) and bias (out)
+};
+
+// Adam (torch 1.13's formula, betas 0.9 / 0.999, eps 1e-8, no weight decay) over one flat buffer.
+struct Adam {
+  double lr = 3e-4;
+  long step = 0;
+  std::vector<float> m, v;  // exp_avg, exp_avg_sq
+  void Init(size_t n, double learning_rate);
+  void Step(float* params, const float* grads);
+};
+
+class FusedSac {
+ public:
+  FusedSac(const SacConfig& config, const NetSpec& spec);
+
+  size_t actor_size() const { return actor_size_; }
+  size_t critic_size() const { return critic_size_; }  // one critic; the critics buffer holds two
+
+  // Where the parameters live (the caller's storage, sizes above). Must be called before Update.
+  void Bind(float* actor, float* critics, float* targets, float* log_alpha);
+
+  // One update (the four steps of sac.h) on `b`, with eps_next / eps_pi (b.size x 2 each) as the noise.
+  UpdateStats Update(const Batch& b, const float* eps_next, const float* eps_pi);
+
+  Adam actor_opt, critic_opt, alpha_opt;
+
+ private:
+  struct Net {
+    std::vector<Dense> trunk;
+    std::vector<Dense> heads;  // actor: mean, log_std; critic: out
+  };
+  void Features(const float* obs, int n, float* feat) const;
+  // Trunk forward from features (n x F) [and actions (n x 2) for a critic]; hs[l] = post-ReLU of layer l.
+  void TrunkForward(const Net& net, const float* p, const float* feat, const float* act, int n,
+                    std::vector<std::vector<float>>& hs) const;
+  void CriticForward(const float* p, const float* feat, const float* act, int n, std::vector<std::vector<float>>& hs,
+                     float* q) const;
+  // Back from dq (n) through a critic whose activations are hs; accumulates dW into g when g != nullptr and
+  // writes dq/da into da (n x 2) when da != nullptr.
+  void CriticBackward(const float* p, float* g, const float* feat, const float* act, int n,
+                      const std::vector<std::vector<float>>& hs, const float* dq, float* da);
+
+  SacConfig config_;
+  int obs_dim_, lidar_offset_, lidar_beams_, feat_dim_;
+  float near_inv_ = 0;  // 1 / near_scale (observation units); 0: no near features
+  Net actor_net_, critic_net_;
+  size_t actor_size_ = 0, critic_size_ = 0;
+  float *actor_ = nullptr, *critics_ = nullptr, *targets_ = nullptr, *log_alpha_ = nullptr;
+  std::vector<float> actor_grad_, critic_grad_, alpha_grad_;
+  // Scratch, sized for the last batch size.
+  int batch_ = 0;
+  std::vector<float> feat_o_, feat_n_, mean_, raw_, a_, logp_, u_, y_, q1_, q2_, dq1_, dq2_, da_, da2_, gmean_,
+      graw_, dh_, dh2_;
+  std::vector<std::vector<float>> hs_a_, hs_1_, hs_2_;
+};
+
+}  // namespace fused
+}  // namespace socnav::rl
