@@ -11,7 +11,7 @@ socnav_test(replay_buffer_test SOURCES replay_buffer_test.cc LIBS socnav_rl_core
 # sac_fused.cc (the "fused" update engine) is torch-free; it calls the BLAS libtorch links (libblas.so.3).
 find_library(SOCNAV_BLAS NAMES libblas.so.3 blas REQUIRED)
 add_library(socnav_rl_torch sac.cc sac_fused.cc)
-set_source_files_properties(sac_fused.cc PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "-O3")
+set_source_files_properties(sac_fused.cc PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "-O3;-fno-math-errno")
 target_include_directories(socnav_rl_torch PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(socnav_rl_torch PUBLIC socnav_rl_core PRIVATE ${TORCH_LIBRARIES} ${SOCNAV_BLAS})
 target_precompile_headers(socnav_rl_torch PRIVATE <torch/torch.h> <torch/script.h>)

@@ -1,7 +1,8 @@
 // bench_sac: SAC update time of both engines (sac.engine "torch": libtorch autograd and optimisers; "fused":
 // core/rl/sac_fused.h) beside the floor, and the batch-1 actor forward (torch module vs the Eigen actor of
 // policy.json). Prints one JSON object with --json, a table otherwise.
-//   bench_sac [--json] [--updates N] [--threads 1,2] [--cases t1|all]
+//   bench_sac [--json] [--updates N] [--threads 1,2] [--cases t1|all] [--only fused]
+// (--only fused: the fused engine alone, for a profiler.)
 //
 // The floor: the GEMMs of one update's forward and backward passes as the torch engine runs them (every
 // Linear's forward; dW of every trained layer; dX wherever autograd needs it, including the whole first-layer
@@ -126,18 +127,19 @@ double P90(std::vector<double> v) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  bool json = false, all = true;
+  bool json = false, all = true, only_fused = false;
   int updates = 60;
   std::vector<int> threads = {1, 2};
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--json")) json = true;
     else if (!std::strcmp(argv[i], "--updates") && i + 1 < argc) updates = std::max(10, std::atoi(argv[++i]));
     else if (!std::strcmp(argv[i], "--cases") && i + 1 < argc) all = std::strcmp(argv[++i], "t1") != 0;
+    else if (!std::strcmp(argv[i], "--only") && i + 1 < argc && !std::strcmp(argv[i + 1], "fused")) only_fused = ++i;
     else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) {
       threads.clear();
       for (char* t = std::strtok(argv[++i], ","); t; t = std::strtok(nullptr, ",")) threads.push_back(std::atoi(t));
     } else {
-      std::fprintf(stderr, "usage: bench_sac [--json] [--updates N] [--threads 1,2] [--cases t1|all]\n");
+      std::fprintf(stderr, "usage: bench_sac [--json] [--updates N] [--threads 1,2] [--cases t1|all] [--only fused]\n");
       return 2;
     }
   }
@@ -184,6 +186,21 @@ int main(int argc, char** argv) {
       rl::SacAgent old_agent(config, spec, 1);
       config.engine = "fused";
       rl::SacAgent new_agent(config, spec, 1);
+      if (only_fused) {
+        if (conv) continue;
+        Rng rng(2);
+        rl::Batch b;
+        std::vector<double> ms;
+        for (int i = 0; i < updates; ++i) {
+          buf.Sample(c.batch, rng, &b);
+          auto t0 = Clock::now();
+          new_agent.Update(b, rng);
+          ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+        }
+        std::printf("threads %d  %-4s h%-3d batch %-3d near %.1f | fused %6.2f ms\n", t, c.head, c.hidden, c.batch,
+                    c.lidar_near, Median(ms));
+        continue;
+      }
       const int feat = spec.obs_dim + (c.lidar_near > 0 ? spec.lidar_beams : 0);
       const auto floor_gemms = UpdateGemms(c.batch, c.hidden, config.hidden_layers, feat, true);
       const auto fused_gemms = UpdateGemms(c.batch, c.hidden, config.hidden_layers, feat, false);
