@@ -1,9 +1,12 @@
 // bench_sim: environment steps per second on one core, with the cost split into the step's phases.
 //
-//   build/bench/bench_sim [--json] [--steps N] [--layout NAME]
+//   build/bench/bench_sim [--json] [--steps N] [--layout NAME] [--search scan|index|both]
 //
 // Random actions (seeded), auto-reset at episode end (resets are counted in the wall-clock but not in the
-// phase split). Workloads: WALLS-A, WALLS-H and WALLS-I with 6 and 16 pedestrians.
+// phase split). Workloads: WALLS-A, WALLS-H and WALLS-I with 6 and 16 pedestrians. Each workload runs twice,
+// the same episodes: with the ORCA obstacle edges found by a scan of every edge ("scan", the original
+// search) and through OrcaObstacles' grid index ("index"), alternating in rounds so that load changes hit
+// both; the two produce the same trajectories (orca_index_test), so only the time differs.
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -17,6 +20,7 @@
 
 #include "core/base/rng.h"
 #include "core/env/nav_env.h"
+#include "core/env/scene.h"
 #include "core/layout/layout.h"
 
 namespace {
@@ -37,12 +41,14 @@ int main(int argc, char** argv) {
   bool json = false;
   long steps = 200000;
   std::string only;  // --layout NAME: that layout's workloads only
+  std::string search = "both";
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--json")) json = true;
     else if (!std::strcmp(argv[i], "--steps") && i + 1 < argc) steps = std::atol(argv[++i]);
     else if (!std::strcmp(argv[i], "--layout") && i + 1 < argc) only = argv[++i];
+    else if (!std::strcmp(argv[i], "--search") && i + 1 < argc) search = argv[++i];
     else {
-      std::fprintf(stderr, "usage: bench_sim [--json] [--steps N] [--layout NAME]\n");
+      std::fprintf(stderr, "usage: bench_sim [--json] [--steps N] [--layout NAME] [--search scan|index|both]\n");
       return 2;
     }
   }
@@ -67,44 +73,77 @@ int main(int argc, char** argv) {
     // A layout that allows fewer runs at its maximum, once (WALLS-A allows 4, WALLS-H 12).
     const int peds = std::min(w.pedestrians, (*layout)->max_pedestrians);
     if (!done.insert({w.layout, peds}).second) continue;
-    env::NavEnv env(*scene, config);
-    env.EnableProfile(true);
-    Rng rng(1);
-    long episodes = 0;
-    double reset_s = 0.0;
-    const auto start = std::chrono::steady_clock::now();
-    for (long t = 0; t < steps; ++t) {
-      if (env.Done() || t == 0) {
-        const auto r0 = std::chrono::steady_clock::now();
-        if (Status s = env.Reset(rng.Next(), peds); !s.ok()) {
-          std::fprintf(stderr, "%s\n", s.message().c_str());
-          return 1;
-        }
-        reset_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - r0).count();
-        ++episodes;
-      }
-      // Mostly forward, turning at random: episodes last long enough to meet pedestrians.
-      env.Step({rng.Uniform(0.2, 1.0), rng.Uniform(-0.5, 0.5)});
+    // The bench owns the scene (BuildScene made it non-const): switching the search is safe between runs.
+    auto& obstacles = const_cast<ped::OrcaObstacles&>((*scene)->obstacles);
+    struct Run {
+      std::unique_ptr<env::NavEnv> env;
+      Rng rng{1};
+      long episodes = 0, t = 0;
+      double total_s = 0.0, reset_s = 0.0;
+    };
+    Run runs[2];  // 0: scan, 1: index
+    for (Run& r : runs) {
+      r.env = std::make_unique<env::NavEnv>(*scene, config);
+      r.env->EnableProfile(true);
     }
-    const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const auto& p = env.GetProfile();
-    const double us = 1e6 / static_cast<double>(p.steps);
-    nlohmann::json r = {{"layout", w.layout},
-                        {"pedestrians", peds},
-                        {"steps", steps},
-                        {"episodes", episodes},
-                        {"steps_per_second", steps / total},
-                        {"steps_per_second_without_resets", steps / (total - reset_s)},
-                        {"us_per_step", {{"pedestrians", p.pedestrians * us}, {"robot", p.robot * us},
-                                         {"physics", p.physics * us}, {"lidar", p.lidar * us},
-                                         {"rest", p.rest * us}}},
-                        {"ms_per_reset", 1e3 * reset_s / episodes}};
-    results.push_back(r);
-    if (!json) {
-      std::printf("%-8s %2d peds: %8.0f steps/s (%8.0f without resets)  per step us: peds %.2f robot %.2f physics %.2f "
-                  "lidar %.2f rest %.2f; reset %.2f ms\n",
-                  w.layout, peds, steps / total, steps / (total - reset_s), p.pedestrians * us, p.robot * us,
-                  p.physics * us, p.lidar * us, p.rest * us, 1e3 * reset_s / episodes);
+    const long round = 5000;
+    for (long done_steps = 0; done_steps < steps; done_steps += round) {
+      for (int k = 0; k < 2; ++k) {
+        if (search != "both" && search != (k == 0 ? "scan" : "index")) continue;
+        Run& r = runs[k];
+        obstacles.set_indexed(k == 1);
+        const long until = std::min(steps, done_steps + round);
+        const auto start = std::chrono::steady_clock::now();
+        for (; r.t < until; ++r.t) {
+          if (r.env->Done() || r.t == 0) {
+            const auto r0 = std::chrono::steady_clock::now();
+            if (Status s = r.env->Reset(r.rng.Next(), peds); !s.ok()) {
+              std::fprintf(stderr, "%s\n", s.message().c_str());
+              return 1;
+            }
+            r.reset_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - r0).count();
+            ++r.episodes;
+          }
+          // Mostly forward, turning at random: episodes last long enough to meet pedestrians.
+          r.env->Step({r.rng.Uniform(0.2, 1.0), r.rng.Uniform(-0.5, 0.5)});
+        }
+        r.total_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      }
+    }
+    obstacles.set_indexed(true);
+    for (int k = 0; k < 2; ++k) {
+      if (search != "both") break;
+      const Run& run = runs[k];
+      const auto& p = run.env->GetProfile();
+      const double us = 1e6 / static_cast<double>(p.steps);
+      const double total = run.total_s, reset_s = run.reset_s;
+      const long episodes = run.episodes;
+      const char* search = k == 0 ? "scan" : "index";
+      nlohmann::json r = {{"layout", w.layout},
+                          {"pedestrians", peds},
+                          {"edge_search", search},
+                          {"edges", obstacles.num_edges()},
+                          {"steps", steps},
+                          {"episodes", episodes},
+                          {"steps_per_second", steps / total},
+                          {"steps_per_second_without_resets", steps / (total - reset_s)},
+                          {"us_per_step", {{"pedestrians", p.pedestrians * us}, {"robot", p.robot * us},
+                                           {"physics", p.physics * us}, {"lidar", p.lidar * us},
+                                           {"rest", p.rest * us}}},
+                          {"ms_per_reset", 1e3 * reset_s / episodes}};
+      if (k == 1) {
+        const auto& q = runs[0].env->GetProfile();
+        r["pedestrians_index_over_scan"] = (p.pedestrians / p.steps) / (q.pedestrians / q.steps);
+        r["without_resets_index_over_scan"] =
+            (steps / (total - reset_s)) / (steps / (runs[0].total_s - runs[0].reset_s));
+      }
+      results.push_back(r);
+      if (!json) {
+        std::printf("%-8s %2d peds %-5s: %8.0f steps/s (%8.0f without resets)  per step us: peds %6.2f robot %.2f "
+                    "physics %.2f lidar %.2f rest %.2f; reset %.2f ms\n",
+                    w.layout, peds, search, steps / total, steps / (total - reset_s), p.pedestrians * us, p.robot * us,
+                    p.physics * us, p.lidar * us, p.rest * us, 1e3 * reset_s / episodes);
+      }
     }
   }
   if (json) {

@@ -6,3 +6,6 @@ socnav_test(orca_test SOURCES orca_test.cc LIBS socnav_ped_orca)
 add_library(socnav_ped_router router.cc crowd.cc)
 target_link_libraries(socnav_ped_router PUBLIC socnav_layout socnav_ped_orca PRIVATE socnav_plan)
 socnav_test(crowd_test SOURCES crowd_test.cc LIBS socnav_ped_router)
+
+# The obstacle index against the full scan of edges, on every shipped layout.
+socnav_test(orca_index_test SOURCES orca_index_test.cc LIBS socnav_ped_orca socnav_layout)

@@ -64,6 +64,80 @@ OrcaObstacles::OrcaObstacles(const std::vector<geom::Polygon>& polygons, bool as
       vertices_.push_back(v);
     }
   }
+  BuildIndex();
+}
+
+void OrcaObstacles::BuildIndex() {
+  cell_bits_.clear();
+  nx_ = ny_ = words_ = 0;
+  if (vertices_.empty()) return;
+  Eigen::AlignedBox2d box;
+  for (const Vertex& v : vertices_) box.extend(v.point);
+  // 2 m cells: an agent's obstacle range (time_horizon_obst * max_speed + radius, 4.3 m by default) then
+  // spans about 5 x 5 cells, one OR of words_ words each (1 m cells cost more in ORs than they save in edge
+  // tests on WALLS-H). Coarser on large maps, so that the sets stay
+  // within 2^22 words (32 MiB).
+  words_ = static_cast<int>((vertices_.size() + 63) / 64);
+  const Vec2 extent = box.max() - box.min();
+  cell_ = 2.0;
+  for (;; cell_ *= 1.5) {
+    nx_ = static_cast<int>(std::floor(extent.x() / cell_)) + 1;
+    ny_ = static_cast<int>(std::floor(extent.y() / cell_)) + 1;
+    if (static_cast<double>(nx_) * ny_ * words_ <= double(1 << 22)) break;
+  }
+  grid_origin_ = box.min();
+  cell_bits_.assign(static_cast<size_t>(nx_) * ny_ * words_, 0);
+  auto cell_range = [&](double lo, double hi, int n, int* a, int* b) {
+    *a = std::clamp(static_cast<int>(std::floor(lo / cell_)), 0, n - 1);
+    *b = std::clamp(static_cast<int>(std::floor(hi / cell_)), 0, n - 1);
+  };
+  for (int i = 0; i < static_cast<int>(vertices_.size()); ++i) {
+    const Vec2& p = vertices_[i].point;
+    const Vec2& q = vertices_[vertices_[i].next].point;
+    int x0, x1, y0, y1;
+    cell_range(std::min(p.x(), q.x()) - grid_origin_.x(), std::max(p.x(), q.x()) - grid_origin_.x(), nx_, &x0, &x1);
+    cell_range(std::min(p.y(), q.y()) - grid_origin_.y(), std::max(p.y(), q.y()) - grid_origin_.y(), ny_, &y0, &y1);
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x)
+        cell_bits_[(static_cast<size_t>(y) * nx_ + x) * words_ + i / 64] |= uint64_t{1} << (i % 64);
+  }
+}
+
+void OrcaObstacles::EdgesNear(const Vec2& pos, double range, std::vector<int>* out) const {
+  out->clear();
+  const int n = static_cast<int>(vertices_.size());
+  if (!indexed_ || nx_ == 0 || !pos.allFinite() || !std::isfinite(range)) {
+    for (int i = 0; i < n; ++i) out->push_back(i);
+    return;
+  }
+  // The cells the square pos +- range overlaps (with a hair's margin against rounding); nothing when it
+  // misses the grid (every edge lies inside).
+  range += 1e-6;
+  const double x_lo = (pos.x() - range - grid_origin_.x()) / cell_, x_hi = (pos.x() + range - grid_origin_.x()) / cell_;
+  const double y_lo = (pos.y() - range - grid_origin_.y()) / cell_, y_hi = (pos.y() + range - grid_origin_.y()) / cell_;
+  if (x_hi < 0.0 || y_hi < 0.0 || x_lo >= nx_ || y_lo >= ny_) return;
+  const int x0 = std::max(0, static_cast<int>(std::floor(x_lo))), x1 = std::min(nx_ - 1, static_cast<int>(std::floor(x_hi)));
+  const int y0 = std::max(0, static_cast<int>(std::floor(y_lo))), y1 = std::min(ny_ - 1, static_cast<int>(std::floor(y_hi)));
+  constexpr int kStackWords = 16;
+  uint64_t stack[kStackWords];
+  std::vector<uint64_t> heap;
+  uint64_t* acc = stack;
+  if (words_ > kStackWords) {
+    heap.assign(words_, 0);
+    acc = heap.data();
+  } else {
+    std::fill(stack, stack + words_, 0);
+  }
+  for (int y = y0; y <= y1; ++y) {
+    const uint64_t* row = cell_bits_.data() + static_cast<size_t>(y) * nx_ * words_;
+    for (int x = x0; x <= x1; ++x) {
+      const uint64_t* cell = row + static_cast<size_t>(x) * words_;
+      for (int w = 0; w < words_; ++w) acc[w] |= cell[w];
+    }
+  }
+  for (int w = 0; w < words_; ++w) {
+    for (uint64_t bits = acc[w]; bits; bits &= bits - 1) out->push_back(w * 64 + __builtin_ctzll(bits));
+  }
 }
 
 namespace {
@@ -93,6 +167,7 @@ struct Scratch {
   std::vector<AgentNeighbor> agents;
   std::vector<AgentNeighbor> hard_agents, soft_agents;  // with unsteered_hard
   std::vector<EdgeNeighbor> edges;
+  std::vector<int> candidates;
 };
 
 Scratch& ThreadScratch() {
@@ -155,13 +230,15 @@ void FindAgentNeighbors(const std::vector<OrcaAgent>& agents, int self, const Or
   }
 }
 
-// The obstacle edges within `range` of pos whose outer (right) side faces pos, nearest first (ties by index).
+// The obstacle edges within `range` of pos whose outer (right) side faces pos, nearest first (ties by index):
+// the index's candidates give the same list, entry for entry, as a scan of all edges.
 void FindEdgeNeighbors(const OrcaObstacles& obstacles, const Vec2& pos, double range,
-                       std::vector<EdgeNeighbor>* out) {
+                       std::vector<int>* candidates, std::vector<EdgeNeighbor>* out) {
   out->clear();
   const double range_sq = range * range;
   const auto& verts = obstacles.vertices();
-  for (int i = 0; i < static_cast<int>(verts.size()); ++i) {
+  obstacles.EdgesNear(pos, range, candidates);
+  for (const int i : *candidates) {
     const OrcaObstacles::Vertex& v = verts[i];
     const Vec2 rel = pos - v.point;
     const double side = Cross(v.unit_dir, rel);  // signed distance to the edge's line, > 0 inside
@@ -171,7 +248,7 @@ void FindEdgeNeighbors(const OrcaObstacles& obstacles, const Vec2& pos, double r
     if (dist_sq >= range_sq) continue;
     const EdgeNeighbor cand{dist_sq, i};
     auto at = out->end();
-    while (at != out->begin() && (at - 1)->dist_sq > dist_sq) --at;
+    while (at != out->begin() && ((at - 1)->dist_sq > dist_sq || ((at - 1)->dist_sq == dist_sq && (at - 1)->vertex > i))) --at;
     out->insert(at, cand);
   }
 }
@@ -474,7 +551,7 @@ void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObsta
     }
     scratch.lines.clear();
     const double obstacle_range = params.time_horizon_obst * a.max_speed + a.radius;
-    FindEdgeNeighbors(obstacles, a.position, obstacle_range, &scratch.edges);
+    FindEdgeNeighbors(obstacles, a.position, obstacle_range, &scratch.candidates, &scratch.edges);
     AddObstacleLines(a, obstacles, scratch.edges, params.time_horizon_obst, &scratch.lines);
     const size_t num_obstacle_lines = scratch.lines.size();
     FindAgentNeighbors(agents, i, params, &scratch.agents);

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "core/base/status.h"
@@ -79,9 +80,28 @@ class OrcaObstacles {
   size_t num_edges() const { return vertices_.size(); }
   size_t num_dropped() const { return num_dropped_; }
 
+  // The edge index: a uniform grid over the edges' bounding box, each cell holding a bit set of the edges
+  // whose bounding box overlaps it. EdgesNear returns, in ascending order, a superset of the edges that come
+  // within `range` of pos (the union of the sets of the cells the square pos +- range overlaps); with the
+  // index off, every edge. ComputeOrcaVelocities tests these with the same arithmetic as a scan
+  // of every edge and orders the neighbours by (distance, index), so its result is bitwise the same either
+  // way (orca_index_test checks it on every shipped layout).
+  void EdgesNear(const geom::Vec2& pos, double range, std::vector<int>* out) const;
+  // On by default; off for comparisons against the full scan (tests, benchmarks). Not thread-safe.
+  void set_indexed(bool on) { indexed_ = on; }
+  bool indexed() const { return indexed_; }
+
  private:
+  void BuildIndex();
+
   std::vector<Vertex> vertices_;
   size_t num_dropped_ = 0;
+  bool indexed_ = true;
+  geom::Vec2 grid_origin_ = geom::Vec2::Zero();  // m: the lower-left corner of cell (0, 0)
+  double cell_ = 1.0;                            // m: cell side
+  int nx_ = 0, ny_ = 0;                          // cells per axis
+  int words_ = 0;                                 // 64-bit words per cell's edge set
+  std::vector<uint64_t> cell_bits_;              // nx * ny sets of words_ words, cells row-major in y
 };
 
 // Computes every steered agent's new velocity for a step of dt seconds (> 0: overlapping agents are pushed

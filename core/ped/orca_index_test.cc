@@ -1,0 +1,109 @@
+// OrcaObstacles' edge index: on every shipped layout it finds every edge the full scan finds, and the
+// velocities ORCA computes with it are bitwise those of the full scan.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "core/base/rng.h"
+#include "core/layout/layout.h"
+#include "core/ped/orca.h"
+
+namespace socnav::ped {
+namespace {
+
+using geom::Vec2;
+
+double DistToEdge(const OrcaObstacles::Vertex& v, const Vec2& pos) {
+  const Vec2 rel = pos - v.point;
+  const double along = std::clamp(rel.dot(v.unit_dir), 0.0, v.length);
+  return (rel - along * v.unit_dir).norm();
+}
+
+struct World {
+  std::string name;
+  std::shared_ptr<const layout::Layout> layout;
+  Eigen::AlignedBox2d box;  // the outlines' bounding box, grown by 2 m
+};
+
+std::vector<World> Worlds() {
+  std::vector<World> out;
+  for (const std::string& name : layout::LayoutNames()) {
+    auto l = layout::LoadNamed(name);
+    EXPECT_TRUE(l.ok()) << name << ": " << l.status().message();
+    if (!l.ok()) continue;
+    World w{name, *l, {}};
+    for (const auto& poly : (*l)->outlines)
+      for (const Vec2& p : poly) w.box.extend(p);
+    w.box.extend(w.box.min() - Vec2(2, 2));
+    w.box.extend(w.box.max() + Vec2(2, 2));
+    out.push_back(w);
+  }
+  return out;
+}
+
+TEST(OrcaIndex, FindsEveryEdgeTheFullScanFindsOnEveryLayout) {
+  const auto worlds = Worlds();
+  ASSERT_GE(worlds.size(), 5u);
+  for (const World& w : worlds) {
+    OrcaObstacles obstacles(w.layout->outlines, /*as_given=*/true);
+    ASSERT_GT(obstacles.num_edges(), 0u) << w.name;
+    Rng rng(17);
+    std::vector<int> near;
+    size_t listed = 0, total = 0;
+    for (int k = 0; k < 2000; ++k) {
+      const Vec2 pos(rng.Uniform(w.box.min().x(), w.box.max().x()), rng.Uniform(w.box.min().y(), w.box.max().y()));
+      const double range = rng.Uniform(0.1, 8.0);
+      obstacles.EdgesNear(pos, range, &near);
+      std::sort(near.begin(), near.end());
+      ASSERT_TRUE(std::adjacent_find(near.begin(), near.end()) == near.end()) << w.name;
+      for (int i = 0; i < static_cast<int>(obstacles.num_edges()); ++i) {
+        if (DistToEdge(obstacles.vertices()[i], pos) < range) {
+          ASSERT_TRUE(std::binary_search(near.begin(), near.end(), i))
+              << w.name << ": edge " << i << " missing at (" << pos.transpose() << ") range " << range;
+        }
+      }
+      listed += near.size();
+      total += obstacles.num_edges();
+    }
+    // The point of the index: far fewer candidates than edges on the larger maps.
+    if (obstacles.num_edges() > 100) EXPECT_LT(listed, total / 2) << w.name;
+  }
+}
+
+TEST(OrcaIndex, VelocitiesAreBitwiseThoseOfTheFullScanOnEveryLayout) {
+  for (const World& w : Worlds()) {
+    OrcaObstacles indexed(w.layout->outlines, /*as_given=*/true);
+    OrcaObstacles scan(w.layout->outlines, /*as_given=*/true);
+    scan.set_indexed(false);
+    OrcaParams params;
+    params.time_horizon_obst = 2.0;
+    params.unsteered_hard = true;
+    Rng rng(23);
+    std::vector<Vec2> va, vb;
+    for (int trial = 0; trial < 50; ++trial) {
+      std::vector<OrcaAgent> agents(12);
+      for (size_t i = 0; i < agents.size(); ++i) {
+        OrcaAgent& a = agents[i];
+        a.position = Vec2(rng.Uniform(w.box.min().x(), w.box.max().x()), rng.Uniform(w.box.min().y(), w.box.max().y()));
+        a.velocity = Vec2(rng.Uniform(-1, 1), rng.Uniform(-1, 1));
+        a.pref_velocity = Vec2(rng.Uniform(-2, 2), rng.Uniform(-2, 2));
+        a.radius = 0.3;
+        a.max_speed = 2.0;
+        a.steered = i != 0;
+      }
+      ComputeOrcaVelocities(agents, indexed, params, 0.25, &va);
+      ComputeOrcaVelocities(agents, scan, params, 0.25, &vb);
+      ASSERT_EQ(va.size(), vb.size());
+      for (size_t i = 0; i < va.size(); ++i) {
+        ASSERT_EQ(va[i].x(), vb[i].x()) << w.name << " trial " << trial << " agent " << i;
+        ASSERT_EQ(va[i].y(), vb[i].y()) << w.name << " trial " << trial << " agent " << i;
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace socnav::ped
