@@ -13,7 +13,7 @@ compose=${COMPOSE:-/usr/bin/docker-compose}
 spec() {
   cat <<JSON
 {"name": "scale-out: T1 x 4 seeds, $steps steps, $1 node(s) [$(date +%s)]",
- "policies": [{"name": "T1", "train": {"set": "T1", "pedestrians": 6, "env_steps": $steps, "seeds": [1, 2, 3, 4],
+ "policies": [{"name": "T1", "train": {"set": "T1", "pedestrians": 3, "env_steps": $steps, "seeds": [1, 2, 3, 4],
                "eval_every": 0, "eval_episodes": 0, "checkpoint_every": 5000}}],
  "evaluate": {"layouts": {"WALLS-G": [3]}, "runs": 1, "episodes": 10}}
 JSON
@@ -28,6 +28,7 @@ run() {
   local t0 exp status
   t0=$(date +%s.%N)
   exp=$(spec "$nodes" | curl -sf -X POST "$url/v1/experiments" -d @- | python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])')
+  [[ -n $exp ]] || { echo "compose_scale: the submit was refused" >&2; exit 1; }
   while :; do
     status=$(curl -sf "$url/v1/experiments/$exp" | python3 -c 'import json,sys; print(json.load(sys.stdin)["status"])')
     [[ $status == succeeded || $status == failed || $status == cancelled ]] && break

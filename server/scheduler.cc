@@ -126,10 +126,17 @@ void Scheduler::Tick() {
   for (const JobRow& job : store_.JobsInState("running")) {
     const bool local = executor_.Runs(job.id, job.lease);
     // A worker the cluster engine has not started yet cannot claim: its start timeout begins when it starts.
-    if (const std::string waiting = local ? executor_.WaitingFor(job.id) : "";
-        !waiting.empty() && !job.cancel_requested &&
-        (job.lease_expires - now < options_.start_timeout_s / 2 || job.message != waiting)) {
-      store_.Heartbeat(job.id, job.lease, job.progress, waiting, now + options_.start_timeout_s);
+    const std::string waiting = local ? executor_.WaitingFor(job.id) : "";
+    if (!waiting.empty() && !job.cancel_requested) {
+      held_.insert(job.id);
+      if (job.lease_expires - now < options_.start_timeout_s / 2 || job.message != waiting) {
+        store_.Heartbeat(job.id, job.lease, job.progress, waiting, now + options_.start_timeout_s);
+      }
+      continue;
+    }
+    if (held_.erase(job.id) > 0 && local) {
+      // Released by the engine just now: the whole start timeout from here.
+      store_.Heartbeat(job.id, job.lease, job.progress, "started on Slurm", now + options_.start_timeout_s);
       continue;
     }
     if (job.lease_expires < now) {

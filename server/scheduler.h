@@ -62,6 +62,7 @@ class Scheduler {
   std::atomic<int> running_{0};
   std::set<int64_t> expired_;    // jobs whose worker is being stopped because its lease expired
   std::set<int64_t> cancelling_; // jobs whose worker got SIGTERM for a cancel
+  std::set<int64_t> held_;       // jobs the executor's engine held back (queued on Slurm) at the last tick
   std::mutex mutex_;
   std::condition_variable cv_;
   bool wake_ = false;
