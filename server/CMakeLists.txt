@@ -13,7 +13,8 @@ target_include_directories(socnav_report PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(socnav_report PUBLIC socnav_base socnav_eval_stats nlohmann_json::nlohmann_json)
 
 add_library(socnav_server_lib STATIC
-  sqlite.cc store.cc spec.cc options.cc results.cc scheduler.cc local_executor.cc slurm_executor.cc job_validator.cc api.cc
+  sqlite.cc store.cc spec.cc options.cc results.cc scheduler.cc local_executor.cc slurm_executor.cc job_validator.cc
+  http_server.cc logging.cc api.cc
   ${CMAKE_CURRENT_BINARY_DIR}/openapi.cc)
 target_include_directories(socnav_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(socnav_server_lib PUBLIC socnav_base socnav_layout socnav_eval_stats socnav_report
@@ -31,3 +32,5 @@ add_executable(socnav-report report_main.cc)
 target_link_libraries(socnav-report PRIVATE socnav_server_lib)
 
 socnav_test(server_report_test SOURCES report_test.cc LIBS socnav_report)
+socnav_test(server_options_test SOURCES options_test.cc LIBS socnav_server_lib)
+socnav_test(server_logging_test SOURCES logging_test.cc LIBS socnav_server_lib)

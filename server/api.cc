@@ -2,12 +2,18 @@
 #include "core/layout/layout.h"
 #include "server/api.h"
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
+#include <regex>
 #include <sstream>
 
 #include "server/results.h"
@@ -33,9 +39,14 @@ std::string IsoTime(double t) {
 
 Json OptTime(const std::optional<double>& t) { return t ? Json(IsoTime(*t)) : Json(); }
 
+// Serialises an answer. Strings that are not valid UTF-8 (a path or header echoed back, bytes a worker
+// sent) are written with U+FFFD in place of the bad bytes: nlohmann::json would otherwise throw, and an
+// exception outside a route handler ends the process.
+std::string Dump(const Json& j) { return j.dump(-1, ' ', false, Json::error_handler_t::replace); }
+
 void SendJson(Response& res, int status, const Json& body) {
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  res.set_content(Dump(body), "application/json");
 }
 
 Json ErrorList(const std::vector<FieldError>& errors) {
@@ -52,12 +63,15 @@ const char* Title(int status) {
     case 404: return "Not Found";
     case 405: return "Method Not Allowed";
     case 406: return "Not Acceptable";
+    case 408: return "Request Timeout";
     case 409: return "Conflict";
+    case 410: return "Gone";
     case 413: return "Content Too Large";
     case 415: return "Unsupported Media Type";
     case 422: return "Unprocessable Content";
     case 500: return "Internal Server Error";
     case 503: return "Service Unavailable";
+    case 507: return "Insufficient Storage";
     default: return "Error";
   }
 }
@@ -66,7 +80,47 @@ void Problem(Response& res, int status, const std::string& detail, const std::ve
   Json body = {{"type", "about:blank"}, {"title", Title(status)}, {"status", status}, {"detail", detail}};
   if (!errors.empty()) body["errors"] = ErrorList(errors);
   res.status = status;
-  res.set_content(body.dump(), "application/problem+json");
+  res.set_content(Dump(body), "application/problem+json");
+}
+
+// Nesting depth of a JSON text (brackets outside strings), without parsing it: a body nested deeper than
+// kMaxJsonDepth is refused before nlohmann::json (whose serialiser recurses) sees it.
+constexpr int kMaxJsonDepth = 64;
+int JsonDepth(const std::string& text) {
+  int depth = 0, max_depth = 0;
+  bool in_string = false, escaped = false;
+  for (char c : text) {
+    if (in_string) {
+      if (escaped) escaped = false;
+      else if (c == '\\') escaped = true;
+      else if (c == '"') in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      max_depth = std::max(max_depth, ++depth);
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+  return max_depth;
+}
+
+// A query parameter that must be an integer in [lo, hi] as a whole ("5x" is not 5).
+std::optional<long> StrictInt(const std::string& text, long lo, long hi) {
+  if (text.empty() || text.size() > 18) return std::nullopt;
+  size_t i = text[0] == '-' ? 1 : 0;
+  if (i == text.size()) return std::nullopt;
+  for (size_t k = i; k < text.size(); ++k) {
+    if (text[k] < '0' || text[k] > '9') return std::nullopt;
+  }
+  const long v = std::stol(text);
+  if (v < lo || v > hi) return std::nullopt;
+  return v;
+}
+
+// Header values the daemon stores or echoes (Idempotency-Key): visible ASCII only.
+bool PrintableAscii(const std::string& s) {
+  return std::all_of(s.begin(), s.end(), [](char c) { return c >= 0x20 && c <= 0x7e; });
 }
 
 bool IsFinished(const std::string& state) {
@@ -100,7 +154,8 @@ Summary Summarise(const ExperimentRow& e, const std::vector<JobRow>& jobs) {
   }
   s.progress = wsum > 0 ? wdone / wsum : 1.0;
   if (all_done) {
-    s.status = any_failed ? "failed" : (any_cancelled || e.cancel_requested) ? "cancelled" : "succeeded";
+    // A cancel that came after every job had finished changes nothing: the jobs say what happened.
+    s.status = any_failed ? "failed" : any_cancelled ? "cancelled" : "succeeded";
     s.progress = 1.0;
     s.eta = 0.0;
   } else {
@@ -201,17 +256,62 @@ class Routes {
 
   void Register(httplib::Server& http);
 
+  // Methods that have a route for `path` ("GET, HEAD"): a 404 for a path that exists under another
+  // method is a 405 with this as its Allow header.
+  std::string AllowedMethods(const std::string& path) const {
+    std::string out;
+    for (const auto& [method, pattern] : table_) {
+      if (std::regex_match(path, pattern) && out.find(method) == std::string::npos) {
+        out += (out.empty() ? "" : ", ") + method + (method == "GET" ? ", HEAD" : "");
+      }
+    }
+    return out;
+  }
+
  private:
+  using Handler = httplib::Server::Handler;
+  void Get(httplib::Server& http, const std::string& pattern, Handler h) {
+    table_.emplace_back("GET", std::regex(pattern));
+    http.Get(pattern, std::move(h));
+  }
+  void Post(httplib::Server& http, const std::string& pattern, Handler h) {
+    table_.emplace_back("POST", std::regex(pattern));
+    http.Post(pattern, std::move(h));
+  }
+  void Delete(httplib::Server& http, const std::string& pattern, Handler h) {
+    table_.emplace_back("DELETE", std::regex(pattern));
+    http.Delete(pattern, std::move(h));
+  }
+  void Put(httplib::Server& http, const std::string& pattern, httplib::Server::HandlerWithContentReader h) {
+    table_.emplace_back("PUT", std::regex(pattern));
+    http.Put(pattern, std::move(h));
+  }
+  std::vector<std::pair<std::string, std::regex>> table_;
+
   // Parses a JSON body of a route that takes one; false after answering with a problem.
   bool ParseBody(const Request& req, Response& res, Json* out) {
     if (req.body.size() > s_.options.max_body_bytes) {
       Problem(res, 413, "request body over " + std::to_string(s_.options.max_body_bytes) + " bytes");
       return false;
     }
+    if (JsonDepth(req.body) > kMaxJsonDepth) {
+      Problem(res, 400, "the body is nested deeper than " + std::to_string(kMaxJsonDepth) + " levels",
+              {{"$", "at most " + std::to_string(kMaxJsonDepth) + " levels of [ and {"}});
+      return false;
+    }
     try {
       *out = Json::parse(req.body.empty() ? std::string("{}") : req.body);
-    } catch (const Json::parse_error& e) {
+    } catch (const Json::exception& e) {  // parse_error, and out_of_range for numbers like 1e400
       Problem(res, 400, "the body is not valid JSON", {{"$", e.what()}});
+      return false;
+    }
+    return true;
+  }
+  // ParseBody for routes whose body is a JSON object.
+  bool ParseObject(const Request& req, Response& res, Json* out) {
+    if (!ParseBody(req, res, out)) return false;
+    if (!out->is_object()) {
+      Problem(res, 400, "the body must be a JSON object", {{"$", std::string("expected an object, got ") + out->type_name()}});
       return false;
     }
     return true;
@@ -252,8 +352,9 @@ void Routes::SubmitExperiment(const Request& req, Response& res) {
   Json spec;
   if (!ParseBody(req, res, &spec)) return;
   const std::string key = req.get_header_value("Idempotency-Key");
-  if (key.size() > 200) {
-    Problem(res, 400, "Idempotency-Key is longer than 200 characters");
+  if (key.size() > 200 || !PrintableAscii(key)) {
+    Problem(res, 400, "Idempotency-Key must be 1 to 200 visible ASCII characters",
+            {{"Idempotency-Key", "1 to 200 characters in the range 0x20-0x7e"}});
     return;
   }
   const std::string hash = BodyHash(spec.dump());
@@ -283,7 +384,11 @@ void Routes::SubmitExperiment(const Request& req, Response& res) {
       return;
     }
   }
-  std::vector<FieldError> errors = ValidateExperiment(spec, s_.catalog);
+  SpecLimits limits;
+  limits.max_job_memory_bytes = s_.options.max_job_memory_gib > 0
+                                    ? s_.options.max_job_memory_gib * 1073741824.0
+                                    : static_cast<double>(sysconf(_SC_PHYS_PAGES)) * sysconf(_SC_PAGESIZE) / 2;
+  std::vector<FieldError> errors = ValidateExperiment(spec, s_.catalog, limits);
   if (errors.empty()) {
     const Expansion expansion = Expand(spec, s_.catalog);
     errors = ValidateJobs(expansion, [&](const Json& job) { return s_.validator->Validate(job); });
@@ -310,15 +415,12 @@ void Routes::ListExperiments(const Request& req, Response& res) {
   int limit = 50;
   int64_t before = 0;
   if (req.has_param("limit")) {
-    try {
-      limit = std::stoi(req.get_param_value("limit"));
-    } catch (...) {
-      limit = -1;
-    }
-    if (limit < 1 || limit > 200) {
+    const auto v = StrictInt(req.get_param_value("limit"), 1, 200);
+    if (!v) {
       Problem(res, 400, "limit must be an integer in [1, 200]", {{"limit", "must be an integer in [1, 200]"}});
       return;
     }
+    limit = static_cast<int>(*v);
   }
   if (req.has_param("cursor") && !req.get_param_value("cursor").empty()) {
     auto c = ParseId(req.get_param_value("cursor"), "exp");
@@ -370,12 +472,15 @@ void Routes::JobDetail(const Request& req, Response& res) {
 void Routes::Claim(const Request& req, Response& res) {
   auto j = FindJob(req, res);
   if (!j) return;
+  // Only the attempt's own secret claims it: the scheduler issues it with the attempt and hands it to the
+  // worker it launches. Neither the user token nor a guess claims a job.
   const std::string lease = Lease(req);
+  if (lease.empty()) {
+    Problem(res, 401, "a claim needs the attempt's secret in " + std::string(kLeaseHeader));
+    return;
+  }
   const double now = Now();
-  const std::string new_lease = lease.empty() ? BodyHash(JobName(j->id) + std::to_string(now) +
-                                                         std::to_string(reinterpret_cast<uintptr_t>(&req)))
-                                              : lease;
-  auto claimed = s_.store->Claim(j->id, lease, new_lease, now + s_.options.lease_timeout_s, now);
+  auto claimed = s_.store->Claim(j->id, lease, lease, now + s_.options.lease_timeout_s, now);
   if (!claimed) {
     StaleLease(res, *j);
     return;
@@ -390,7 +495,8 @@ void Routes::Claim(const Request& req, Response& res) {
   }
   Json restore = Json::array();
   for (const auto& a : s_.store->Artifacts(j->id)) {
-    if (a.name.rfind("checkpoint", 0) == 0) {
+    std::error_code ec;
+    if (a.name.rfind("checkpoint", 0) == 0 && fs::file_size(a.path, ec) == static_cast<uintmax_t>(a.bytes) && !ec) {
       restore.push_back({{"name", a.name}, {"bytes", a.bytes}, {"url", "/v1/jobs/" + JobName(j->id) + "/artifacts/" + a.name}});
     }
   }
@@ -441,11 +547,15 @@ void Routes::UploadArtifact(const Request& req, Response& res, const httplib::Co
     });
     out.flush();
     if (!out || too_big) {
+      const int err = errno;
       fs::remove(tmp, ec);
       if (too_big) {
         Problem(res, 413, "artifact over " + std::to_string(s_.options.max_artifact_bytes) + " bytes");
       } else {
-        Problem(res, 500, "cannot write artifact " + name);
+        // Nothing was acknowledged: the worker retries, the attempt goes on or is lost visibly.
+        const std::string what = "cannot write artifact " + name + " of " + JobName(j->id) + ": " + std::strerror(err);
+        s_.store->RecordFault(what);
+        Problem(res, err == ENOSPC ? 507 : 503, what);
       }
       return;
     }
@@ -471,7 +581,13 @@ void Routes::Result(const Request& req, Response& res) {
   auto j = FindJob(req, res);
   if (!j) return;
   Json body;
-  if (!ParseBody(req, res, &body)) return;
+  if (!ParseObject(req, res, &body)) return;
+  for (const char* key : {"outcome", "error"}) {
+    if (body.contains(key) && !body[key].is_string()) {
+      Problem(res, 400, "malformed result", {{key, "expected a string"}});
+      return;
+    }
+  }
   const std::string outcome = body.value("outcome", "");
   if (outcome != "succeeded" && outcome != "failed" && outcome != "stopped") {
     Problem(res, 422, "outcome must be succeeded, failed or stopped", {{"outcome", "succeeded | failed | stopped"}});
@@ -535,6 +651,12 @@ void Routes::PrometheusMetrics(const Request&, Response& res) {
      << "socnav_metric_points " << s_.store->MetricPointCount() << "\n"
      << "# HELP socnav_uptime_seconds Seconds since the daemon started.\n# TYPE socnav_uptime_seconds gauge\n"
      << "socnav_uptime_seconds " << Now() - s_.started_at << "\n"
+     << "# HELP socnav_healthy 1 when /healthz says ok, 0 when degraded.\n# TYPE socnav_healthy gauge\n"
+     << "socnav_healthy " << (HealthProblems(*s_.store, s_.options).empty() ? 1 : 0) << "\n"
+     << "# HELP socnav_storage_faults_total Failed database or file writes (disk full, I/O errors).\n"
+     << "# TYPE socnav_storage_faults_total counter\nsocnav_storage_faults_total " << s_.store->GetHealth().faults << "\n"
+     << "# HELP socnav_data_free_bytes Free space on the data folder's file system.\n"
+     << "# TYPE socnav_data_free_bytes gauge\nsocnav_data_free_bytes " << s_.store->GetHealth().free_bytes << "\n"
      << "# HELP socnav_http_responses_total HTTP responses by status code.\n"
      << "# TYPE socnav_http_responses_total counter\n";
   {
@@ -548,29 +670,44 @@ void Routes::PrometheusMetrics(const Request&, Response& res) {
 
 void Routes::Register(httplib::Server& http) {
   const std::string id = R"(([A-Za-z0-9-]+))";
-  http.Get("/healthz", [this](const Request&, Response& res) {
+  Get(http, "/healthz", [this](const Request&, Response& res) {
+    auto problems = HealthProblems(*s_.store, s_.options);
     const Executor& ex = s_.scheduler->executor();
     const std::string problem = ex.Health();
     Json executor = {{"kind", ex.Name()}, {"ok", problem.empty()}};
-    if (!problem.empty()) executor["error"] = problem;
-    SendJson(res, problem.empty() ? 200 : 503, {{"status", problem.empty() ? "ok" : "degraded"}, {"executor", executor}});
+    if (!problem.empty()) {
+      executor["error"] = problem;
+      problems.push_back("executor: " + problem);
+    }
+    const auto h = s_.store->GetHealth();
+    SendJson(res, problems.empty() ? 200 : 503,
+             {{"status", problems.empty() ? "ok" : "degraded"},
+              {"problems", problems},
+              {"executor", executor},
+              {"disk_free_bytes", h.free_bytes},
+              {"storage_faults", h.faults}});
   });
-  http.Get("/metrics", [this](const Request& q, Response& r) { PrometheusMetrics(q, r); });
-  http.Get("/v1/openapi.json", [](const Request&, Response& res) {
+  Get(http, "/metrics", [this](const Request& q, Response& r) { PrometheusMetrics(q, r); });
+  Get(http, "/v1/openapi.json", [](const Request&, Response& res) {
     res.set_content(OpenApiDocument(), "application/json");
   });
 
-  http.Post("/v1/experiments", [this](const Request& q, Response& r) { SubmitExperiment(q, r); });
-  http.Get("/v1/experiments", [this](const Request& q, Response& r) { ListExperiments(q, r); });
-  http.Get("/v1/experiments/" + id, [this](const Request& q, Response& r) { ExperimentDetail(q, r); });
-  http.Post("/v1/experiments/" + id + "/cancel", [this](const Request& q, Response& res) {
+  Post(http, "/v1/experiments", [this](const Request& q, Response& r) { SubmitExperiment(q, r); });
+  Get(http, "/v1/experiments", [this](const Request& q, Response& r) { ListExperiments(q, r); });
+  Get(http, "/v1/experiments/" + id, [this](const Request& q, Response& r) { ExperimentDetail(q, r); });
+  Post(http, "/v1/experiments/" + id + "/cancel", [this](const Request& q, Response& res) {
     auto e = FindExperiment(q, res);
     if (!e) return;
+    const auto jobs = s_.store->ExperimentJobs(e->id);
+    if (std::all_of(jobs.begin(), jobs.end(), [](const JobRow& j) { return IsFinished(j.state); })) {
+      Problem(res, 409, ExperimentName(e->id) + " has finished (" + Summarise(*e, jobs).status + "); nothing to cancel");
+      return;
+    }
     s_.store->RequestCancel(e->id);
     s_.scheduler->Wake();
     SendJson(res, 202, ExperimentJson(*s_.store->GetExperiment(e->id), s_.store->ExperimentJobs(e->id), true));
   });
-  http.Delete("/v1/experiments/" + id, [this](const Request& q, Response& res) {
+  Delete(http, "/v1/experiments/" + id, [this](const Request& q, Response& res) {
     auto e = FindExperiment(q, res);
     if (!e) return;
     const auto jobs = s_.store->ExperimentJobs(e->id);
@@ -581,7 +718,7 @@ void Routes::Register(httplib::Server& http) {
     s_.store->DeleteExperiment(e->id);
     res.status = 204;
   });
-  http.Get("/v1/experiments/" + id + "/results", [this](const Request& q, Response& res) {
+  Get(http, "/v1/experiments/" + id + "/results", [this](const Request& q, Response& res) {
     auto e = FindExperiment(q, res);
     if (!e) return;
     const Json table = ResultsTable(*s_.store, *e, s_.store->ExperimentJobs(e->id));
@@ -593,7 +730,7 @@ void Routes::Register(httplib::Server& http) {
     }
   });
   // The reproduction ledger (docs/reproduction-method.md) over ?experiments=exp-1,exp-2, or every experiment.
-  http.Get("/v1/report", [this](const Request& q, Response& res) {
+  Get(http, "/v1/report", [this](const Request& q, Response& res) {
     auto stored = StoredExperiments(*s_.store, q.get_param_value("experiments"), "socnavd");
     if (!stored.ok()) {
       const std::string& m = stored.status().message();
@@ -610,38 +747,39 @@ void Routes::Register(httplib::Server& http) {
       SendJson(res, 200, rep);
     }
   });
-  http.Get("/v1/experiments/" + id + "/curves", [this](const Request& q, Response& res) {
+  Get(http, "/v1/experiments/" + id + "/curves", [this](const Request& q, Response& res) {
     auto e = FindExperiment(q, res);
     if (!e) return;
     int points = 500;
     if (q.has_param("points")) {
-      try {
-        points = std::stoi(q.get_param_value("points"));
-      } catch (...) {
-        points = 0;
-      }
-      if (points < 2 || points > 5000) {
+      const auto v = StrictInt(q.get_param_value("points"), 2, 5000);
+      if (!v) {
         Problem(res, 400, "points must be an integer in [2, 5000]", {{"points", "must be an integer in [2, 5000]"}});
         return;
       }
+      points = static_cast<int>(*v);
     }
     SendJson(res, 200, CurvesJson(*s_.store, *e, s_.store->ExperimentJobs(e->id), points, q.get_param_value("series")));
   });
 
-  http.Get("/v1/jobs/" + id, [this](const Request& q, Response& r) { JobDetail(q, r); });
-  http.Post("/v1/jobs/" + id + "/cancel", [this](const Request& q, Response& res) {
+  Get(http, "/v1/jobs/" + id, [this](const Request& q, Response& r) { JobDetail(q, r); });
+  Post(http, "/v1/jobs/" + id + "/cancel", [this](const Request& q, Response& res) {
     auto j = FindJob(q, res);
     if (!j) return;
+    if (IsFinished(j->state)) {
+      Problem(res, 409, JobName(j->id) + " has finished (" + j->state + "); nothing to cancel");
+      return;
+    }
     s_.store->RequestCancelJob(j->id);
     s_.scheduler->Wake();
     SendJson(res, 202, JobBrief(*s_.store->GetJob(j->id)));
   });
-  http.Get("/v1/jobs/" + id + "/log", [this](const Request& q, Response& res) {
+  Get(http, "/v1/jobs/" + id + "/log", [this](const Request& q, Response& res) {
     auto j = FindJob(q, res);
     if (!j) return;
     res.set_content(ReadFile(s_.store->LogPath(j->id)), "text/plain; charset=utf-8");
   });
-  http.Get("/v1/jobs/" + id + "/artifacts/(.+)", [this](const Request& q, Response& res) {
+  Get(http, "/v1/jobs/" + id + "/artifacts/(.+)", [this](const Request& q, Response& res) {
     auto j = FindJob(q, res);
     if (!j) return;
     auto a = s_.store->Artifact(j->id, q.matches[2]);
@@ -649,29 +787,53 @@ void Routes::Register(httplib::Server& http) {
       Problem(res, 404, JobName(j->id) + " has no artifact " + std::string(q.matches[2]));
       return;
     }
-    const std::string path = a->path;
+    // The file is opened before the answer starts: a file that is gone (or no longer the size the store
+    // recorded) is an error the client sees, never a 200 with a Content-Length and missing bytes.
+    auto file = std::make_shared<std::ifstream>(a->path, std::ios::binary);
+    std::error_code ec;
+    const auto on_disk = fs::file_size(a->path, ec);
+    if (!*file || ec || on_disk != static_cast<uintmax_t>(a->bytes)) {
+      std::cerr << "socnavd: artifact " << a->path << " is missing or truncated on disk\n";
+      Problem(res, 410, JobName(j->id) + ": the file of artifact " + a->name + " is missing or damaged on disk");
+      return;
+    }
     const size_t size = static_cast<size_t>(a->bytes);
-    res.set_content_provider(size, MimeFor(a->name), [path](size_t offset, size_t length, httplib::DataSink& sink) {
-      std::ifstream f(path, std::ios::binary);
-      f.seekg(static_cast<std::streamoff>(offset));
+    res.set_content_provider(size, MimeFor(a->name), [file](size_t offset, size_t length, httplib::DataSink& sink) {
+      file->seekg(static_cast<std::streamoff>(offset));
       std::vector<char> buf(std::min<size_t>(length, 1 << 16));
-      f.read(buf.data(), static_cast<std::streamsize>(buf.size()));
-      const auto n = f.gcount();
-      if (n <= 0) return false;
+      file->read(buf.data(), static_cast<std::streamsize>(buf.size()));
+      const auto n = file->gcount();
+      if (n <= 0) return false;  // cut short: cpp-httplib closes the connection, the client sees the error
       sink.write(buf.data(), static_cast<size_t>(n));
       return true;
     });
   });
 
   // Worker calls (X-Socnav-Lease names the attempt).
-  http.Post("/v1/jobs/" + id + "/claim", [this](const Request& q, Response& r) { Claim(q, r); });
-  http.Post("/v1/jobs/" + id + "/heartbeat", [this](const Request& q, Response& res) {
+  Post(http, "/v1/jobs/" + id + "/claim", [this](const Request& q, Response& r) { Claim(q, r); });
+  Post(http, "/v1/jobs/" + id + "/heartbeat", [this](const Request& q, Response& res) {
     auto j = FindJob(q, res);
     if (!j) return;
     Json body;
-    if (!ParseBody(q, res, &body)) return;
-    const double progress = body.value("progress", 0.0);
-    std::string message = body.value("message", "");
+    if (!ParseObject(q, res, &body)) return;
+    std::vector<FieldError> errors;
+    double progress = 0;
+    std::string message;
+    if (body.contains("progress")) {
+      if (body["progress"].is_number() && std::isfinite(body["progress"].get<double>())) {
+        progress = body["progress"].get<double>();
+      } else {
+        errors.push_back({"progress", "expected a number in [0, 1]"});
+      }
+    }
+    if (body.contains("message")) {
+      if (body["message"].is_string()) message = body["message"].get<std::string>();
+      else errors.push_back({"message", "expected a string"});
+    }
+    if (!errors.empty()) {
+      Problem(res, 400, "malformed heartbeat", errors);
+      return;
+    }
     if (message.size() > 500) message.resize(500);
     auto after = s_.store->Heartbeat(j->id, Lease(q), progress, message, Now() + s_.options.lease_timeout_s);
     if (!after) {
@@ -680,12 +842,12 @@ void Routes::Register(httplib::Server& http) {
     }
     SendJson(res, 200, {{"cancel", after->cancel_requested}, {"lease_timeout_s", s_.options.lease_timeout_s}});
   });
-  http.Post("/v1/jobs/" + id + "/metrics", [this](const Request& q, Response& res) {
+  Post(http, "/v1/jobs/" + id + "/metrics", [this](const Request& q, Response& res) {
     auto j = FindJob(q, res);
     if (!j) return;
     Json body;
     if (!ParseBody(q, res, &body)) return;
-    const Json points = body.is_array() ? body : body.value("points", Json());
+    const Json points = body.is_array() ? body : body.is_object() ? body.value("points", Json()) : Json();
     try {
       if (!s_.store->AddMetrics(j->id, Lease(q), points)) {
         StaleLease(res, *j);
@@ -697,11 +859,15 @@ void Routes::Register(httplib::Server& http) {
     }
     SendJson(res, 200, {{"stored", points.size()}});
   });
-  http.Post("/v1/jobs/" + id + "/log", [this](const Request& q, Response& res) {
+  Post(http, "/v1/jobs/" + id + "/log", [this](const Request& q, Response& res) {
     auto j = FindJob(q, res);
     if (!j) return;
     Json body;
-    if (!ParseBody(q, res, &body)) return;
+    if (!ParseObject(q, res, &body)) return;
+    if (body.contains("lines") && !body["lines"].is_array()) {
+      Problem(res, 400, "malformed log batch", {{"lines", "expected a list of strings"}});
+      return;
+    }
     if (j->state != "running" || Lease(q).empty() || Lease(q) != j->lease) {
       StaleLease(res, *j);
       return;
@@ -712,19 +878,19 @@ void Routes::Register(httplib::Server& http) {
     }
     res.status = 204;
   });
-  http.Put("/v1/jobs/" + id + "/artifacts/(.+)",
+  Put(http, "/v1/jobs/" + id + "/artifacts/(.+)",
            [this](const Request& q, Response& r, const httplib::ContentReader& reader) { UploadArtifact(q, r, reader); });
-  http.Post("/v1/jobs/" + id + "/result", [this](const Request& q, Response& r) { Result(q, r); });
+  Post(http, "/v1/jobs/" + id + "/result", [this](const Request& q, Response& r) { Result(q, r); });
 
   // Exported policies (the models folder): the list, and each one's policy.json for evaluation jobs.
-  http.Get("/v1/models", [this](const Request&, Response& res) {
+  Get(http, "/v1/models", [this](const Request&, Response& res) {
     Json list = Json::array();
     for (const std::string& name : s_.catalog.models) {
       list.push_back({{"name", name}, {"url", "/v1/models/" + name + "/policy.json"}});
     }
     SendJson(res, 200, {{"models", list}});
   });
-  http.Get("/v1/models/([A-Za-z0-9_.-]+)/policy.json", [this](const Request& q, Response& res) {
+  Get(http, "/v1/models/([A-Za-z0-9_.-]+)/policy.json", [this](const Request& q, Response& res) {
     const std::string name = q.matches[1];
     if (!s_.catalog.models.count(name)) {
       Problem(res, 404, "no model " + name + " in the models folder");
@@ -737,12 +903,12 @@ void Routes::Register(httplib::Server& http) {
     }
     res.set_content(body, "application/json");
   });
-  http.Get("/v1/layouts", [this](const Request&, Response& res) {
+  Get(http, "/v1/layouts", [this](const Request&, Response& res) {
     Json items = Json::array();
     for (const auto& [name, info] : s_.layouts) items.push_back(info.summary);
     SendJson(res, 200, {{"items", items}});
   });
-  http.Get("/v1/layouts/([A-Za-z0-9_.-]+)", [this](const Request& q, Response& res) {
+  Get(http, "/v1/layouts/([A-Za-z0-9_.-]+)", [this](const Request& q, Response& res) {
     auto it = s_.layouts.find(q.matches[1]);
     if (it == s_.layouts.end()) {
       Problem(res, 404, "no layout " + std::string(q.matches[1]));
@@ -750,7 +916,7 @@ void Routes::Register(httplib::Server& http) {
     }
     SendJson(res, 200, it->second.drawing);
   });
-  http.Get("/v1/episodes/" + id, [this](const Request& q, Response& res) {
+  Get(http, "/v1/episodes/" + id, [this](const Request& q, Response& res) {
     auto eid = ParseId(q.matches[1], "ep");
     std::optional<std::pair<int64_t, std::string>> ep;
     if (eid) ep = s_.store->Episode(*eid);
@@ -760,11 +926,16 @@ void Routes::Register(httplib::Server& http) {
       Problem(res, 404, "no episode " + std::string(q.matches[1]));
       return;
     }
+    std::error_code ec;
+    if (fs::file_size(a->path, ec) != static_cast<uintmax_t>(a->bytes) || ec) {
+      Problem(res, 410, "the file of episode " + std::string(q.matches[1]) + " is missing or damaged on disk");
+      return;
+    }
     res.set_content(ReadFile(a->path), "application/json");
   });
 
   // Without a built dashboard, "/" says how to get one (the mount serves index.html when it exists).
-  http.Get("/", [](const Request&, Response& res) {
+  Get(http, "/", [](const Request&, Response& res) {
     res.set_content(
         "<!doctype html><title>socnav</title><h1>socnavd</h1><p>The dashboard is not built (cd web && npm ci && "
         "npm run build). The API: <a href=\"/v1/experiments\">/v1/experiments</a>, <a "
@@ -789,6 +960,17 @@ void LoadModels(Service& service) {
   }
 }
 
+std::vector<std::string> HealthProblems(Store& store, const ServerOptions& options) {
+  std::vector<std::string> out;
+  const auto h = store.GetHealth();
+  if (h.last_fault_at > 0 && Now() - h.last_fault_at < 60) out.push_back("storage fault: " + h.last_fault);
+  if (h.free_bytes >= 0 && static_cast<double>(h.free_bytes) < options.min_free_disk_mib * 1048576.0) {
+    out.push_back("disk nearly full: " + std::to_string(h.free_bytes / 1048576) + " MiB free on the data folder, " +
+                  "less than " + std::to_string(static_cast<long>(options.min_free_disk_mib)) + " MiB");
+  }
+  return out;
+}
+
 void LoadLayouts(Service& service) {
   for (const char* set : {"T1", "T2", "T3", "T4"}) service.catalog.training_sets[set] = layout::TrainingSet(set);
   for (const std::string& name : layout::LayoutNames()) {
@@ -811,12 +993,93 @@ void LoadLayouts(Service& service) {
   }
 }
 
-void RegisterRoutes(httplib::Server& http, Service& service) {
+namespace {
+
+// Worker calls are authorised by the attempt's secret (X-Socnav-Lease, checked by each handler against the
+// job's current attempt), not by the user token.
+bool IsWorkerCall(const Request& req) {
+  static const std::regex worker_post(R"(/v1/jobs/[A-Za-z0-9-]+/(claim|heartbeat|metrics|log|result))");
+  static const std::regex worker_put(R"(/v1/jobs/[A-Za-z0-9-]+/artifacts/.+)");
+  return (req.method == "POST" && std::regex_match(req.path, worker_post)) ||
+         (req.method == "PUT" && std::regex_match(req.path, worker_put));
+}
+
+bool IsLoopbackName(const std::string& host) {
+  return host == "127.0.0.1" || host == "localhost" || host == "[::1]" || host == "::1" ||
+         (host.size() > 10 && host.compare(host.size() - 10, 10, ".localhost") == 0) ||
+         host.rfind("127.", 0) == 0;
+}
+
+// "name:port" -> (name, port); port -1 when absent or malformed.
+std::pair<std::string, int> SplitHostPort(const std::string& hp) {
+  const size_t colon = hp.rfind(':');
+  if (colon == std::string::npos || hp.find(']', colon) != std::string::npos) return {hp, -1};
+  const auto port = StrictInt(hp.substr(colon + 1), 0, 65535);
+  return {hp.substr(0, colon), port ? static_cast<int>(*port) : -1};
+}
+
+// A browser on another site may send simple requests (text/plain bodies, any Origin) to a daemon on this
+// machine, and with DNS rebinding even name it by another host. Mutating calls therefore need a JSON body
+// (or none), an Origin that is the daemon itself when one is sent, and (without a token) a Host that names
+// the daemon on loopback. Returns the problem, or "" when the request may go on.
+std::string BrowserProblem(const Request& req, const Service& s, int* status) {
+  const std::string type = req.get_header_value("Content-Type");
+  const bool has_body = (req.has_header("Content-Length") && req.get_header_value("Content-Length") != "0") ||
+                        req.has_header("Transfer-Encoding");
+  if (has_body) {
+    const std::string media = type.substr(0, type.find(';'));
+    const bool json = media == "application/json" ||
+                      (media.size() > 5 && media.compare(media.size() - 5, 5, "+json") == 0);
+    if (!json) {
+      *status = 415;
+      return "a request body must be JSON (Content-Type: application/json), not \"" + media + "\"";
+    }
+  }
+  const std::string host = req.get_header_value("Host");
+  if (s.options.token.empty() && !host.empty()) {
+    const auto [name, port] = SplitHostPort(host);
+    const bool own_name = IsLoopbackName(name) || name == s.options.host;
+    if (!own_name || (port != -1 && port != s.port && port != s.worker_port)) {
+      *status = 403;
+      return "Host \"" + host + "\" is not this daemon (without a token, mutating calls must name it on loopback)";
+    }
+  }
+  if (req.has_header("Origin")) {
+    const std::string origin = req.get_header_value("Origin");
+    if (origin != "http://" + host && origin != "https://" + host) {
+      *status = 403;
+      return "Origin \"" + origin + "\" is not this daemon's own: mutating calls from other sites are refused";
+    }
+  }
+  return "";
+}
+
+}  // namespace
+
+void RegisterRoutes(HttpServer& http, Service& service) {
   auto* s = &service;
+  static std::vector<std::unique_ptr<Routes>> keep;  // handlers capture it; lives as long as the process
+  keep.push_back(std::make_unique<Routes>(service));
+  Routes* routes = keep.back().get();
   http.set_payload_max_length(service.options.max_artifact_bytes);
+  http.body_policy = [s](const Request& req) {
+    BodyPolicy p;
+    p.upload = req.method == "PUT";
+    p.max_bytes = p.upload ? s->options.max_artifact_bytes : s->options.max_body_bytes;
+    return p;
+  };
   http.set_pre_routing_handler([s](const Request& req, Response& res) {
     if (IsMutating(req.method)) {
-      if (!s->options.token.empty()) {
+      const bool worker = IsWorkerCall(req);
+      if (!worker) {
+        int status = 0;
+        const std::string problem = BrowserProblem(req, *s, &status);
+        if (!problem.empty()) {
+          Problem(res, status, problem);
+          return httplib::Server::HandlerResponse::Handled;
+        }
+      }
+      if (!worker && !s->options.token.empty()) {
         const std::string auth = req.get_header_value("Authorization");
         if (!ConstantTimeEquals(auth, "Bearer " + s->options.token)) {
           res.set_header("WWW-Authenticate", "Bearer");
@@ -824,17 +1087,19 @@ void RegisterRoutes(httplib::Server& http, Service& service) {
           return httplib::Server::HandlerResponse::Handled;
         }
       }
-      const bool upload = req.method == "PUT" && req.path.find("/artifacts/") != std::string::npos;
+      if (worker && req.get_header_value(kLeaseHeader).empty()) {
+        Problem(res, 401, "worker calls need the attempt's secret in " + std::string(kLeaseHeader));
+        return httplib::Server::HandlerResponse::Handled;
+      }
+      const bool upload = req.method == "PUT";
       const size_t cap = upload ? s->options.max_artifact_bytes : s->options.max_body_bytes;
       if (req.has_header("Content-Length")) {
-        size_t length = 0;
-        try {
-          length = std::stoull(req.get_header_value("Content-Length"));
-        } catch (...) {
-        }
-        if (length > cap) {
-          Problem(res, 413, "request body of " + std::to_string(length) + " bytes is over the cap of " +
-                                std::to_string(cap) + " bytes");
+        const std::string text = req.get_header_value("Content-Length");
+        const auto length = StrictInt(text, 0, std::numeric_limits<long>::max());
+        if (!length || static_cast<size_t>(*length) > cap) {
+          Problem(res, length ? 413 : 400,
+                  length ? "request body of " + text + " bytes is over the cap of " + std::to_string(cap) + " bytes"
+                         : "malformed Content-Length");
           res.set_header("Connection", "close");
           return httplib::Server::HandlerResponse::Handled;
         }
@@ -842,20 +1107,59 @@ void RegisterRoutes(httplib::Server& http, Service& service) {
     }
     return httplib::Server::HandlerResponse::Unhandled;
   });
-  http.set_error_handler([](const Request& req, Response& res) {
+  http.set_error_handler([s, routes](const Request& req, Response& res) {
+    if (HttpServer::BodyOverBudget()) {
+      const bool upload = req.method == "PUT";
+      const size_t cap = upload ? s->options.max_artifact_bytes : s->options.max_body_bytes;
+      res.status = 413;
+      res.set_header("Connection", "close");
+      Problem(res, 413, "request body over the cap of " + std::to_string(cap) + " bytes");
+      return;
+    }
+    if (HttpServer::TimedOut() && res.body.empty()) {
+      res.status = 408;
+      res.set_header("Connection", "close");
+      Problem(res, 408, "the request did not arrive in time");
+      return;
+    }
     if (!res.body.empty()) return;
+    if (res.status == 404) {
+      const std::string allow = routes->AllowedMethods(req.path);
+      if (!allow.empty()) {
+        res.set_header("Allow", allow);
+        Problem(res, 405, req.method + " is not allowed on " + req.path + " (allowed: " + allow + ")");
+        return;
+      }
+    }
     Problem(res, res.status, res.status == 404 ? "no route " + req.method + " " + req.path : Title(res.status));
   });
-  http.set_exception_handler([](const Request& req, Response& res, std::exception_ptr ep) {
+  http.set_exception_handler([s](const Request& req, Response& res, std::exception_ptr ep) {
     std::string what = "unknown error";
+    int status = 500;
     try {
       std::rethrow_exception(ep);
+    } catch (const Json::exception& e) {
+      // A JSON value of the wrong type that a handler did not check: bad input, not a daemon fault.
+      what = e.what();
+      status = 400;
+    } catch (const SqliteError& e) {
+      // The database could not be read or written (disk full, I/O error): nothing was acknowledged, the
+      // caller may retry (workers do).
+      what = std::string("storage unavailable: ") + e.what();
+      status = 503;
+      s->store->RecordFault(what);
+    } catch (const std::filesystem::filesystem_error& e) {
+      what = std::string("storage unavailable: ") + e.what();
+      status = 503;
+      s->store->RecordFault(what);
     } catch (const std::exception& e) {
       what = e.what();
     } catch (...) {
     }
-    std::cerr << "socnavd: " << req.method << " " << req.path << ": " << what << "\n";
-    Problem(res, 500, what);
+    const std::string line = s->log_limiter.Filter(std::to_string(status) + what.substr(0, 60),
+                                                   "socnavd: " + req.method + " " + req.path + ": " + what);
+    if (!line.empty()) std::cerr << line << "\n";
+    Problem(res, status, what);
   });
   const bool quiet = service.options.quiet;
   http.set_logger([s, quiet](const Request& req, const Response& res) {
@@ -863,15 +1167,13 @@ void RegisterRoutes(httplib::Server& http, Service& service) {
       std::lock_guard lock(s->counters_mutex);
       ++s->responses_by_status[res.status];
     }
-    if (!quiet) std::cerr << "socnavd: " << req.method << " " << req.path << " " << res.status << "\n";
+    if (!quiet && s->request_log) s->request_log->Write(IsoTime(Now()) + " " + req.remote_addr + " " + req.method + " " + req.path + " " + std::to_string(res.status));
   });
   if (!service.options.static_dir.empty() && fs::is_directory(service.options.static_dir)) {
     http.set_mount_point("/ui", service.options.static_dir);
     http.set_mount_point("/", service.options.static_dir);
   }
-  static std::vector<std::unique_ptr<Routes>> keep;  // handlers capture it; lives as long as the process
-  keep.push_back(std::make_unique<Routes>(service));
-  keep.back()->Register(http);
+  routes->Register(http);
 }
 
 }  // namespace socnav::server

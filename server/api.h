@@ -9,7 +9,9 @@
 
 #include <httplib.h>
 
+#include "server/http_server.h"
 #include "server/job_validator.h"
+#include "server/logging.h"
 #include "server/options.h"
 #include "server/scheduler.h"
 #include "server/spec.h"
@@ -31,6 +33,8 @@ struct Service {
   LayoutCatalog catalog;
   std::map<std::string, LayoutInfo> layouts;
   double started_at = 0;
+  int port = 0;         // the API's port (Host checks)
+  int worker_port = 0;  // the worker listener's port, 0 if none
 
   // Submits with the same Idempotency-Key are serialised, so that concurrent retries validate once and all
   // find the one experiment the first created.
@@ -39,14 +43,20 @@ struct Service {
 
   std::mutex counters_mutex;
   std::map<int, int64_t> responses_by_status;
+
+  RateLimiter log_limiter;                  // daemon messages that a fault could repeat many times a second
+  std::unique_ptr<RotatingLog> request_log;  // DATA/logs/requests.log unless quiet
 };
+
+// Problems that make the daemon unhealthy now (a recent storage fault, a nearly full disk); empty: healthy.
+std::vector<std::string> HealthProblems(Store& store, const ServerOptions& options);
 
 // Reads the shipped layouts into the catalog and the drawing cache (socnav_layout).
 void LoadLayouts(Service& service);
 // Lists the folders of options.models_dir that hold a policy.json into catalog.models.
 void LoadModels(Service& service);
 
-void RegisterRoutes(httplib::Server& server, Service& service);
+void RegisterRoutes(HttpServer& server, Service& service);
 
 // The OpenAPI 3 document of the whole API (GET /v1/openapi.json).
 const std::string& OpenApiDocument();

@@ -18,9 +18,9 @@ namespace socnav::server {
 struct LaunchRequest {
   int64_t job_id = 0;
   std::string job_name;    // "job-000003"
-  std::string lease;       // the attempt's lease token, handed to the worker through its environment
+  std::string lease;       // the attempt's secret: authorises its worker's calls; handed over in the environment
   std::string server_url;  // where the worker reports, e.g. "http://127.0.0.1:8080"
-  std::string token;       // bearer token for the worker's calls ("" when auth is off)
+  std::string token;       // unused by worker calls (they need only the lease); kept for executors that pass it
   std::string work_dir;    // the job's private folder (checkpoints survive attempts there)
   std::string log_path;    // the worker's stdout and stderr are appended here
   std::string kind;        // "train" | "eval" (a cluster engine may give each its own time limit)

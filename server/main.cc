@@ -12,14 +12,14 @@
 #include <atomic>
 #include <climits>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <memory>
 #include <thread>
 
-#include <httplib.h>
-
 #include "server/api.h"
+#include "server/http_server.h"
 #include "server/job_validator.h"
 #include "server/local_executor.h"
 #include "server/options.h"
@@ -55,6 +55,11 @@ int main(int argc, char** argv) {
     (help ? std::cout : std::cerr) << (help ? "" : "socnavd: ") << s.message() << "\n";
     return help ? 0 : 2;
   }
+  // A token given as --token T would show in `ps` for as long as the daemon runs: blank it in place
+  // (/proc/PID/cmdline reads this memory). --token-file and $SOCNAV_TOKEN never show.
+  for (int i = 1; i + 1 < argc; ++i) {
+    if (std::string(argv[i]) == "--token") std::memset(argv[i + 1], 'x', std::strlen(argv[i + 1]));
+  }
   if (socnav::Status s = options.Validate(); !s.ok()) {
     std::cerr << "socnavd: " << s.message() << "\n";
     return 2;
@@ -87,21 +92,33 @@ int main(int argc, char** argv) {
     Executor& executor = *executor_holder;
     JobValidator validator(options.worker_path);
 
-    httplib::Server http;
-    http.new_task_queue = [n = options.http_threads] { return new httplib::ThreadPool(static_cast<size_t>(n)); };
-    http.set_keep_alive_max_count(1000);
-    http.set_tcp_nodelay(true);  // small JSON answers on keep-alive connections: no 40 ms delayed-ACK stalls
-    http.set_read_timeout(30);
-    int port = options.port;
-    if (port == 0) {
-      port = http.bind_to_any_port(options.host);
-      if (port < 0) throw std::runtime_error("cannot bind " + options.host);
-    } else if (!http.bind_to_port(options.host, port)) {
-      throw std::runtime_error("cannot bind " + options.host + ":" + std::to_string(port) + " (in use?)");
+    ConnectionLimits limits;
+    limits.connection_threads = options.http_threads;
+    limits.header_timeout_s = options.header_timeout_s;
+    HttpServer http(limits);
+    const int port = http.Bind(options.host, options.port);
+    if (port < 0) throw std::runtime_error("cannot bind " + options.host + ":" + std::to_string(options.port) + " (in use?)");
+    const std::string api_url = "http://" + options.host + ":" + std::to_string(port);
+    // Local workers' calls arrive on a listener of their own, so that no number of dashboard or slow
+    // connections on the API port delays a heartbeat. (Slurm workers may run on other nodes: they report to
+    // the API address, or --public-url.)
+    std::unique_ptr<HttpServer> worker_http;
+    int worker_port = 0;
+    std::string worker_url = api_url;
+    if (!options.worker_listen.empty() && options.executor == "local") {
+      std::string whost;
+      int wport = 0;
+      if (socnav::Status s = ParseListenAddress(options.worker_listen, &whost, &wport); !s.ok()) {
+        throw std::runtime_error("worker-" + s.message());
+      }
+      ConnectionLimits wlimits;
+      wlimits.connection_threads = std::max(8, 2 * options.max_parallel + 4);
+      worker_http = std::make_unique<HttpServer>(wlimits);
+      worker_port = worker_http->Bind(whost, wport);
+      if (worker_port < 0) throw std::runtime_error("cannot bind the worker listener " + options.worker_listen);
+      worker_url = "http://" + whost + ":" + std::to_string(worker_port);
     }
-    const std::string url = options.public_url.empty()
-                                ? "http://" + options.host + ":" + std::to_string(port)
-                                : options.public_url;
+    const std::string url = options.public_url.empty() ? worker_url : options.public_url;
 
     Scheduler scheduler(store, executor, options, url);
     scheduler.RecoverOrphans();
@@ -112,9 +129,13 @@ int main(int argc, char** argv) {
     service.scheduler = &scheduler;
     service.validator = &validator;
     service.started_at = Now();
+    if (!options.quiet) service.request_log = std::make_unique<RotatingLog>(store.data_dir() + "/logs/requests.log", 16 << 20);
+    service.port = port;
+    service.worker_port = worker_port;
     LoadLayouts(service);
     LoadModels(service);
     RegisterRoutes(http, service);
+    if (worker_http) RegisterRoutes(*worker_http, service);
 
     struct sigaction sa{};
     sa.sa_handler = OnSignal;
@@ -122,15 +143,22 @@ int main(int argc, char** argv) {
     sigaction(SIGINT, &sa, nullptr);
 
     std::thread server_thread([&] { http.listen_after_bind(); });
+    std::thread worker_thread;
+    if (worker_http) worker_thread = std::thread([&] { worker_http->listen_after_bind(); });
     scheduler.Start();
-    std::cout << "socnavd: listening on " << url << " (data " << store.data_dir() << ", " << executor.Name()
-              << " executor, " << options.max_parallel << " workers at once, auth " << (options.token.empty() ? "off" : "on") << ", "
+    std::cout << "socnavd: listening on " << api_url << ", workers report to " << url << " (data " << store.data_dir() << ", "
+              << executor.Name() << " executor, " << options.max_parallel << " workers at once, auth "
+              << (options.token.empty() ? "off" : "on") << ", "
               << service.layouts.size() << " layouts)" << std::endl;
     while (!g_stop) std::this_thread::sleep_for(std::chrono::milliseconds(100));
     std::cout << "socnavd: stopping" << std::endl;
     scheduler.Stop();  // workers checkpoint and report while the HTTP server still answers
     http.stop();
     server_thread.join();
+    if (worker_http) {
+      worker_http->stop();
+      worker_thread.join();
+    }
   } catch (const std::exception& e) {
     std::cerr << "socnavd: " << e.what() << "\n";
     return 1;

@@ -1,6 +1,7 @@
 #include "server/options.h"
 
 #include <cctype>
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -25,6 +26,21 @@ Status ParseListen(const std::string& text, std::string* host, int* port) {
 
 }  // namespace
 
+Status ParseListenAddress(const std::string& text, std::string* host, int* port) {
+  return ParseListen(text, host, port);
+}
+
+Status ReadTokenFile(const std::string& path, std::string* token) {
+  std::ifstream f(path);
+  if (!f) return Status::Error("token-file: cannot read " + path);
+  std::string t;
+  std::getline(f, t);
+  while (!t.empty() && (t.back() == '\r' || t.back() == ' ' || t.back() == '\t')) t.pop_back();
+  if (t.empty()) return Status::Error("token-file: " + path + " holds no token on its first line");
+  *token = t;
+  return Status::Ok();
+}
+
 std::string ServerOptions::Usage() {
   return R"(usage: socnavd [options]
   --listen HOST:PORT      address to serve on (default 127.0.0.1:8080; port 0 picks a free one)
@@ -44,9 +60,18 @@ std::string ServerOptions::Usage() {
   --max-failures N        lost attempts before a job fails (default 3)
   --retry-backoff S       first retry delay, doubling per failure (default 5)
   --kill-grace S          SIGTERM -> SIGKILL delay on cancel (default 10)
+  --token-file FILE       read the token from FILE (keeps it out of the process list)
   --max-body BYTES        JSON body size cap, larger bodies get 413 (default 1048576)
-  --http-threads N        request threads (default 8)
-  --quiet                 no request log
+  --http-threads N        connections served at once (default 64)
+  --header-timeout S      seconds a request's line and headers may take to arrive (default 10)
+  --worker-listen H:P     listener for local workers' calls (default 127.0.0.1:0; "" to use --listen)
+  --allow-insecure-listen serve a non-loopback address without a token
+  --work-retention S      delete a finished job's work folder S seconds after it finished (default 0;
+                          negative: keep them)
+  --min-free-disk MIB     free space the data folder needs; below it /healthz says degraded and no new
+                          attempts start (default 100)
+  --max-job-memory GIB    memory one job may ask for (default: half of this machine's RAM)
+  --quiet                 no request log (DATA/logs/requests.log, rotated at 16 MiB)
 )";
 }
 
@@ -98,6 +123,20 @@ Status ServerOptions::MergeFile(const std::string& path) {
         max_body_bytes = v.get<size_t>();
       } else if (k == "http_threads") {
         http_threads = v.get<int>();
+      } else if (k == "token_file") {
+        if (Status s = ReadTokenFile(v.get<std::string>(), &token); !s.ok()) return s.Context(path);
+      } else if (k == "min_free_disk_mib") {
+        min_free_disk_mib = v.get<double>();
+      } else if (k == "header_timeout_s") {
+        header_timeout_s = v.get<double>();
+      } else if (k == "worker_listen") {
+        worker_listen = v.get<std::string>();
+      } else if (k == "allow_insecure_listen") {
+        allow_insecure_listen = v.get<bool>();
+      } else if (k == "work_retention_s") {
+        work_retention_s = v.get<double>();
+      } else if (k == "max_job_memory_gib") {
+        max_job_memory_gib = v.get<double>();
       } else if (k == "comment") {
       } else {
         return Status::Error(path + ": " + k + ": unknown key");
@@ -118,16 +157,27 @@ Status ServerOptions::MergeArgs(int argc, char** argv) {
       return Status::Ok();
     };
     std::string v;
+    double d = 0;
     auto number = [&](double* out) -> Status {
       if (Status s = value(&v); !s.ok()) return s;
       try {
-        *out = std::stod(v);
+        size_t used = 0;
+        *out = std::stod(v, &used);
+        if (used != v.size() || !std::isfinite(*out)) throw std::invalid_argument(v);
       } catch (...) {
         return Status::Error(a + ": expected a number, got \"" + v + "\"");
       }
       return Status::Ok();
     };
-    double d = 0;
+    // A count or size: a whole number in [lo, hi] (a negative size would wrap around as size_t).
+    auto whole = [&](double lo, double hi) -> Status {
+      if (Status s = number(&d); !s.ok()) return s;
+      if (d != std::floor(d) || d < lo || d > hi) {
+        return Status::Error(a + ": expected a whole number in [" + std::to_string(static_cast<long long>(lo)) +
+                             ", " + std::to_string(static_cast<long long>(hi)) + "], got \"" + v + "\"");
+      }
+      return Status::Ok();
+    };
     Status s;
     if (a == "--help" || a == "-h") return Status::Error(Usage());
     if (a == "--listen") {
@@ -150,22 +200,36 @@ Status ServerOptions::MergeArgs(int argc, char** argv) {
       s = value(&slurm.partition);
     } else if (a == "--public-url" || a == "--advertise-url") {
       s = value(&public_url);
+    } else if (a == "--token-file") {
+      if (s = value(&v); s.ok()) s = ReadTokenFile(v, &token);
+    } else if (a == "--min-free-disk") {
+      s = number(&min_free_disk_mib);
+    } else if (a == "--header-timeout") {
+      s = number(&header_timeout_s);
+    } else if (a == "--worker-listen") {
+      s = value(&worker_listen);
+    } else if (a == "--allow-insecure-listen") {
+      allow_insecure_listen = true;
+    } else if (a == "--work-retention") {
+      s = number(&work_retention_s);
+    } else if (a == "--max-job-memory") {
+      s = number(&max_job_memory_gib);
     } else if (a == "--max-parallel") {
-      if (s = number(&d); s.ok()) max_parallel = static_cast<int>(d);
+      if (s = whole(0, 256); s.ok()) max_parallel = static_cast<int>(d);
     } else if (a == "--lease-timeout") {
       s = number(&lease_timeout_s);
     } else if (a == "--start-timeout") {
       s = number(&start_timeout_s);
     } else if (a == "--max-failures") {
-      if (s = number(&d); s.ok()) max_failures = static_cast<int>(d);
+      if (s = whole(1, 100); s.ok()) max_failures = static_cast<int>(d);
     } else if (a == "--retry-backoff") {
       s = number(&retry_backoff_s);
     } else if (a == "--kill-grace") {
       s = number(&kill_grace_s);
     } else if (a == "--max-body") {
-      if (s = number(&d); s.ok()) max_body_bytes = static_cast<size_t>(d);
+      if (s = whole(1024, 1 << 30); s.ok()) max_body_bytes = static_cast<size_t>(d);
     } else if (a == "--http-threads") {
-      if (s = number(&d); s.ok()) http_threads = static_cast<int>(d);
+      if (s = whole(2, 1024); s.ok()) http_threads = static_cast<int>(d);
     } else if (a == "--quiet") {
       quiet = true;
     } else {
@@ -185,7 +249,22 @@ Status ServerOptions::Validate() const {
   if (!(retry_backoff_s >= 0)) return Status::Error("retry-backoff must be >= 0 s");
   if (!(kill_grace_s >= 0)) return Status::Error("kill-grace must be >= 0 s");
   if (max_body_bytes < 1024) return Status::Error("max-body must be at least 1024 bytes");
-  if (http_threads < 2 || http_threads > 256) return Status::Error("http-threads must be in [2, 256]");
+  if (max_body_bytes > (size_t{1} << 30)) return Status::Error("max-body must be at most 1 GiB");
+  if (http_threads < 2 || http_threads > 1024) return Status::Error("http-threads must be in [2, 1024]");
+  if (!(header_timeout_s >= 0.5 && header_timeout_s <= 600)) return Status::Error("header-timeout must be in [0.5, 600] s");
+  if (!(min_free_disk_mib >= 0)) return Status::Error("min-free-disk must be >= 0 MiB");
+  if (!(max_job_memory_gib >= 0)) return Status::Error("max-job-memory must be >= 0 GiB");
+  if (!worker_listen.empty()) {
+    std::string h;
+    int p = 0;
+    if (Status s = ParseListen(worker_listen, &h, &p); !s.ok()) return Status::Error("worker-" + s.message());
+  }
+  const bool loopback = host == "127.0.0.1" || host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+  if (!loopback && token.empty() && !allow_insecure_listen) {
+    return Status::Error("listen: " + host +
+                         " is reachable from other machines and no token is set: anyone there could submit and "
+                         "cancel. Give --token / --token-file / $SOCNAV_TOKEN, or --allow-insecure-listen");
+  }
   if (executor != "local" && executor != "slurm") {
     return Status::Error("executor must be \"local\" or \"slurm\", got \"" + executor + "\"");
   }

@@ -49,8 +49,17 @@ struct ServerOptions {
   double kill_grace_s = 10.0;       // SIGTERM -> SIGKILL delay when cancelling
   size_t max_body_bytes = 1 << 20;          // JSON request bodies (specs, metric batches); larger: 413
   size_t max_artifact_bytes = size_t{1} << 30;  // one uploaded artifact
-  int http_threads = 8;             // request handler threads
-  bool quiet = false;               // no request log on stderr
+  double header_timeout_s = 10;     // a request's line and headers must arrive within this time
+  int http_threads = 64;            // connections served at once (each holds a thread while it is open)
+  // Local workers report to a listener of their own (loopback, any free port), so that their heartbeats
+  // never wait behind dashboard connections. "": workers use the API's address.
+  std::string worker_listen = "127.0.0.1:0";
+  bool allow_insecure_listen = false;  // serve beyond loopback without a token (refused unless set)
+  double work_retention_s = 0;      // a finished job's work folder is deleted this long after it finished
+                                    // (its checkpoint stays among the artifacts); < 0: kept for ever
+  double max_job_memory_gib = 0;    // memory one job may ask for (replay buffer, networks); 0: half the RAM
+  double min_free_disk_mib = 100;   // below this much free space on the data folder: degraded, no new attempts
+  bool quiet = false;               // no request log (DATA/logs/requests.log, rotated at 16 MiB)
   std::string executor = "local";   // "local": worker processes here; "slurm": sbatch jobs (SlurmOptions)
   SlurmOptions slurm;
 
@@ -61,5 +70,11 @@ struct ServerOptions {
   Status Validate() const;
   static std::string Usage();
 };
+
+// Reads a token from the first line of a file (trailing blanks dropped); an empty one is an error.
+Status ReadTokenFile(const std::string& path, std::string* token);
+
+// Parses "HOST:PORT".
+Status ParseListenAddress(const std::string& text, std::string* host, int* port);
 
 }  // namespace socnav::server

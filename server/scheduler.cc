@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <random>
+#include <stdexcept>
 
 namespace socnav::server {
 
@@ -22,11 +22,18 @@ Scheduler::Scheduler(Store& store, Executor& executor, const ServerOptions& opti
 Scheduler::~Scheduler() { Stop(); }
 
 std::string Scheduler::NewLease() {
-  // Unpredictable enough that a stale worker cannot guess the next attempt's lease; not a secret otherwise.
-  static thread_local std::mt19937_64 rng{std::random_device{}()};
+  // The attempt's secret: it alone authorises the worker's calls (claim, heartbeat, metrics, artifacts,
+  // result), so it must not be guessable: 128 bits from the kernel's generator.
+  unsigned char bytes[16];
+  size_t got = 0;
+  if (FILE* f = std::fopen("/dev/urandom", "rb")) {
+    got = std::fread(bytes, 1, sizeof bytes, f);
+    std::fclose(f);
+  }
+  if (got != sizeof bytes) throw std::runtime_error("cannot read /dev/urandom for an attempt secret");
   char buf[40];
-  std::snprintf(buf, sizeof buf, "%016llx%04llx", static_cast<unsigned long long>(rng()),
-                static_cast<unsigned long long>(++lease_counter_ & 0xffff));
+  for (size_t i = 0; i < sizeof bytes; ++i) std::snprintf(buf + 2 * i, 3, "%02x", bytes[i]);
+  ++lease_counter_;
   return buf;
 }
 
@@ -92,7 +99,10 @@ void Scheduler::Loop() {
     try {
       Tick();
     } catch (const std::exception& e) {
-      std::cerr << "socnavd: scheduler: " << e.what() << "\n";
+      // A failing disk fails every tick: record it for /healthz, say it once per 10 s.
+      store_.RecordFault(std::string("scheduler: ") + e.what());
+      const std::string line = log_limiter_.Filter(e.what(), std::string("socnavd: scheduler: ") + e.what());
+      if (!line.empty()) std::cerr << line << std::endl;
     }
   }
   // The workers must not outlive the thread that started them (their parent-death signal is tied to it).
@@ -107,19 +117,11 @@ void Scheduler::Loop() {
 
 void Scheduler::Tick() {
   const double now = Now();
-  // (1) Ended workers.
-  for (const ExitReport& exit : executor_.Poll()) {
-    auto job = store_.GetJob(exit.job_id);
-    const bool expired = expired_.erase(exit.job_id) > 0;
-    cancelling_.erase(exit.job_id);
-    if (!job || job->state != "running" || job->lease != exit.lease) continue;  // reported its result
-    const std::string reason = expired ? "lease expired (no heartbeat); worker stopped, " + exit.how
-                                       : "worker ended (" + exit.how + ") without reporting a result";
-    const bool lost = !job->cancel_requested;
-    const std::string next = store_.EndAttemptWithoutResult(job->id, exit.lease, reason, lost, options_.max_failures,
-                                                            options_.retry_backoff_s, now);
-    if (lost) ++counters_.attempts_lost;
-    std::ofstream(store_.LogPath(job->id), std::ios::app) << "socnavd: " << reason << " -> " << next << "\n";
+  // (1) Ended workers. Each is removed from the list only once recorded, so a failed write is retried.
+  for (ExitReport& exit : executor_.Poll()) exits_.push_back(std::move(exit));
+  while (!exits_.empty()) {
+    HandleExit(exits_.front(), now);
+    exits_.erase(exits_.begin());
   }
   RecordEngineUpdates();
   // (2) Expired leases, (3) cancels.
@@ -155,8 +157,18 @@ void Scheduler::Tick() {
   }
   // (4) Dependencies.
   store_.PromotePending();
-  // (5) Start what fits.
-  const int free_slots = executor_.Capacity() - executor_.Running();
+  // (5) Start what fits, unless the data folder is nearly full: an attempt started now would only fail.
+  const Store::Health health = store_.GetHealth();
+  const bool low_disk = health.free_bytes >= 0 &&
+                        static_cast<double>(health.free_bytes) < options_.min_free_disk_mib * 1048576.0;
+  if (low_disk != low_disk_) {
+    std::cerr << "socnavd: " << (low_disk ? "data folder nearly full (" + std::to_string(health.free_bytes >> 20) +
+                                                " MiB free): no new attempts start"
+                                          : std::string("data folder has space again: attempts start"))
+              << std::endl;
+    low_disk_ = low_disk;
+  }
+  const int free_slots = low_disk ? 0 : executor_.Capacity() - executor_.Running();
   if (free_slots > 0) {
     for (const JobRow& job : store_.ReadyJobs(free_slots, now)) {
       const std::string lease = NewLease();
@@ -164,7 +176,8 @@ void Scheduler::Tick() {
       ++counters_.attempts_started;
       std::error_code ec;
       std::filesystem::create_directories(store_.WorkDir(job.id), ec);
-      LaunchRequest r{job.id, JobName(job.id), lease, server_url_, options_.token, store_.WorkDir(job.id),
+      // Workers get their attempt's secret, never the user token.
+      LaunchRequest r{job.id, JobName(job.id), lease, server_url_, "", store_.WorkDir(job.id),
                       store_.LogPath(job.id), job.kind};
       int64_t pid = 0;
       std::ofstream(store_.LogPath(job.id), std::ios::app)
@@ -180,6 +193,45 @@ void Scheduler::Tick() {
   }
   RecordEngineUpdates();
   running_ = executor_.Running();
+  if (now >= next_sweep_) {
+    next_sweep_ = now + 30;
+    SweepWorkDirs(now);
+  }
+}
+
+void Scheduler::HandleExit(const ExitReport& exit, double now) {
+  auto job = store_.GetJob(exit.job_id);
+  const bool expired = expired_.count(exit.job_id) > 0;
+  if (job && job->state == "running" && job->lease == exit.lease) {
+    const std::string reason = expired ? "lease expired (no heartbeat); worker stopped, " + exit.how
+                                       : "worker ended (" + exit.how + ") without reporting a result";
+    const bool lost = !job->cancel_requested;
+    const std::string next = store_.EndAttemptWithoutResult(job->id, exit.lease, reason, lost, options_.max_failures,
+                                                            options_.retry_backoff_s, now);
+    if (lost) ++counters_.attempts_lost;
+    std::ofstream(store_.LogPath(job->id), std::ios::app) << "socnavd: " << reason << " -> " << next << "\n";
+  }
+  expired_.erase(exit.job_id);
+  cancelling_.erase(exit.job_id);
+}
+
+void Scheduler::SweepWorkDirs(double now) {
+  if (options_.work_retention_s < 0) return;
+  std::error_code ec;
+  const std::filesystem::path work = std::filesystem::path(store_.data_dir()) / "work";
+  std::vector<std::filesystem::path> dirs;
+  for (const auto& entry : std::filesystem::directory_iterator(work, ec)) dirs.push_back(entry.path());
+  for (const auto& dir : dirs) {
+    const auto id = ParseId(dir.filename().string(), "job");
+    if (!id) continue;
+    const auto job = store_.GetJob(*id);
+    // A job that is gone, or finished long enough ago: its checkpoint (if kept) is among the artifacts.
+    const bool finished = !job || (job->finished_at && (job->state == "succeeded" || job->state == "failed" ||
+                                                        job->state == "cancelled"));
+    if (finished && (!job || *job->finished_at + options_.work_retention_s <= now)) {
+      std::filesystem::remove_all(dir, ec);
+    }
+  }
 }
 
 }  // namespace socnav::server

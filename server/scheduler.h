@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "server/executor.h"
+#include "server/logging.h"
 #include "server/options.h"
 #include "server/store.h"
 
@@ -52,6 +53,10 @@ class Scheduler {
   void Loop();
   void Tick();
   void RecordEngineUpdates();
+  // Ends the attempt of a worker that ended; throws when the store cannot be written (kept for the next tick).
+  void HandleExit(const ExitReport& exit, double now);
+  // Deletes the work folders of jobs finished longer than work_retention_s ago.
+  void SweepWorkDirs(double now);
   std::string NewLease();
 
   Store& store_;
@@ -69,6 +74,10 @@ class Scheduler {
   bool stop_ = false;
   std::thread thread_;
   uint64_t lease_counter_ = 0;
+  std::vector<ExitReport> exits_;  // ended workers not yet recorded (the store may have failed a write)
+  RateLimiter log_limiter_;
+  double next_sweep_ = 0;
+  bool low_disk_ = false;
 };
 
 }  // namespace socnav::server

@@ -1,5 +1,8 @@
 #include "server/spec.h"
 
+#include <cmath>
+#include <cstdio>
+
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
@@ -234,6 +237,19 @@ void CheckTrain(Checker& c, const Json& train, const std::string& path, const La
   c.IntKey(train, "checkpoint_every", path, 0, limits.max_env_steps, false);
   c.ObjectKey(train, "sac", path);
   c.ObjectKey(train, "env", path);
+  if (limits.max_job_memory_bytes > 0) {
+    const double need = EstimateTrainMemory(train);
+    if (need > limits.max_job_memory_bytes) {
+      char msg[256];
+      std::snprintf(msg, sizeof msg,
+                    "the job would need about %.1f GiB of memory (replay buffer and networks), more than the "
+                    "limit of %.1f GiB per job",
+                    need / 1073741824.0, limits.max_job_memory_bytes / 1073741824.0);
+      const Json* sac = train.contains("sac") && train["sac"].is_object() ? &train["sac"] : nullptr;
+      const bool buffer = sac && sac->contains("buffer_size");
+      c.Error(buffer ? At(At(path, "sac"), "buffer_size") : At(path, "sac"), msg);
+    }
+  }
 }
 
 struct Cell {
@@ -473,6 +489,25 @@ std::vector<FieldError> ValidateJobs(const Expansion& expansion,
     if (seen.insert({e.field, e.message}).second) errors.push_back(e);
   }
   return errors;
+}
+
+double EstimateTrainMemory(const Json& train) {
+  auto number = [](const Json* obj, const char* key, double fallback) {
+    if (!obj || !obj->is_object()) return fallback;
+    auto it = obj->find(key);
+    return it != obj->end() && it->is_number() && std::isfinite(it->get<double>()) ? std::max(0.0, it->get<double>())
+                                                                                  : fallback;
+  };
+  const Json* sac = train.is_object() && train.contains("sac") ? &train["sac"] : nullptr;
+  const double buffer = number(sac, "buffer_size", 150000);
+  const double hidden = number(sac, "hidden", 128);
+  const double layers = std::max(1.0, number(sac, "hidden_layers", 2));
+  const double obs = 128 + 16, act = 2;
+  const double buffer_bytes = buffer * (2 * obs + act + 2) * 4;
+  const double inputs = 2 * 128 + 16 + act;  // with the near-field lidar features
+  const double params = inputs * hidden + (layers - 1) * hidden * hidden + hidden * 4;
+  const double net_bytes = 5 * params * 4 * 4;  // weights, gradients, two Adam moments
+  return buffer_bytes + net_bytes;
 }
 
 std::string BodyHash(const std::string& body) {

@@ -46,7 +46,15 @@ struct SpecLimits {
   long max_env_steps = 100'000'000;
   int max_episodes = 100'000;
   int max_runs = 100;
+  // Memory one job may need (replay buffer and networks, estimated by EstimateTrainMemory); 0: unchecked.
+  double max_job_memory_bytes = 0;
 };
+
+// Bytes a training job preallocates: its replay buffer (capacity x (2 observations + action + reward and
+// done) floats; an observation is 128 lidar ranges and 16 goal and waypoint values) and its five networks
+// (actor, two critics, two targets) with gradients and Adam moments. An estimate from above, for submit-time
+// limits: `train` is a policy's train section (sac, num_envs), unchecked values fall back to defaults.
+double EstimateTrainMemory(const Json& train);
 
 struct ExpandedJob {
   std::string kind;                   // "train" | "eval"

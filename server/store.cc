@@ -1,5 +1,13 @@
 #include "server/store.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <sys/statvfs.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -13,6 +21,8 @@ namespace socnav::server {
 namespace fs = std::filesystem;
 
 namespace {
+
+constexpr double kMaxStep = 9007199254740992.0;  // 2^53: every integer up to it is exact in a double
 
 constexpr const char* kSchema = R"sql(
 CREATE TABLE IF NOT EXISTS experiments(
@@ -56,6 +66,8 @@ CREATE TABLE IF NOT EXISTS series(
   n INTEGER NOT NULL DEFAULT 0,
   next_seq INTEGER NOT NULL DEFAULT 0,
   min_step INTEGER, max_step INTEGER,
+  lease TEXT NOT NULL DEFAULT '',
+  skip_until INTEGER,
   UNIQUE(job_id, name));
 CREATE TABLE IF NOT EXISTS metrics(
   series_id INTEGER NOT NULL,
@@ -175,6 +187,22 @@ Store::ReaderLease Store::Reader() {
 
 Store::Store(const std::string& data_dir) : data_dir_(fs::absolute(data_dir).lexically_normal().string()) {
   fs::create_directories(data_dir_);
+  // O_CLOEXEC: workers must not inherit (and keep) the lock.
+  const std::string lock_path = data_dir_ + "/socnav.lock";
+  lock_fd_ = open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock_fd_ < 0) throw std::runtime_error("cannot open " + lock_path + ": " + std::strerror(errno));
+  if (flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    char buf[32] = {0};
+    const ssize_t n = pread(lock_fd_, buf, sizeof buf - 1, 0);
+    close(lock_fd_);
+    lock_fd_ = -1;
+    std::string holder = n > 0 ? std::string(buf, static_cast<size_t>(n)) : std::string();
+    while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
+    throw std::runtime_error("the data folder " + data_dir_ + " is in use by another socnavd" +
+                             (holder.empty() ? "" : " (pid " + holder + ")"));
+  }
+  const std::string pid = std::to_string(getpid()) + "\n";
+  if (ftruncate(lock_fd_, 0) == 0) pwrite(lock_fd_, pid.data(), pid.size(), 0);
   fs::create_directories(data_dir_ + "/artifacts");
   fs::create_directories(data_dir_ + "/work");
   fs::create_directories(data_dir_ + "/logs");
@@ -185,6 +213,38 @@ Store::Store(const std::string& data_dir) : data_dir_(fs::absolute(data_dir).lex
   bool has_slurm = false;
   for (Stmt q(writer_->get(), "SELECT name FROM pragma_table_info('jobs')"); q.Step();) has_slurm |= q.Text(0) == "slurm";
   if (!has_slurm) writer_->Exec("ALTER TABLE jobs ADD COLUMN slurm TEXT NOT NULL DEFAULT '[]'");
+  // Databases made before series remembered the attempt that last wrote them (lease, skip_until).
+  bool has_lease = false;
+  {
+    Stmt cols(writer_->get(), "PRAGMA table_info(series)");
+    while (cols.Step()) has_lease = has_lease || cols.Text(1) == "lease";
+  }
+  if (!has_lease) {
+    writer_->Exec("ALTER TABLE series ADD COLUMN lease TEXT NOT NULL DEFAULT ''");
+    writer_->Exec("ALTER TABLE series ADD COLUMN skip_until INTEGER");
+  }
+}
+
+void Store::RecordFault(const std::string& what) {
+  std::lock_guard lock(health_mutex_);
+  ++health_.faults;
+  health_.last_fault_at = Now();
+  health_.last_fault = what;
+}
+
+Store::Health Store::GetHealth() {
+  Health h;
+  {
+    std::lock_guard lock(health_mutex_);
+    h = health_;
+  }
+  struct statvfs st {};
+  if (statvfs(data_dir_.c_str(), &st) == 0) h.free_bytes = static_cast<int64_t>(st.f_bavail) * static_cast<int64_t>(st.f_frsize);
+  return h;
+}
+
+Store::~Store() {
+  if (lock_fd_ >= 0) close(lock_fd_);
 }
 
 std::string Store::ArtifactDir(int64_t job_id) const { return data_dir_ + "/artifacts/" + JobName(job_id); }
@@ -542,7 +602,7 @@ std::optional<JobRow> Store::Heartbeat(int64_t job_id, const std::string& lease,
   return GetJob(job_id);
 }
 
-void Store::InsertMetrics(Db& db, int64_t job_id, const Json& points) {
+void Store::InsertMetrics(Db& db, int64_t job_id, const std::string& lease, const Json& points) {
   if (!points.is_array()) throw std::invalid_argument("points: expected an array");
   // Group by series, keeping arrival order within a series.
   std::map<std::string, std::vector<std::array<double, 3>>> by_series;
@@ -555,13 +615,18 @@ void Store::InsertMetrics(Db& db, int64_t job_id, const Json& points) {
                                           "\"wall_time\": number}");
     }
     const double value = p["value"].get<double>();
+    const double step = p["step"].get<double>();
+    // Steps are stored as 64-bit integers: a step outside [0, 2^53] would wrap (1e30 became INT64_MIN).
+    if (!(step >= 0 && step <= kMaxStep)) {
+      throw std::invalid_argument(where + ".step: must be in [0, 2^53], got " + p["step"].dump());
+    }
     const double wall = p.contains("wall_time") && p["wall_time"].is_number() ? p["wall_time"].get<double>() : 0.0;
     const std::string name = p["series"];
     if (name.empty() || name.size() > 100) throw std::invalid_argument(where + ".series: 1 to 100 characters");
     if (!std::isfinite(value)) continue;  // numerical trouble is the job's to count; a curve skips it
-    by_series[name].push_back({std::floor(p["step"].get<double>()), value, wall});
+    by_series[name].push_back({std::floor(step), value, std::isfinite(wall) ? wall : 0.0});
   }
-  Stmt find(db.get(), "SELECT id, n, next_seq, max_step FROM series WHERE job_id = ? AND name = ?");
+  Stmt find(db.get(), "SELECT id, n, next_seq, max_step, lease, skip_until FROM series WHERE job_id = ? AND name = ?");
   Stmt create(db.get(), "INSERT INTO series(job_id, name) VALUES(?, ?)");
   Stmt last(db.get(),
             "SELECT c_n, c_step, c_value, c_wall FROM metrics WHERE series_id = ? AND step < ? ORDER BY step DESC, "
@@ -576,10 +641,14 @@ void Store::InsertMetrics(Db& db, int64_t job_id, const Json& points) {
     find.Bind(1, job_id).Bind(2, name);
     int64_t sid, seq;
     std::optional<int64_t> max_step;
+    std::string series_lease;
+    std::optional<int64_t> skip_until;
     if (find.Step()) {
       sid = find.Int(0);
       seq = find.Int(2);
       if (!find.IsNull(3)) max_step = find.Int(3);
+      series_lease = find.Text(4);
+      if (!find.IsNull(5)) skip_until = find.Int(5);
       find.Reset();
     } else {
       find.Reset();
@@ -588,6 +657,21 @@ void Store::InsertMetrics(Db& db, int64_t job_id, const Json& points) {
       seq = 0;
     }
     std::stable_sort(pts.begin(), pts.end(), [](const auto& a, const auto& b) { return a[0] < b[0]; });
+    if (!lease.empty() && lease != series_lease) {
+      // The first batch of a new attempt in this series. An attempt resumed from a checkpoint repeats the
+      // steps after it: what the earlier attempts stored up to their last step stays (it was acknowledged),
+      // and this attempt's points up to that step are dropped instead of stored twice.
+      skip_until = max_step;
+      Stmt mark(db.get(), "UPDATE series SET lease = ?, skip_until = ? WHERE id = ?");
+      mark.Bind(1, lease).Bind(3, sid);
+      if (skip_until) mark.Bind(2, *skip_until); else mark.BindNull(2);
+      mark.Exec();
+    }
+    if (skip_until) {
+      pts.erase(std::remove_if(pts.begin(), pts.end(), [&](const auto& p) { return p[0] <= static_cast<double>(*skip_until); }),
+                pts.end());
+      if (pts.empty()) continue;
+    }
     const int64_t first_step = static_cast<int64_t>(pts.front()[0]);
     const bool append = !max_step || first_step >= *max_step;
     // Running sums before the first new point.
@@ -652,7 +736,7 @@ bool Store::AddMetrics(int64_t job_id, const std::string& lease, const Json& poi
   Db& db = *writer_;
   Transaction tx(db);
   if (!LeaseIsCurrent(db, job_id, lease)) return false;
-  InsertMetrics(db, job_id, points);
+  InsertMetrics(db, job_id, lease, points);
   tx.Commit();
   return true;
 }
@@ -661,7 +745,7 @@ void Store::AddMetricsUnchecked(int64_t job_id, const Json& points) {
   std::lock_guard lock(write_mutex_);
   Db& db = *writer_;
   Transaction tx(db);
-  InsertMetrics(db, job_id, points);
+  InsertMetrics(db, job_id, "", points);
   tx.Commit();
 }
 

@@ -91,8 +91,14 @@ struct SeriesPoints {
 
 class Store {
  public:
-  // Opens or creates DATA/socnav.db. Throws SqliteError when the file cannot be opened.
+  // Opens or creates DATA/socnav.db. Throws SqliteError when the file cannot be opened, and
+  // std::runtime_error when another process holds the folder (an exclusive lock on DATA/socnav.lock, held
+  // for the Store's life): two daemons on one folder would take each other's jobs and stop each other's
+  // workers.
   explicit Store(const std::string& data_dir);
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
 
   const std::string& data_dir() const { return data_dir_; }
   std::string ArtifactDir(int64_t job_id) const;  // DATA/artifacts/job-000001
@@ -168,6 +174,17 @@ class Store {
   int64_t MetricPointCount();
   int64_t ExperimentCount();
 
+  // Faults of the data folder: a database or file write that failed (disk full, I/O error). Callers that
+  // catch one record it here; /healthz and /metrics report it. Thread-safe.
+  void RecordFault(const std::string& what);
+  struct Health {
+    int64_t faults = 0;        // recorded since the Store opened
+    double last_fault_at = 0;  // Now() of the last one; 0: none
+    std::string last_fault;
+    int64_t free_bytes = -1;   // available on the data folder's file system; -1: unknown
+  };
+  Health GetHealth();
+
   // Bulk load for benchmarks: appends points to a job's series without a lease check.
   void AddMetricsUnchecked(int64_t job_id, const Json& points);
 
@@ -175,10 +192,13 @@ class Store {
   class ReaderLease;
   ReaderLease Reader();
   bool LeaseIsCurrent(Db& db, int64_t job_id, const std::string& lease);
-  void InsertMetrics(Db& db, int64_t job_id, const Json& points);
+  void InsertMetrics(Db& db, int64_t job_id, const std::string& lease, const Json& points);
 
   std::string data_dir_;
   std::string db_path_;
+  int lock_fd_ = -1;
+  std::mutex health_mutex_;
+  Health health_;
   std::mutex write_mutex_;
   std::unique_ptr<Db> writer_;
   std::mutex pool_mutex_;

@@ -81,5 +81,58 @@ TEST_F(StoreTest, IdempotencyKeyReturnsSameExperimentOrConflict) {
   EXPECT_EQ(store.ExperimentCount(), 1);
 }
 
+
+TEST_F(StoreTest, ResumedAttemptKeepsWhatWasStoredAndStoresNoStepTwice) {
+  Store store(dir_.string());
+  const int64_t job = OneTrainJob(store);
+  ASSERT_TRUE(store.StartAttempt(job, "L1", Now() + 10, Now()));
+  Json first = Json::array();
+  for (int s = 0; s < 1000; ++s) first.push_back({{"series", "x"}, {"step", s}, {"value", 1}, {"wall_time", s}});
+  ASSERT_TRUE(store.AddMetrics(job, "L1", first));
+  ASSERT_EQ(store.EndAttemptWithoutResult(job, "L1", "crash", true, 3, 0, Now()), "queued");
+  // The next attempt resumes from a checkpoint at step 500 and redoes the steps after it.
+  ASSERT_TRUE(store.StartAttempt(job, "L2", Now() + 10, Now()));
+  Json second = Json::array();
+  for (int s = 500; s < 1100; ++s) second.push_back({{"series", "x"}, {"step", s}, {"value", 2}, {"wall_time", s}});
+  ASSERT_TRUE(store.AddMetrics(job, "L2", second));
+  Json more = Json::array();
+  for (int s = 1100; s < 1200; ++s) more.push_back({{"series", "x"}, {"step", s}, {"value", 2}, {"wall_time", s}});
+  ASSERT_TRUE(store.AddMetrics(job, "L2", more));
+  EXPECT_EQ(store.MetricPointCount(), 1200);
+  const auto curves = store.Curves(store.GetJob(job)->experiment_id, 5000, "");
+  ASSERT_EQ(curves.size(), 1u);
+  ASSERT_EQ(curves[0].points.size(), 1200u);
+  for (size_t i = 0; i < curves[0].points.size(); ++i) {
+    EXPECT_EQ(curves[0].points[i][0], static_cast<double>(i));
+    EXPECT_EQ(curves[0].points[i][1], i < 1000 ? 1.0 : 2.0) << "step " << i;  // acknowledged points stay
+  }
+  // Downsampled means see each step once.
+  const auto twelve = store.Curves(store.GetJob(job)->experiment_id, 12, "");
+  EXPECT_NEAR(twelve[0].points[0][1], 1.0, 1e-9);
+  EXPECT_NEAR(twelve[0].points[11][1], 2.0, 1e-9);
+}
+
+TEST_F(StoreTest, StepsOutsideTheIntegerRangeAreRejectedAndNothingIsStored) {
+  Store store(dir_.string());
+  const int64_t job = OneTrainJob(store);
+  ASSERT_TRUE(store.StartAttempt(job, "L", Now() + 10, Now()));
+  for (const char* bad : {R"([{"series": "x", "step": 1, "value": 1}, {"series": "x", "step": 1e30, "value": 1}])",
+                          R"([{"series": "x", "step": -5, "value": 1}])"}) {
+    EXPECT_THROW(store.AddMetrics(job, "L", Json::parse(bad)), std::invalid_argument) << bad;
+  }
+  EXPECT_EQ(store.MetricPointCount(), 0);
+}
+
+TEST_F(StoreTest, ASecondStoreOnTheSameFolderIsRefused) {
+  Store store(dir_.string());
+  try {
+    Store second(dir_.string());
+    FAIL() << "a second Store opened a folder in use";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("in use by another socnavd (pid " + std::to_string(getpid())), std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace socnav::server

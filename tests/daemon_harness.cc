@@ -85,13 +85,18 @@ Daemon::Daemon(std::vector<std::string> extra, std::string tag)
 Daemon::~Daemon() {
   if (pid_ > 0) Kill(SIGTERM);
   // Whatever still reports to this daemon's port is a leftover of a failed test.
+  // (Local workers report to the daemon's worker listener; their --work folder is under this data folder.)
+  for (pid_t p : FindProcesses({"socnav-worker", data_ + "/"})) kill(p, SIGKILL);
   for (pid_t p : FindProcesses({"socnav-worker", "127.0.0.1:" + std::to_string(port_)})) kill(p, SIGKILL);
   std::error_code ec;
   if (!std::getenv("SOCNAV_KEEP_TEST_DATA")) fs::remove_all(data_, ec);
 }
 
 void Daemon::Start() {
-  std::vector<std::string> args = {SOCNAVD_PATH, "--listen", "127.0.0.1:" + std::to_string(port_), "--data",
+  // SOCNAV_TEST_SOCNAVD runs the tests against another build of the daemon (e.g. to see a regression test
+  // fail on the code before its fix).
+  const char* daemon = std::getenv("SOCNAV_TEST_SOCNAVD");
+  std::vector<std::string> args = {daemon ? daemon : SOCNAVD_PATH, "--listen", "127.0.0.1:" + std::to_string(port_), "--data",
                                    data_ + "/data", "--worker", WORKER_PATH, "--quiet"};
   args.insert(args.end(), extra_.begin(), extra_.end());
   std::vector<char*> argv;

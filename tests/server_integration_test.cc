@@ -274,7 +274,7 @@ TEST(ServerIntegration, InvalidSpecsGetProblemJsonAndNothingIsStored) {
   }
   EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 0u);
   std::this_thread::sleep_for(300ms);
-  EXPECT_TRUE(FindProcesses({"socnav-worker serve", d.url()}).empty());
+  EXPECT_TRUE(FindProcesses({"socnav-worker serve", d.data_dir() + "/"}).empty());
 }
 
 TEST(ServerIntegration, FiftyConcurrentSubmitsWithOneKeyMakeOneExperiment) {
@@ -358,7 +358,7 @@ TEST(ServerIntegration, DaemonKilledMidRunRestartsAndCompletesKeepingMetrics) {
   }, 180s)) << d.LogTail();
   d.Kill(SIGKILL);
   // Its workers are told to stop when the daemon dies; none may be left reporting to the dead port.
-  EXPECT_TRUE(WaitFor([&] { return FindProcesses({"socnav-worker", d.url()}).empty(); }, 30s));
+  EXPECT_TRUE(WaitFor([&] { return FindProcesses({"socnav-worker", d.data_dir() + "/"}).empty(); }, 30s));
   d.Restart();
   const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 300s);
   ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
@@ -388,7 +388,7 @@ TEST(ServerIntegration, CancelLeavesNoProcessOfTheJob) {
   EXPECT_EQ(done["status"], "cancelled") << done.dump(2);
   for (const auto& jj : done["jobs"]) EXPECT_EQ(jj["state"], "cancelled") << jj.dump();
   EXPECT_FALSE(Alive(pid));
-  EXPECT_TRUE(FindProcesses({"--job " + job, d.url()}).empty());
+  EXPECT_TRUE(FindProcesses({"--job " + job, d.data_dir() + "/"}).empty());
   EXPECT_EQ(kill(-pid, 0), -1) << "the job's process group still has members";
   auto del = d.Delete("/v1/experiments/" + exp);
   EXPECT_EQ(del->status, 204);

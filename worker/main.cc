@@ -165,10 +165,15 @@ int Serve(int argc, char** argv) {
   }
   for (const auto& in : claim.value("inputs", json::array())) {
     const std::string file = work + "/inputs/" + in["name"].get<std::string>();
-    if (!client.Download(in["url"], file, &error)) {
-      const json body = {{"outcome", "failed"}, {"error", "cannot fetch input " + in["name"].get<std::string>() + ": " + error}};
-      client.Call("POST", "/v1/jobs/" + job + "/result", body.dump());
-      std::cerr << "socnav-worker: " << error << "\n";
+    int status = 0;
+    if (!client.Download(in["url"], file, &error, &status)) {
+      std::cerr << "socnav-worker: cannot fetch input " << in["name"].get<std::string>() << ": " << error << "\n";
+      // An input the daemon says is not there (4xx) fails the job; an I/O error on either side (no answer,
+      // 5xx, a full disk here) ends only this attempt, which the daemon retries.
+      if (status >= 400 && status < 500) {
+        const json body = {{"outcome", "failed"}, {"error", "cannot fetch input " + in["name"].get<std::string>() + ": " + error}};
+        client.Call("POST", "/v1/jobs/" + job + "/result", body.dump());
+      }
       return kExitFailed;
     }
     SetPointer(spec, in["pointer"], file);

@@ -124,7 +124,7 @@ DaemonClient::Reply DaemonClient::Call(const std::string& method, const std::str
   return reply;
 }
 
-bool DaemonClient::Download(const std::string& path, const std::string& file, std::string* error) {
+bool DaemonClient::Download(const std::string& path, const std::string& file, std::string* error, int* status_out) {
   std::error_code ec;
   fs::create_directories(fs::path(file).parent_path(), ec);
   const std::string tmp = file + ".download";
@@ -144,6 +144,7 @@ bool DaemonClient::Download(const std::string& path, const std::string& file, st
                        return true;
                      });
     out.close();
+    if (status_out) *status_out = r ? status : 0;
     if (r && status == 200 && out) {
       fs::rename(tmp, file, ec);
       if (!ec) return true;

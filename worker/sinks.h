@@ -54,8 +54,9 @@ class DaemonClient {
   };
   Reply Call(const std::string& method, const std::string& path, const std::string& body,
              const std::string& content_type = "application/json");
-  // Streams GET path into a file; false with *error on failure.
-  bool Download(const std::string& path, const std::string& file, std::string* error);
+  // Streams GET path into a file; false with *error on failure. *status (if given) is the last HTTP
+  // status, 0 when no answer came: a 4xx is final (the file is not there), 5xx or no answer may pass.
+  bool Download(const std::string& path, const std::string& file, std::string* error, int* status = nullptr);
 
  private:
   httplib::Headers Headers() const;
