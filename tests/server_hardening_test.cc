@@ -251,6 +251,7 @@ TEST(ServerHardening, BrowserRequestsFromOtherSitesAreRefused) {
            {"foreign Host (DNS rebinding)", {{"Host", "evil.example:" + std::to_string(d.port())}}, "application/json", 403},
            {"text/plain + foreign Origin", {{"Origin", "http://evil.example"}}, "text/plain", 415}}) {
     httplib::Client cli(d.url());
+    cli.set_read_timeout(60);
     auto r = cli.Post("/v1/experiments", c.headers, spec, c.content_type.c_str());
     ASSERT_TRUE(r) << c.what;
     EXPECT_EQ(r->status, c.status) << c.what << ": " << r->body;
@@ -258,6 +259,7 @@ TEST(ServerHardening, BrowserRequestsFromOtherSitesAreRefused) {
   EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 0u);
   // The daemon's own page (same Origin) and curl (no Origin) may.
   httplib::Client cli(d.url());
+  cli.set_read_timeout(60);
   auto same = cli.Post("/v1/experiments", {{"Origin", "http://" + own}}, spec, "application/json");
   ASSERT_TRUE(same);
   EXPECT_EQ(same->status, 201) << same->body;
@@ -273,7 +275,7 @@ TEST(ServerHardening, BrowserRequestsFromOtherSitesAreRefused) {
 TEST(ServerHardening, NonLoopbackListenWithoutTokenIsRefused) {
   const std::string data = MakeTempDir("listen");
   const std::string out = data + "/out.txt";
-  const std::string cmd = DaemonPath() + " --listen 0.0.0.0:0 --data " + data + "/d --quiet > " + out + " 2>&1";
+  const std::string cmd = "timeout 20 " + DaemonPath() + " --listen 0.0.0.0:0 --data " + data + "/d --quiet > " + out + " 2>&1";
   const int rc = std::system(cmd.c_str());
   std::ifstream f(out);
   std::stringstream ss;
@@ -290,7 +292,7 @@ TEST(ServerHardening, SecondDaemonOnTheSameDataFolderRefusesAndLeavesTheFirstsWo
   const auto [job, pid] = RunningWorker(d, exp);
   ASSERT_GT(pid, 0);
   const std::string out = d.data_dir() + "/second.txt";
-  const std::string cmd = DaemonPath() + " --listen 127.0.0.1:" + std::to_string(FreeLoopbackPort()) +
+  const std::string cmd = "timeout 20 " + DaemonPath() + " --listen 127.0.0.1:" + std::to_string(FreeLoopbackPort()) +
                           " --data " + d.data_dir() + "/data --worker " + WORKER_PATH + " --quiet > " + out + " 2>&1";
   const int rc = std::system(cmd.c_str());
   std::ifstream f(out);
@@ -321,6 +323,7 @@ TEST(ServerHardening, WorkerCallsNeedTheAttemptSecretNotTheUserToken) {
   EXPECT_EQ(cl.str().find("s3cret"), std::string::npos);
   // A user with the token claims, uploads and reports: all refused.
   httplib::Client cli(d.url());
+  cli.set_read_timeout(60);
   EXPECT_EQ(cli.Post("/v1/jobs/" + job + "/claim", user, "{}", "application/json")->status, 401);
   EXPECT_EQ(cli.Put("/v1/jobs/" + job + "/artifacts/policy.json", user, "{}", "application/json")->status, 401);
   EXPECT_EQ(cli.Post("/v1/jobs/" + job + "/result", user, R"({"outcome": "succeeded"})", "application/json")->status, 401);
