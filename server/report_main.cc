@@ -153,7 +153,7 @@ int main(int argc, char** argv) {
   try {
     if (!data.empty()) {
       if (!fs::exists(fs::path(data) / "socnav.db")) return Fail(data + ": no socnav.db (not a socnavd data folder)");
-      Store store(data);
+      Store store(data, Store::Access::kReader);  // the daemon may be running on it
       auto stored = StoredExperiments(store, all ? "" : ids, "socnavd store " + data);
       if (!stored.ok()) return Fail(stored.status().message());
       for (auto& e : *stored) {

@@ -185,24 +185,29 @@ Store::ReaderLease Store::Reader() {
   return ReaderLease(*this, std::make_unique<Db>(db_path_));
 }
 
-Store::Store(const std::string& data_dir) : data_dir_(fs::absolute(data_dir).lexically_normal().string()) {
+Store::Store(const std::string& data_dir, Access access)
+    : data_dir_(fs::absolute(data_dir).lexically_normal().string()) {
   fs::create_directories(data_dir_);
   // O_CLOEXEC: workers must not inherit (and keep) the lock.
   const std::string lock_path = data_dir_ + "/socnav.lock";
-  lock_fd_ = open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-  if (lock_fd_ < 0) throw std::runtime_error("cannot open " + lock_path + ": " + std::strerror(errno));
-  if (flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
-    char buf[32] = {0};
-    const ssize_t n = pread(lock_fd_, buf, sizeof buf - 1, 0);
-    close(lock_fd_);
-    lock_fd_ = -1;
-    std::string holder = n > 0 ? std::string(buf, static_cast<size_t>(n)) : std::string();
-    while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
-    throw std::runtime_error("the data folder " + data_dir_ + " is in use by another socnavd" +
-                             (holder.empty() ? "" : " (pid " + holder + ")"));
+  if (access == Access::kOwner) {
+    lock_fd_ = open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (lock_fd_ < 0) throw std::runtime_error("cannot open " + lock_path + ": " + std::strerror(errno));
+    if (flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+      char buf[32] = {0};
+      const ssize_t n = pread(lock_fd_, buf, sizeof buf - 1, 0);
+      close(lock_fd_);
+      lock_fd_ = -1;
+      std::string holder = n > 0 ? std::string(buf, static_cast<size_t>(n)) : std::string();
+      while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
+      throw std::runtime_error("the data folder " + data_dir_ + " is in use by another socnavd" +
+                               (holder.empty() ? "" : " (pid " + holder + ")"));
+    }
+    const std::string pid = std::to_string(getpid()) + "\n";
+    if (ftruncate(lock_fd_, 0) == 0 && pwrite(lock_fd_, pid.data(), pid.size(), 0) < 0) {
+      // The pid is only for the message a second daemon prints; the lock itself is held.
+    }
   }
-  const std::string pid = std::to_string(getpid()) + "\n";
-  if (ftruncate(lock_fd_, 0) == 0) pwrite(lock_fd_, pid.data(), pid.size(), 0);
   fs::create_directories(data_dir_ + "/artifacts");
   fs::create_directories(data_dir_ + "/work");
   fs::create_directories(data_dir_ + "/logs");

@@ -95,7 +95,10 @@ class Store {
   // std::runtime_error when another process holds the folder (an exclusive lock on DATA/socnav.lock, held
   // for the Store's life): two daemons on one folder would take each other's jobs and stop each other's
   // workers.
-  explicit Store(const std::string& data_dir);
+  // kReader (tools that read a live daemon's folder, e.g. socnav-report) takes no lock; it must not be used
+  // to run jobs.
+  enum class Access { kOwner, kReader };
+  explicit Store(const std::string& data_dir, Access access = Access::kOwner);
   ~Store();
   Store(const Store&) = delete;
   Store& operator=(const Store&) = delete;
