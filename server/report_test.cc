@@ -351,8 +351,8 @@ TEST(ReportLedger, ThePaperSuiteSpecsFillEveryPaperCell) {
     e.spec = Json::parse(f);
     e.results = {{"rows", Json::array()}};
     for (const auto& p : e.spec["policies"]) {
-      const bool baseline = p.contains("baseline");
-      const Json seeds = baseline ? Json::array({nullptr}) : p["train"].value("seeds", Json::array({1}));
+      const bool untrained = p.contains("baseline") || p.contains("model");  // one group of episodes, no seed
+      const Json seeds = untrained ? Json::array({nullptr}) : p["train"].value("seeds", Json::array({1}));
       for (const auto& [layout, counts] : e.spec["evaluate"]["layouts"].items()) {
         for (const auto& n : counts.is_array() ? counts : Json::array({counts})) {
           Json runs = Json::array();
