@@ -125,7 +125,7 @@ TEST_F(SlurmCluster, ExperimentRunsToTheEndAsSlurmJobsWithSecretsOffTheCommandLi
   d.Start();
   unsetenv("SOCNAV_TOKEN");
   const httplib::Headers auth = {{"Authorization", "Bearer tok-secret-1234"}};
-  const std::string exp = Submit(d, TinyExperiment("slurm-e2e", 2000, true), auth);
+  const std::string exp = Submit(d, TinyExperiment("slurm-e2e", 12000, true), auth);
   const Json e = d.GetJson("/v1/experiments/" + exp);
   ASSERT_EQ(e["jobs"].size(), 2u);
   const std::string train = e["jobs"][0]["id"];
@@ -149,7 +149,7 @@ TEST_F(SlurmCluster, ExperimentRunsToTheEndAsSlurmJobsWithSecretsOffTheCommandLi
   EXPECT_EQ(script.find("tok-secret"), std::string::npos) << script;
   EXPECT_EQ(Sh("squeue --noheader --jobs=" + slurm_id + " --format=%o").find("tok-secret"), std::string::npos);
 
-  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 120s);
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 300s);
   ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
   std::set<std::string> ids;
   for (const auto& brief : done["jobs"]) {
@@ -197,7 +197,7 @@ TEST_F(SlurmCluster, CancelLeavesNoSlurmJob) {
 TEST_F(SlurmCluster, DaemonSigkillAndRestartAdoptsTheRunningSlurmJob) {
   Daemon d({"--config", Config(), "--lease-timeout", "20"}, "slurm-adopt");
   d.Start();
-  const std::string exp = Submit(d, TinyExperiment("slurm-adopt", 3000, false, 500));
+  const std::string exp = Submit(d, TinyExperiment("slurm-adopt", 15000, false, 2000));
   const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
   Json j;
   ASSERT_TRUE(WaitFor([&] { return RunningOnSlurm(j = Job(d, job)); }, 60s)) << j.dump(2) << d.LogTail();
@@ -210,7 +210,7 @@ TEST_F(SlurmCluster, DaemonSigkillAndRestartAdoptsTheRunningSlurmJob) {
   EXPECT_TRUE(Alive(workers[0]));
   d.Restart();
   EXPECT_NE(d.LogTail().find("adopted " + job + " (Slurm job " + slurm_id + ")"), std::string::npos) << d.LogTail();
-  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 120s);
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 300s);
   ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
   EXPECT_TRUE(WaitFor([&] { return Ended((j = Job(d, job))["slurm"].back()); }, 20s));
   EXPECT_EQ(j["attempts"], 1) << j.dump(2);
@@ -223,7 +223,7 @@ TEST_F(SlurmCluster, DaemonSigkillAndRestartAdoptsTheRunningSlurmJob) {
 TEST_F(SlurmCluster, ScancelFromOutsideIsNoticedAndRetried) {
   Daemon d({"--config", Config(), "--retry-backoff", "0.5"}, "slurm-scancel");
   d.Start();
-  const std::string exp = Submit(d, TinyExperiment("slurm-scancel", 2000, false, 500));
+  const std::string exp = Submit(d, TinyExperiment("slurm-scancel", 12000, false, 2000));
   const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
   Json j;
   ASSERT_TRUE(WaitFor([&] { return RunningOnSlurm(j = Job(d, job)); }, 60s)) << j.dump(2) << d.LogTail();
@@ -231,7 +231,7 @@ TEST_F(SlurmCluster, ScancelFromOutsideIsNoticedAndRetried) {
   int rc = 0;
   Sh("scancel " + first, &rc);
   ASSERT_EQ(rc, 0);
-  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 120s);
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 300s);
   ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
   EXPECT_TRUE(WaitFor([&] { return Ended((j = Job(d, job))["slurm"].back()); }, 20s));
   EXPECT_EQ(j["attempts"], 2) << j.dump(2);
@@ -285,7 +285,7 @@ TEST_F(SlurmCluster, DaemonStartsWhileSlurmIsDownSaysSoAndRecovers) {
   ASSERT_EQ(rc, 0) << out;
   EXPECT_TRUE(WaitFor([&] { auto r = d.Get("/healthz"); return r && r->status == 200; }, 30s));
   EXPECT_NE(d.Get("/metrics")->body.find("socnav_executor_up{executor=\"slurm\"} 1"), std::string::npos);
-  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 120s);
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 300s);
   EXPECT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
 }
 
