@@ -142,7 +142,8 @@ TEST_F(SlurmCluster, ExperimentRunsToTheEndAsSlurmJobsWithSecretsOffTheCommandLi
   const std::string environ_text = ReadFile("/proc/" + std::to_string(pids[0]) + "/environ");
   EXPECT_EQ(cmdline.find("tok-secret"), std::string::npos);
   EXPECT_EQ(cmdline.find("LEASE"), std::string::npos);
-  EXPECT_NE(environ_text.find("SOCNAV_TOKEN=tok-secret-1234"), std::string::npos);
+  // Workers get their attempt's secret, never the user token (docs/server.md, who can do what).
+  EXPECT_EQ(environ_text.find("tok-secret-1234"), std::string::npos);
   EXPECT_NE(environ_text.find("SOCNAV_LEASE="), std::string::npos);
   const std::string script = Sh("scontrol write batch_script " + slurm_id + " -");
   EXPECT_NE(script.find("socnav-worker' serve"), std::string::npos) << script;
