@@ -106,7 +106,9 @@ struct NavEnv::Impl {
   uint64_t seed = 0;
   sim::DiffDriveState robot;
   Vec2 robot_orca_velocity = Vec2::Zero();  // robot_agent "participant": ORCA's own velocity for the robot
+  // The profile's string choices, read once: the step tests these flags, not the strings.
   const bool centre_collision = config.pedestrians.collision == "centre";
+  const bool robot_participates = config.pedestrians.robot_agent == "participant";
   Vec2 goal = Vec2::Zero();
   std::vector<Vec2> path;
   int next_wp = 0;
@@ -206,7 +208,7 @@ void NavEnv::Impl::ComputePedestrianVelocities() {
   ped::OrcaAgent r;
   r.position = robot.position;
   r.radius = config.robot.radius + pc.robot_margin;
-  if (pc.robot_agent == "participant") {
+  if (robot_participates) {
     // A pedestrian-like ORCA agent that wants to stand still: only its position follows the real robot.
     r.velocity = robot_orca_velocity;
     r.pref_velocity = Vec2::Zero();
