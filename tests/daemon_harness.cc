@@ -203,4 +203,12 @@ Json TinyExperiment(const std::string& name, long env_steps, bool eval, long che
   return spec;
 }
 
+Json PacedExperiment(const std::string& name, long env_steps, bool eval, long checkpoint_every) {
+  Json spec = TinyExperiment(name, env_steps, eval, checkpoint_every);
+  Json& sac = spec["policies"][0]["train"]["sac"];
+  sac["batch_size"] = 256;
+  sac["hidden"] = 256;
+  return spec;
+}
+
 }  // namespace socnav::test

@@ -65,5 +65,9 @@ std::string RepoRoot();
 // A train job of `env_steps` on WALLS-A with 0-2 pedestrians and a tiny network, and (if eval) an eval of
 // 1 run x 3 episodes (1 recorded) on WALLS-A with 1 pedestrian.
 Json TinyExperiment(const std::string& name, long env_steps, bool eval, long checkpoint_every = 100);
+// TinyExperiment with a network of 2 x 256 and batches of 256: each update takes milliseconds, so a job of a
+// few thousand steps stays running for many seconds after its first checkpoint, long enough for a test to
+// act on it (kill its worker, kill the daemon) whatever the speed of the machine's SAC update.
+Json PacedExperiment(const std::string& name, long env_steps, bool eval, long checkpoint_every);
 
 }  // namespace socnav::test

@@ -134,8 +134,8 @@ TEST(ServerHardening, InvalidUtf8PathAndMalformedRequestsLeaveTheDaemonRunning) 
   Daemon d;
   d.Start();
   const std::string host = "Host: 127.0.0.1:" + std::to_string(d.port()) + "\r\n";
-  for (const std::string& path : {"/%FF", "/v1/experiments/%C0%AF", "/v1/jobs/%ED%A0%80/log", "/%FF%FE%FD"}) {
-    const std::string answer = Raw(d.port(), "GET " + path + " HTTP/1.1\r\n" + host + "Connection: close\r\n\r\n");
+  for (const char* path : {"/%FF", "/v1/experiments/%C0%AF", "/v1/jobs/%ED%A0%80/log", "/%FF%FE%FD"}) {
+    const std::string answer = Raw(d.port(), std::string("GET ") + path + " HTTP/1.1\r\n" + host + "Connection: close\r\n\r\n");
     EXPECT_EQ(StatusOf(answer), 404) << path << ": " << answer;
     EXPECT_NO_THROW(Json::parse(BodyOf(answer))) << answer;
     ExpectAlive(d);

@@ -322,7 +322,7 @@ TEST(ServerIntegration, FiftyConcurrentSubmitsWithOneKeyMakeOneExperiment) {
 TEST(ServerIntegration, KilledWorkerIsRetriedAndResumesFromCheckpoint) {
   Daemon d({"--retry-backoff", "0.5", "--lease-timeout", "10"});
   d.Start();
-  const std::string exp = Submit(d, TinyExperiment("kill-worker", 8000, false, 500));
+  const std::string exp = Submit(d, PacedExperiment("kill-worker", 3000, false, 500));
   const Json e = d.GetJson("/v1/experiments/" + exp);
   const std::string job = e["jobs"][0]["id"];
   Json j;
@@ -347,7 +347,7 @@ TEST(ServerIntegration, KilledWorkerIsRetriedAndResumesFromCheckpoint) {
 TEST(ServerIntegration, DaemonKilledMidRunRestartsAndCompletesKeepingMetrics) {
   Daemon d({"--lease-timeout", "10", "--kill-grace", "5"});
   d.Start();
-  const std::string exp = Submit(d, TinyExperiment("kill-daemon", 8000, true, 500));
+  const std::string exp = Submit(d, PacedExperiment("kill-daemon", 3000, true, 500));
   const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
   std::set<std::tuple<std::string, double, double>> before;
   ASSERT_TRUE(WaitFor([&] {

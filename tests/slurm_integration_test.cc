@@ -125,7 +125,7 @@ TEST_F(SlurmCluster, ExperimentRunsToTheEndAsSlurmJobsWithSecretsOffTheCommandLi
   d.Start();
   unsetenv("SOCNAV_TOKEN");
   const httplib::Headers auth = {{"Authorization", "Bearer tok-secret-1234"}};
-  const std::string exp = Submit(d, TinyExperiment("slurm-e2e", 12000, true), auth);
+  const std::string exp = Submit(d, PacedExperiment("slurm-e2e", 3000, true, 500), auth);
   const Json e = d.GetJson("/v1/experiments/" + exp);
   ASSERT_EQ(e["jobs"].size(), 2u);
   const std::string train = e["jobs"][0]["id"];
@@ -198,7 +198,7 @@ TEST_F(SlurmCluster, CancelLeavesNoSlurmJob) {
 TEST_F(SlurmCluster, DaemonSigkillAndRestartAdoptsTheRunningSlurmJob) {
   Daemon d({"--config", Config(), "--lease-timeout", "20"}, "slurm-adopt");
   d.Start();
-  const std::string exp = Submit(d, TinyExperiment("slurm-adopt", 15000, false, 2000));
+  const std::string exp = Submit(d, PacedExperiment("slurm-adopt", 3000, false, 500));
   const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
   Json j;
   ASSERT_TRUE(WaitFor([&] { return RunningOnSlurm(j = Job(d, job)); }, 60s)) << j.dump(2) << d.LogTail();
@@ -224,7 +224,7 @@ TEST_F(SlurmCluster, DaemonSigkillAndRestartAdoptsTheRunningSlurmJob) {
 TEST_F(SlurmCluster, ScancelFromOutsideIsNoticedAndRetried) {
   Daemon d({"--config", Config(), "--retry-backoff", "0.5"}, "slurm-scancel");
   d.Start();
-  const std::string exp = Submit(d, TinyExperiment("slurm-scancel", 12000, false, 2000));
+  const std::string exp = Submit(d, PacedExperiment("slurm-scancel", 3000, false, 500));
   const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
   Json j;
   ASSERT_TRUE(WaitFor([&] { return RunningOnSlurm(j = Job(d, job)); }, 60s)) << j.dump(2) << d.LogTail();
