@@ -12,13 +12,14 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <memory>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
 #include "core/env/nav_env.h"
 #include "core/eval/episode_seeds.h"
-#include "core/eval/mlp_actor.h"
+#include "core/eval/policy.h"
 #include "core/layout/layout.h"
 
 namespace {
@@ -51,11 +52,11 @@ int main(int argc, char** argv) {
   }
   if (policy_path.empty()) return Usage();
   const bool still = policy_path == "still";
-  eval::MlpActor actor;
+  std::unique_ptr<eval::Policy> policy;
   if (!still) {
-    auto a = eval::MlpActor::Load(policy_path);
-    if (!a.ok()) return std::fprintf(stderr, "%s\n", a.status().message().c_str()), 1;
-    actor = std::move(*a);
+    auto p = eval::MakePolicy({{"type", "sac"}, {"path", policy_path}}, "--policy");
+    if (!p.ok()) return std::fprintf(stderr, "%s\n", p.status().message().c_str()), 1;
+    policy = std::move(*p);
   }
   auto layout = layout::LoadNamed(layout_name);
   if (!layout.ok()) return std::fprintf(stderr, "%s\n", layout.status().message().c_str()), 1;
@@ -75,6 +76,7 @@ int main(int argc, char** argv) {
     if (Status s = env.Reset(eval::EpisodeSeed(seed, layout_name, peds, 0, k), peds); !s.ok()) {
       return std::fprintf(stderr, "%s\n", s.message().c_str()), 1;
     }
+    if (policy) policy->BeginEpisode(env);
     std::vector<Vec2> prev_pos;
     Vec2 prev_robot;
     env::StepResult r;
@@ -82,10 +84,7 @@ int main(int argc, char** argv) {
       prev_pos = env.PedestrianPositions();
       prev_robot = env.RobotPosition();
       env::Action act;
-      if (!still) {
-        const auto a = actor.Act(env.Observation());
-        act = {a[0], a[1]};
-      }
+      if (policy) act = policy->Act(env);
       r = env.Step(act);
     }
     outcomes[static_cast<int>(r.outcome)]++;

@@ -65,7 +65,11 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string self = SelfDir();
-  if (options.worker_path.empty()) options.worker_path = (fs::path(self) / "../worker/socnav-worker").lexically_normal();
+  if (options.worker_path.empty()) {
+    // Installed side by side (bin/socnavd, bin/socnav-worker), else the build tree (server/, worker/).
+    const fs::path beside = fs::path(self) / "socnav-worker";
+    options.worker_path = fs::exists(beside) ? beside : (fs::path(self) / "../worker/socnav-worker").lexically_normal();
+  }
   if (options.static_dir.empty()) options.static_dir = std::string(SOCNAV_SOURCE_DIR) + "/web/dist";
   if (options.models_dir.empty()) options.models_dir = std::string(SOCNAV_SOURCE_DIR) + "/models";
   if (options.max_parallel == 0) {

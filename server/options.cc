@@ -49,7 +49,7 @@ std::string ServerOptions::Usage() {
   --token TOKEN           require "Authorization: Bearer TOKEN" on mutating calls (also $SOCNAV_TOKEN)
   --static DIR            dashboard files served at / and /ui/ (default <repo>/web/dist)
   --models DIR            exported policies specs evaluate by name, "model": NAME (default <repo>/models)
-  --worker PATH           socnav-worker executable (default: next to socnavd)
+  --worker PATH           socnav-worker executable (default: next to socnavd, else ../worker/)
   --public-url URL        URL the workers report to (default http://HOST:PORT)
   --advertise-url URL     the same (with --executor slurm: the URL the compute nodes reach the daemon at)
   --executor local|slurm  run workers as local processes (default) or as Slurm batch jobs

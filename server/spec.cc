@@ -502,9 +502,10 @@ double EstimateTrainMemory(const Json& train) {
   const double buffer = number(sac, "buffer_size", 150000);
   const double hidden = number(sac, "hidden", 128);
   const double layers = std::max(1.0, number(sac, "hidden_layers", 2));
-  const double obs = 128 + 16, act = 2;
+  const double history = number(sac, "lidar_history", 0);  // previous lidar frames in every observation
+  const double obs = 128 + 16 + 128 * history, act = 2;
   const double buffer_bytes = buffer * (2 * obs + act + 2) * 4;
-  const double inputs = 2 * 128 + 16 + act;  // with the near-field lidar features
+  const double inputs = obs + 128 + act;  // with the near-field lidar features
   const double params = inputs * hidden + (layers - 1) * hidden * hidden + hidden * 4;
   const double net_bytes = 5 * params * 4 * 4;  // weights, gradients, two Adam moments
   return buffer_bytes + net_bytes;

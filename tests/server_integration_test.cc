@@ -387,9 +387,10 @@ TEST(ServerIntegration, CancelLeavesNoProcessOfTheJob) {
   const Json done = d.WaitExperiment(exp, {"cancelled", "succeeded", "failed"}, 60s);
   EXPECT_EQ(done["status"], "cancelled") << done.dump(2);
   for (const auto& jj : done["jobs"]) EXPECT_EQ(jj["state"], "cancelled") << jj.dump();
-  EXPECT_FALSE(Alive(pid));
+  // The worker reports its stop before it exits; within the kill grace (3 s) nothing of it is left.
+  EXPECT_TRUE(WaitFor([&] { return !Alive(pid); }, 5s));
   EXPECT_TRUE(FindProcesses({"--job " + job, d.data_dir() + "/"}).empty());
-  EXPECT_EQ(kill(-pid, 0), -1) << "the job's process group still has members";
+  EXPECT_TRUE(WaitFor([&] { return kill(-pid, 0) == -1; }, 5s)) << "the job's process group still has members";
   auto del = d.Delete("/v1/experiments/" + exp);
   EXPECT_EQ(del->status, 204);
 }

@@ -61,6 +61,13 @@ Result<MlpActor> MlpActor::FromJson(const nlohmann::json& doc, const std::string
     return Status::Error(source + ": lidar_offset: expected an integer with offset + lidar_beams <= obs_dim");
   }
   a.lidar_offset_ = doc["lidar_offset"].get<int>();
+  if (doc.contains("lidar_history")) {
+    const auto& h = doc["lidar_history"];
+    if (!h.is_number_integer() || h.get<long>() < 0 || h.get<long>() > 8) {
+      return Status::Error(source + ": lidar_history: expected an integer in [0, 8]");
+    }
+    a.lidar_history_ = h.get<int>();
+  }
   float lo[2], hi[2];
   if (Status s = ReadFloatArray(doc, "action_low", source, 2, lo); !s.ok()) return s;
   if (Status s = ReadFloatArray(doc, "action_high", source, 2, hi); !s.ok()) return s;

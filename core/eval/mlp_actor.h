@@ -3,13 +3,14 @@
 //
 // policy.json (format "socnav-policy/1", written by core/rl's exporter):
 //   {"format": "socnav-policy/1", "obs_dim": 143, "action_low": [v_min, -w_max], "action_high": [v_max, w_max],
-//    "lidar_offset": 3, "lidar_beams": 128,
+//    "lidar_offset": 3, "lidar_beams": 128, "lidar_history": 0,
 //    "lidar_head": {"type": "mlp"} | {"type": "mlp", "near_scale": s}
 //               | {"type": "conv", "convs": [{"in", "out", "kernel", "stride", "weight", "bias"}, ...],
 //                  "linear": {"in", "out", "weight", "bias"}},
 //    "trunk": [{"in", "out", "weight", "bias"}, ...], "mean": {"in", "out": 2, "weight", "bias"},
 //    "info": {...}}
-// Weights are row-major (out x in; convolutions out x in x kernel), as torch stores them. With "mlp" the
+// lidar_history (optional, default 0): the observation is the environment's followed by that many previous
+// lidar frames (core/env/lidar_history.h); the caller keeps them. Weights are row-major (out x in; convolutions out x in x kernel), as torch stores them. With "mlp" the
 // trunk reads the whole observation, followed, with near_scale (> 0), by exp(-x / near_scale) of each of
 // its lidar values x. With "conv" the lidar slice goes through the convolutions (no padding,
 // ReLU after each), is flattened channel-major, through `linear` and a ReLU, and the trunk reads
@@ -35,6 +36,7 @@ class MlpActor {
   static Result<MlpActor> Load(const std::string& path);
 
   int obs_dim() const { return obs_dim_; }
+  int lidar_history() const { return lidar_history_; }
   const nlohmann::json& info() const { return info_; }
 
   // The pre-squash mean of the Gaussian (2 values) for one observation of obs_dim() floats.
@@ -50,6 +52,7 @@ class MlpActor {
 
   int obs_dim_ = 0;
   int lidar_offset_ = 0, lidar_beams_ = 0;
+  int lidar_history_ = 0;
   bool conv_head_ = false;
   float near_scale_ = 0.0f;  // > 0: near-field lidar features follow the observation
   std::vector<Conv> convs_;

@@ -4,6 +4,7 @@
 #include <mutex>
 
 #include "core/base/json_util.h"
+#include "core/env/lidar_history.h"
 #include "core/env/nav_env.h"
 #include "core/eval/mlp_actor.h"
 
@@ -19,18 +20,25 @@ std::map<std::string, PolicyFactory>& Registry() {
   return r;
 }
 
-// A trained SAC actor: the deterministic (mean) action of policy.json through the Eigen actor.
+// A trained SAC actor: the deterministic (mean) action of policy.json through the Eigen actor, with the
+// lidar history the actor was trained with.
 class SacPolicy : public Policy {
  public:
-  explicit SacPolicy(MlpActor actor) : actor_(std::move(actor)) {}
+  explicit SacPolicy(MlpActor actor)
+      : actor_(std::move(actor)), history_(actor_.lidar_history()), obs_(history_.dim()) {}
   std::string Name() const override { return "sac"; }
+  void BeginEpisode(const env::NavEnv& env) override { history_.Start(env.Observation()); }
   env::Action Act(const env::NavEnv& env) override {
-    const auto a = actor_.Act(env.Observation());
+    history_.Compose(env.Observation(), obs_.data());
+    history_.Advance(env.Observation());
+    const auto a = actor_.Act(obs_.data());
     return {a[0], a[1]};
   }
 
  private:
   MlpActor actor_;
+  env::LidarHistory history_;
+  std::vector<float> obs_;
 };
 
 }  // namespace
@@ -57,9 +65,11 @@ Result<std::unique_ptr<Policy>> MakePolicy(const nlohmann::json& spec, const std
     if (Status s = json_util::ReadString(spec, "path", path, &file, true); !s.ok()) return s;
     auto actor = MlpActor::Load(file);
     if (!actor.ok()) return actor.status().Context(path + ".path");
-    if (actor->obs_dim() != env::kObsDim) {
+    const int expected = env::LidarHistory::Dim(actor->lidar_history());
+    if (actor->obs_dim() != expected) {
       return Status::Error(path + ".path: " + file + " expects observations of " + std::to_string(actor->obs_dim()) +
-                           " floats, the environment gives " + std::to_string(env::kObsDim));
+                           " floats, the environment with " + std::to_string(actor->lidar_history()) +
+                           " previous lidar frames gives " + std::to_string(expected));
     }
     return std::unique_ptr<Policy>(std::make_unique<SacPolicy>(std::move(*actor)));
   }

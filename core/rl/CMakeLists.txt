@@ -26,7 +26,7 @@ if(TARGET socnav_env)
   if(TARGET socnav_layout)
     target_link_libraries(socnav_rl PUBLIC socnav_layout)
   endif()
-  socnav_test(trainer_test SOURCES trainer_test.cc LIBS socnav_rl)
+  socnav_test(trainer_test SOURCES trainer_test.cc LIBS socnav_rl socnav_eval)
 endif()
 
 # bench_sac: update and actor-forward timings behind the network choice (results in bench/results/).

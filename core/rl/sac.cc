@@ -517,6 +517,7 @@ nlohmann::json SacAgent::ExportPolicyJson(const nlohmann::json& info) const {
                         {"obs_dim", m.spec.obs_dim},
                         {"lidar_offset", m.spec.lidar_offset},
                         {"lidar_beams", m.spec.lidar_beams},
+                        {"lidar_history", m.spec.lidar_history},
                         {"action_low", m.spec.action_low},
                         {"action_high", m.spec.action_high}};
   const Features& f = m.actor->features;

@@ -47,6 +47,7 @@ struct NetSpec {
   int lidar_offset = 0;                    // the lidar slice [offset, offset + beams) of the observation
   int lidar_beams = 0;                     // > 0 for the conv head and lidar_near
   double lidar_range = 10.0;               // m: the range an observation's lidar value 1 stands for
+  int lidar_history = 0;                   // previous lidar frames at the end of the observation (exported)
   std::array<double, kActDim> action_low = {-1, -1};   // env units
   std::array<double, kActDim> action_high = {1, 1};
 };

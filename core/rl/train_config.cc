@@ -24,6 +24,7 @@ Status ReadIntInto(const nlohmann::json& j, const char* key, const std::string& 
 Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (Status s = CheckKeys(j, path,
                            {"batch_size", "hidden", "hidden_layers", "lidar_head", "conv_channels", "conv_features", "lidar_near",
+                            "lidar_history",
                             "gamma", "tau", "actor_lr", "critic_lr", "alpha_lr", "init_alpha", "target_entropy",
                             "updates_per_step", "warmup_steps", "buffer_size", "threads", "log_std_min",
                             "log_std_max", "engine"});
@@ -38,6 +39,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (!(s = ReadIntInto(j, "conv_features", path, 1, 1024, &c->conv_features)).ok()) return s;
   if (c->lidar_head == "conv" && !j.contains("lidar_near")) c->lidar_near = 0.0;  // near features are mlp-only
   if (!(s = ReadNumber(j, "lidar_near", path, 0.0, 10.0, &c->lidar_near, false)).ok()) return s;
+  if (!(s = ReadIntInto(j, "lidar_history", path, 0, 8, &c->lidar_history)).ok()) return s;
   if (!(s = ReadNumber(j, "gamma", path, 0.0, 0.9999999, &c->gamma, false)).ok()) return s;
   if (!(s = ReadNumber(j, "tau", path, 1e-9, 1.0, &c->tau, false)).ok()) return s;
   if (!(s = ReadNumber(j, "actor_lr", path, 1e-12, 1.0, &c->actor_lr, false)).ok()) return s;
@@ -146,6 +148,7 @@ nlohmann::json TrainConfig::ToJson() const {
                              {"conv_channels", sac.conv_channels},
                              {"conv_features", sac.conv_features},
                              {"lidar_near", sac.lidar_near},
+                             {"lidar_history", sac.lidar_history},
                              {"gamma", sac.gamma},
                              {"tau", sac.tau},
                              {"actor_lr", sac.actor_lr},

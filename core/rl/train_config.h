@@ -29,6 +29,10 @@ struct SacConfig {
   // 0.3 m from a door jamb are 0.004 and 0.03 apart as r / 10 m, 0.37 apart as exp(-r / 0.5 m)) and fade
   // beyond two metres. Measured in the T1 benchmark: core/rl/README.md.
   double lidar_near = 0.5;
+  // Previous lidar frames appended to every observation the networks see, [0, 8] (core/env/lidar_history.h):
+  // 0 = the paper's observation; 1 = also the ranges of 0.25 s before, which show which way pedestrians
+  // move. Measured on the paper's task: core/rl/README.md.
+  int lidar_history = 0;
   double gamma = 0.99;              // discount, [0, 1)
   double tau = 0.005;               // Polyak factor of the target critics, (0, 1]
   double actor_lr = 3e-4;           // Adam learning rates, (0, 1]

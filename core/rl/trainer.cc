@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "core/base/rng.h"
+#include "core/env/lidar_history.h"
 #include "core/env/nav_env.h"
 #include "core/env/vector_env.h"
 #include "core/layout/layout.h"
@@ -31,6 +32,8 @@ nlohmann::json Identity(const TrainConfig& c) {
     j.erase(k);
   j["sac"].erase("threads");
   j["sac"].erase("engine");  // both engines write and read the same checkpoint
+  // Checkpoints from before the key existed carry no lidar_history: 0 is what they ran with.
+  if (j["sac"].value("lidar_history", 0) == 0) j["sac"].erase("lidar_history");
   return j;
 }
 
@@ -64,7 +67,10 @@ struct Trainer::Impl {
   double total_update_s = 0, total_collect_s = 0, total_eval_s = 0;
   long total_updates_run = 0, total_steps_run = 0;  // in this attempt
   double last_alpha = 0;
-  std::vector<float> obs;     // num_envs x obs_dim
+  std::vector<env::LidarHistory> history;  // one per environment
+  int obs_dim = env::kObsDim;              // the agent's observation: the env's and the lidar history
+  std::vector<float> obs;     // num_envs x obs_dim, the agent's observations
+  std::vector<float> next;    // obs_dim, o' of one transition
   std::vector<float> action;  // num_envs x 2, normalised
 
   double WallTime() const { return wall_offset + Since(start); }
@@ -112,8 +118,7 @@ struct Trainer::Impl {
   }
 
   void Collect() {
-    const int n = vec->size(), d = env::kObsDim;
-    for (int i = 0; i < n; ++i) std::copy(vec->Observation(i), vec->Observation(i) + d, &obs[i * d]);
+    const int n = vec->size(), d = obs_dim;
     if (steps < config.sac.warmup_steps) {
       for (auto& a : action) a = static_cast<float>(act_rng.Uniform(-1.0, 1.0));
     } else {
@@ -127,15 +132,19 @@ struct Trainer::Impl {
     if (Status s = vec->Step(env_actions); !s.ok()) throw std::runtime_error("environment step: " + s.message());
     for (int i = 0; i < n; ++i) {
       const env::StepResult& r = vec->LastResult(i);
-      buffer->Add(&obs[i * d], &action[i * kActDim], static_cast<float>(r.reward), vec->FinalObservation(i),
-                  r.terminated);
+      float* o = &obs[static_cast<size_t>(i) * d];
+      history[i].Advance(o);  // o starts with the env's observation at which the action was taken
+      history[i].Compose(vec->FinalObservation(i), next.data());
+      buffer->Add(o, &action[i * kActDim], static_cast<float>(r.reward), next.data(), r.terminated);
       if (const env::EpisodeMetrics* m = vec->Finished(i)) {
         ++episodes;
         ++window.episodes;
         window.returns += m->episode_return;
         window.lengths += m->steps;
         window.successes += m->outcome == env::Outcome::kSuccess;
+        history[i].Start(vec->Observation(i));
       }
+      history[i].Compose(vec->Observation(i), o);
     }
     steps += n;
     window.steps += n;
@@ -200,8 +209,10 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
   m.vec = std::make_unique<env::VectorEnv>(m.scenes, config.num_envs, m.env_config, config.seed);
   if (Status s = m.vec->Reset(); !s.ok()) return s;
 
+  m.obs_dim = env::LidarHistory::Dim(config.sac.lidar_history);
   NetSpec spec;
-  spec.obs_dim = env::kObsDim;
+  spec.obs_dim = m.obs_dim;
+  spec.lidar_history = config.sac.lidar_history;
   spec.lidar_offset = env::kLidarOffset;
   spec.lidar_beams = env::kLidarBeams;
   spec.lidar_range = m.env_config.lidar.range_max;
@@ -209,11 +220,17 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
   spec.action_high = {m.env_config.robot.v_max, m.env_config.robot.w_max};
   SetTorchThreads(config.sac.threads);
   m.agent = std::make_unique<SacAgent>(config.sac, spec, DeriveSeed(config.seed, 1000));
-  m.buffer = std::make_unique<ReplayBuffer>(config.sac.buffer_size, env::kObsDim, kActDim);
+  m.buffer = std::make_unique<ReplayBuffer>(config.sac.buffer_size, m.obs_dim, kActDim);
   m.act_rng.Seed(DeriveSeed(config.seed, 1001));
   m.learn_rng.Seed(DeriveSeed(config.seed, 1002));
   m.last_alpha = m.agent->alpha();
-  m.obs.resize(static_cast<size_t>(config.num_envs) * env::kObsDim);
+  m.obs.resize(static_cast<size_t>(config.num_envs) * m.obs_dim);
+  m.next.resize(m.obs_dim);
+  for (int i = 0; i < config.num_envs; ++i) {
+    m.history.emplace_back(config.sac.lidar_history);
+    m.history[i].Start(m.vec->Observation(i));
+    m.history[i].Compose(m.vec->Observation(i), &m.obs[static_cast<size_t>(i) * m.obs_dim]);
+  }
   m.action.resize(static_cast<size_t>(config.num_envs) * kActDim);
   return t;
 }
@@ -283,6 +300,8 @@ nlohmann::json Trainer::Evaluate() {
   double returns = 0;
   const int n = m.config.eval_episodes;
   float a[kActDim];
+  env::LidarHistory history(m.config.sac.lidar_history);
+  std::vector<float> o(m.obs_dim);
   for (int k = 0; k < n; ++k) {
     env::NavEnv& e = *m.eval_envs[k % m.eval_envs.size()];
     if (Status s = e.Reset(DeriveSeed(m.config.seed ^ kEvalSalt, static_cast<uint64_t>(k)), m.config.eval_pedestrians);
@@ -290,8 +309,11 @@ nlohmann::json Trainer::Evaluate() {
       m.Log("evaluation episode " + std::to_string(k) + ": " + s.message());
       continue;
     }
+    history.Start(e.Observation());
     while (!e.Done()) {
-      m.agent->ActDeterministic(e.Observation(), 1, a);
+      history.Compose(e.Observation(), o.data());
+      history.Advance(e.Observation());
+      m.agent->ActDeterministic(o.data(), 1, a);
       auto act = m.agent->ToEnvAction(a);
       e.Step({act[0], act[1]});
     }
@@ -320,6 +342,11 @@ Status Trainer::SaveCheckpoint(const std::string& path) {
                           {"act_rng", {a.s[0], a.s[1], a.s[2], a.s[3]}},
                           {"learn_rng", {l.s[0], l.s[1], l.s[2], l.s[3]}},
                           {"vector_env", m.vec->SaveState()}};
+  if (m.config.sac.lidar_history > 0) {
+    nlohmann::json past = nlohmann::json::array();
+    for (const env::LidarHistory& h : m.history) past.push_back(h.SaveState());
+    state["lidar_history"] = past;
+  }
   const std::string header = state.dump();
   const std::string tmp = path + ".tmp";
   {
@@ -361,6 +388,17 @@ Status Trainer::LoadCheckpoint(const std::string& path) {
     if (Status s = m.agent->Load(is); !s.ok()) return s.Context("checkpoint " + path);
     if (Status s = m.buffer->Load(is); !s.ok()) return s.Context("checkpoint " + path);
     if (Status s = m.vec->LoadState(state.at("vector_env")); !s.ok()) return s.Context("checkpoint " + path);
+    // The agent's observations follow from the restored environments and their lidar histories.
+    const int n = m.vec->size();
+    for (int i = 0; i < n; ++i) {
+      m.history[i].Start(m.vec->Observation(i));
+      if (m.config.sac.lidar_history > 0) {
+        if (Status s = m.history[i].LoadState(state.at("lidar_history").at(i)); !s.ok()) {
+          return s.Context("checkpoint " + path);
+        }
+      }
+      m.history[i].Compose(m.vec->Observation(i), &m.obs[static_cast<size_t>(i) * m.obs_dim]);
+    }
     Rng::State a, l;
     for (int k = 0; k < 4; ++k) {
       a.s[k] = state.at("act_rng")[k].get<uint64_t>();

@@ -6,6 +6,9 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/env/nav_env.h"
+#include "core/eval/policy.h"
+#include "core/layout/layout.h"
 #include "core/rl/train_job.h"
 
 namespace socnav::rl {
@@ -59,12 +62,15 @@ nlohmann::json SmallSpec() {
             "threads": 1}})");
 }
 
-TEST(Trainer, ResumedRunEndsWithTheWeightsOfAnUninterruptedOne) {
-  const nlohmann::json spec = SmallSpec();
+// Trains `spec` uninterrupted and stopped-and-resumed: both end with the same weights; the checkpoint is
+// refused by other configs; the exported policy runs an episode in evaluation.
+void ExpectExactResume(const nlohmann::json& spec) {
+  const int history = spec["sac"].value("lidar_history", 0);
   auto config = TrainConfig::FromJson(spec);
   ASSERT_TRUE(config.ok()) << config.status().message();
+  const std::string tag = std::to_string(history);
 
-  TestSink sink_a(TempDir("a"));
+  TestSink sink_a(TempDir("a" + tag));
   auto a = Trainer::Create(*config, &sink_a);
   ASSERT_TRUE(a.ok()) << a.status().message();
   ASSERT_TRUE((*a)->Run().ok());
@@ -73,7 +79,7 @@ TEST(Trainer, ResumedRunEndsWithTheWeightsOfAnUninterruptedOne) {
   const std::vector<float> uninterrupted = (*a)->FlatParameters();
 
   // The job is stopped at step 300 (150 vector steps), after learning began; it checkpoints and returns.
-  TestSink sink_b(TempDir("b"));
+  TestSink sink_b(TempDir("b" + tag));
   sink_b.stop_after = 150;
   Status first = RunTrainJob(spec, sink_b);
   ASSERT_FALSE(first.ok());
@@ -96,14 +102,35 @@ TEST(Trainer, ResumedRunEndsWithTheWeightsOfAnUninterruptedOne) {
   ASSERT_EQ(resumed.size(), uninterrupted.size());
   EXPECT_TRUE(resumed == uninterrupted) << "resumed weights differ from the uninterrupted run";
 
-  // A checkpoint of another config is refused with a message, never silently used.
-  nlohmann::json other = spec;
-  other["sac"]["hidden"] = 16;
-  auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
-  ASSERT_TRUE(c.ok());
-  Status refused = (*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint");
-  EXPECT_FALSE(refused.ok());
-  EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
+  // A checkpoint of another config (another width, another lidar history) is refused with a message,
+  // never silently used.
+  for (auto [key, value] : {std::pair{"hidden", 16}, std::pair{"lidar_history", history == 0 ? 1 : 0}}) {
+    nlohmann::json other = spec;
+    other["sac"][key] = value;
+    auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
+    ASSERT_TRUE(c.ok());
+    Status refused = (*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint");
+    EXPECT_FALSE(refused.ok()) << key;
+    EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
+  }
+
+  // The exported policy is evaluated with the history it was trained with: the evaluator's observation
+  // has the trained width, and an episode runs to its end.
+  auto policy = eval::MakePolicy({{"type", "sac"}, {"path", sink_b.WorkDir() + "/policy.json"}}, "policy");
+  ASSERT_TRUE(policy.ok()) << policy.status().message();
+  auto lay = layout::LoadNamed("WALLS-A");
+  ASSERT_TRUE(lay.ok());
+  auto scene = env::BuildScene(*lay, env::EnvConfig());
+  ASSERT_TRUE(scene.ok());
+  env::NavEnv e(*scene, env::EnvConfig());
+  ASSERT_TRUE(e.Reset(11, 1).ok());
+  (*policy)->BeginEpisode(e);
+  int steps = 0;
+  while (!e.Done()) {
+    e.Step((*policy)->Act(e));
+    ++steps;
+  }
+  EXPECT_GT(steps, 0);
 
   // Metrics were reported with the documented series names.
   bool has_loss = false, has_return = false;
@@ -113,6 +140,15 @@ TEST(Trainer, ResumedRunEndsWithTheWeightsOfAnUninterruptedOne) {
   }
   EXPECT_TRUE(has_loss);
   EXPECT_TRUE(has_return);
+}
+
+TEST(Trainer, ResumedRunEndsWithTheWeightsOfAnUninterruptedOne) { ExpectExactResume(SmallSpec()); }
+
+// With previous lidar frames in the observation, the frames are part of the checkpoint.
+TEST(Trainer, ResumeIsExactWithALidarHistory) {
+  nlohmann::json spec = SmallSpec();
+  spec["sac"]["lidar_history"] = 2;
+  ExpectExactResume(spec);
 }
 
 TEST(Trainer, BadSpecsGetErrorsNamingTheField) {

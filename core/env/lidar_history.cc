@@ -1,0 +1,46 @@
+#include "core/env/lidar_history.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "core/env/env.h"
+
+namespace socnav::env {
+
+LidarHistory::LidarHistory(int frames)
+    : frames_(std::max(frames, 0)), past_(static_cast<size_t>(frames_) * kLidarBeams, 0.0f) {}
+
+int LidarHistory::Dim(int frames) { return kObsDim + std::max(frames, 0) * kLidarBeams; }
+int LidarHistory::dim() const { return Dim(frames_); }
+
+void LidarHistory::Start(const float* obs) {
+  for (int f = 0; f < frames_; ++f) {
+    std::memcpy(&past_[static_cast<size_t>(f) * kLidarBeams], obs + kLidarOffset, sizeof(float) * kLidarBeams);
+  }
+}
+
+void LidarHistory::Compose(const float* obs, float* out) const {
+  std::memcpy(out, obs, sizeof(float) * kObsDim);
+  if (frames_ > 0) std::memcpy(out + kObsDim, past_.data(), sizeof(float) * past_.size());
+}
+
+void LidarHistory::Advance(const float* obs) {
+  if (frames_ == 0) return;
+  std::memmove(&past_[kLidarBeams], past_.data(), sizeof(float) * (past_.size() - kLidarBeams));
+  std::memcpy(past_.data(), obs + kLidarOffset, sizeof(float) * kLidarBeams);
+}
+
+nlohmann::json LidarHistory::SaveState() const { return past_; }
+
+Status LidarHistory::LoadState(const nlohmann::json& state) {
+  if (!state.is_array() || state.size() != past_.size()) {
+    return Status::Error("lidar history: expected " + std::to_string(past_.size()) + " numbers");
+  }
+  for (size_t i = 0; i < past_.size(); ++i) {
+    if (!state[i].is_number()) return Status::Error("lidar history: entry " + std::to_string(i) + " is not a number");
+    past_[i] = state[i].get<float>();
+  }
+  return Status::Ok();
+}
+
+}  // namespace socnav::env
