@@ -244,6 +244,55 @@ TEST_F(SlurmCluster, ScancelFromOutsideIsNoticedAndRetried) {
   EXPECT_EQ(j["slurm"][1]["attempt"], 2);
 }
 
+TEST_F(SlurmCluster, AJobSlurmHoldsPendingIsShownQueuedOnSlurmWithItsReason) {
+  // Work outside socnav holds both CPUs of the node: Slurm keeps socnav's job PENDING behind it.
+  int rc = 0;
+  std::string blocker = Sh("sbatch --parsable --job-name=blocker --cpus-per-task=2 --chdir=/tmp --output=/dev/null "
+                           "--wrap='sleep 600'", &rc);
+  while (!blocker.empty() && blocker.back() == '\n') blocker.pop_back();
+  ASSERT_EQ(rc, 0) << blocker;
+  ASSERT_TRUE(WaitFor([&] { return Sh("squeue --noheader --jobs=" + blocker + " --format=%T") == "RUNNING\n"; }, 30s))
+      << Sh("squeue --states=all");
+  // A start timeout shorter than the hold: a held job must not be counted as a worker that never started. It
+  // still has to cover Slurm's launch and the worker's start once the job is released (seconds on a loaded
+  // machine; with 3-4 s the lease expired during the launch and Slurm reported JobLaunchFailure).
+  Daemon d({"--config", Config(), "--start-timeout", "10"}, "slurm-pending");
+  d.Start();
+  const std::string exp = Submit(d, TinyExperiment("slurm-pending", 300, false));
+  const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
+  // Slurm's reason is Resources (the node is busy) or Priority (another job waits for it first).
+  auto held = [](const Json& j) {
+    if (!j.contains("slurm") || j["slurm"].empty()) return false;
+    const Json& s = j["slurm"].back();
+    return s["state"] == "PENDING" && (s["reason"] == "Resources" || s["reason"] == "Priority");
+  };
+  Json j;
+  ASSERT_TRUE(WaitFor([&] { return held(j = Job(d, job)); }, 30s)) << j.dump(2) << d.LogTail();
+  const std::string slurm_id = j["slurm"].back()["job_id"];
+  const std::string reason = j["slurm"].back()["reason"];
+  EXPECT_TRUE(WaitFor([&] { return (j = Job(d, job))["message"] == "queued on Slurm as job " + slurm_id + " (" + reason + ")"; }, 5s))
+      << j.dump(2);
+  // What Slurm itself says about it.
+  EXPECT_EQ(Sh("squeue --noheader --jobs=" + slurm_id + " --format=%T"), "PENDING\n");
+  // Held for longer than the start timeout: still the same first attempt, still waiting on Slurm.
+  std::this_thread::sleep_for(14s);
+  j = Job(d, job);
+  EXPECT_EQ(j["attempts"], 1) << j.dump(2);
+  ASSERT_EQ(j["slurm"].size(), 1u) << j["slurm"].dump();
+  EXPECT_EQ(j["slurm"][0]["state"], "PENDING");
+  EXPECT_NE(j["message"].get<std::string>().find("queued on Slurm as job " + slurm_id), std::string::npos) << j.dump(2);
+  // The node is free again: the job starts there and finishes as its first attempt.
+  Sh("scancel " + blocker, &rc);
+  ASSERT_EQ(rc, 0);
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 120s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+  EXPECT_TRUE(WaitFor([&] { return Ended((j = Job(d, job))["slurm"].back()); }, 20s));
+  EXPECT_EQ(j["attempts"], 1) << j.dump(2);
+  ASSERT_EQ(j["slurm"].size(), 1u) << j["slurm"].dump();
+  EXPECT_EQ(j["slurm"][0]["job_id"], slurm_id);
+  EXPECT_EQ(j["slurm"][0]["state"], "COMPLETED");
+}
+
 TEST_F(SlurmCluster, SbatchErrorsReachTheJobAndAnUnknownPartitionStopsTheStart) {
   // A request Slurm refuses at submission: its stderr is the job's error.
   {
