@@ -1,7 +1,6 @@
 #!/usr/bin/env bash
 # Scale-out on the compose cluster (docker-compose.yml, already up): the same experiment (T1, 4 seeds of
-# STEPS environment steps each, plus one small evaluation per seed) with 1 and then 2 compute nodes
-# accepting jobs. Prints one JSON object: per node count the wall-clock from submit to success, and which
+# STEPS environment steps each, plus one evaluation per seed) with 1 and then 2 compute nodes accepting jobs. Prints one JSON object: per node count the wall-clock from submit to success, and which
 # node ran each job for how long.
 #   bash bench/compose_scale.sh [STEPS] [PORT]       (defaults 20000, 8080; DOCKER_HOST as for compose)
 set -euo pipefail
@@ -10,12 +9,15 @@ steps=${1:-20000}
 port=${2:-${SOCNAV_PORT:-8080}}
 url=http://127.0.0.1:$port
 compose=${COMPOSE:-/usr/bin/docker-compose}
+# T1 as configs/paper/t1.json trains it (WALLS-A+B+F, 3 pedestrians of the paper's profile, 4 environments),
+# shortened to STEPS, and one evaluation per seed on the validation layout WALLS-C.
 spec() {
   cat <<JSON
 {"name": "scale-out: T1 x 4 seeds, $steps steps, $1 node(s) [$(date +%s)]",
- "policies": [{"name": "T1", "train": {"set": "T1", "pedestrians": 3, "env_steps": $steps, "seeds": [1, 2, 3, 4],
-               "eval_every": 0, "eval_episodes": 0, "checkpoint_every": 5000}}],
- "evaluate": {"layouts": {"WALLS-G": [3]}, "runs": 1, "episodes": 10}}
+ "policies": [{"name": "T1", "train": {"set": "T1", "pedestrians": 3, "env_steps": $steps, "num_envs": 4,
+               "seeds": [1, 2, 3, 4], "eval_every": 0, "eval_episodes": 0, "checkpoint_every": 5000,
+               "env": {"pedestrians": {"profile": "paper"}}}}],
+ "evaluate": {"layouts": {"WALLS-C": [3]}, "runs": 1, "episodes": 20, "env": {"pedestrians": {"profile": "paper"}}}}
 JSON
 }
 run() {
@@ -27,7 +29,7 @@ run() {
   fi
   local t0 exp status
   t0=$(date +%s.%N)
-  exp=$(spec "$nodes" | curl -sf -X POST "$url/v1/experiments" -d @- | python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])')
+  exp=$(spec "$nodes" | curl -sf -X POST "$url/v1/experiments" -H 'Content-Type: application/json' -d @- | python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])')
   [[ -n $exp ]] || { echo "compose_scale: the submit was refused" >&2; exit 1; }
   while :; do
     status=$(curl -sf "$url/v1/experiments/$exp" | python3 -c 'import json,sys; print(json.load(sys.stdin)["status"])')

@@ -1,22 +1,13 @@
-# One image for every service of docker-compose.yml: the socnav binaries built on the host (the same Debian
-# 12, `cmake --build build`), their runtime libraries, and Slurm + munge. No compiler, no -dev package.
-# The base image is made locally (docker/base-image.sh: debootstrap + docker import), nothing is pulled.
-FROM local/bookworm:base
+# One image for every service of docker-compose.yml: the socnav executables built on the host (the same
+# Debian 12, `cmake --build build`) on top of local/socnav-runtime:bookworm, which docker/base-image.sh makes
+# with debootstrap: their runtime libraries, the OpenMP OpenBLAS, Slurm and munge. Nothing is pulled, nothing
+# is compiled and no package is installed here: the build only copies files.
+FROM local/socnav-runtime:bookworm
+# An imported root file system has no environment of its own.
+ENV LANG=C.UTF-8 SOCNAV_ROOT=/opt/socnav \
+    PATH=/opt/socnav/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin
 ARG SOCNAV_BUILD=build
-ENV DEBIAN_FRONTEND=noninteractive LANG=C.UTF-8
-# The worker's direct libraries (readelf -d: torch, Box2D, OMPL, cpp-httplib, libpng), the daemon's
-# (SQLite), the OpenMP OpenBLAS that libtorch must use (README, "Performance notes"), Slurm and munge.
-RUN apt-get update -q \
- && apt-get install -y -q --no-install-recommends \
-      libtorch1.13 libopenblas0-openmp libbox2d2 libompl16 libcpp-httplib0.11 libpng16-16 libsqlite3-0 \
-      slurm-wlm munge curl ca-certificates \
- && rm -rf /var/lib/apt/lists/* /var/cache/apt/archives/*.deb \
- && alt=$(update-alternatives --list libblas.so.3-x86_64-linux-gnu | grep openblas-openmp | head -n1) \
- && update-alternatives --set libblas.so.3-x86_64-linux-gnu "$alt" \
- && lalt=$(update-alternatives --list liblapack.so.3-x86_64-linux-gnu | grep openblas-openmp | head -n1) \
- && update-alternatives --set liblapack.so.3-x86_64-linux-gnu "$lalt"
 # The worker finds layouts under $SOCNAV_ROOT; the daemon serves the dashboard from web/dist.
-ENV SOCNAV_ROOT=/opt/socnav PATH=/opt/socnav/bin:$PATH
 COPY ${SOCNAV_BUILD}/server/socnavd ${SOCNAV_BUILD}/worker/socnav-worker /opt/socnav/bin/
 COPY layouts /opt/socnav/layouts
 COPY configs /opt/socnav/configs

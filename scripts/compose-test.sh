@@ -7,9 +7,11 @@
 #
 #   bash scripts/compose-test.sh          (root, Debian 12; after `cmake --build build` and `npm run build` in web/)
 #
-# Prints "compose-test: SKIP ..." and exits 0 when no private dockerd can run here. Environment:
-#   BUILD_DIR (build), SOCNAV_COMPOSE_PORT (18080), SOCNAV_COMPOSE_KEEP=1 keeps the image cache in
-#   /var/tmp/socnav-compose for a faster next run (the host is otherwise left as it was),
+# Prints "compose-test: SKIP ..." and exits 0 when no private dockerd can run here. The image's root file
+# system is cached in /var/cache/socnav (docker/base-image.sh): the first run on a machine makes it with
+# debootstrap, later runs only import it. Environment:
+#   BUILD_DIR (build), SOCNAV_COMPOSE_PORT (18080), SOCNAV_IMAGE_CACHE (/var/cache/socnav),
+#   SOCNAV_COMPOSE_KEEP=1 also keeps the private dockerd's data in /var/tmp/socnav-compose,
 #   SOCNAV_COMPOSE_AFTER="bash bench/compose_scale.sh 4000 18080" runs a command on the cluster before `down`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -92,7 +94,7 @@ for _ in $(seq 150); do "$docker" info >/dev/null 2>&1 && break; sleep 0.2; done
 say "private dockerd up ($("$docker" version --format '{{.Server.Version}}'))"
 
 # --- build and up -------------------------------------------------------------------------------------------
-bash docker/base-image.sh "$docker"
+bash docker/base-image.sh "$docker" "$build"
 say "base image ready"
 "$compose" build -q
 say "image built ($("$docker" image inspect socnav/cluster:local --format '{{.Size}}' | awk '{printf "%.0f MB", $1/1e6}'))"
@@ -108,7 +110,7 @@ say "cluster up: $(curl -s "$url/healthz")"
 
 # --- the demo through the published port --------------------------------------------------------------------
 json() { python3 -c "import json,sys; d=json.load(sys.stdin); print(eval(sys.argv[1]))" "$1"; }
-exp=$(curl -sf -X POST "$url/v1/experiments" -H 'Idempotency-Key: compose-demo' -d @configs/demo.json | json 'd["id"]')
+exp=$(curl -sf -X POST "$url/v1/experiments" -H 'Content-Type: application/json' -H 'Idempotency-Key: compose-demo' -d @configs/demo.json | json 'd["id"]')
 train=$(curl -sf "$url/v1/experiments/$exp" | json 'd["jobs"][0]["id"]')
 say "submitted $exp (training $train)"
 # Wait for the training to run on a node with a checkpoint stored, then stop that node.

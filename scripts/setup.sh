@@ -16,8 +16,8 @@ packages=(
 )
 
 # docker.io, docker-compose (1.29, Debian 12 has no v2 plugin) and debootstrap: docker-compose.yml and
-# scripts/compose-test.sh, only when that test is asked for (SOCNAV_COMPOSE_TEST=1).
-if [[ ${SOCNAV_COMPOSE_TEST:-0} == 1 ]]; then packages+=(docker.io docker-compose debootstrap iptables); fi
+# scripts/compose-test.sh (which runs a private dockerd of its own), unless SOCNAV_COMPOSE_TEST=0.
+if [[ ${SOCNAV_COMPOSE_TEST:-1} != 0 ]]; then packages+=(docker.io docker-compose debootstrap iptables); fi
 # slurm-wlm + munge: `socnavd --executor slurm` and tests/slurm_integration_test.cc, which starts its own
 # single-node cluster (scripts/slurm-single-node.sh). Their packages start no daemon here.
 missing=()

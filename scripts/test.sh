@@ -19,12 +19,11 @@ cmake --build "$build" -j2
 ctest --test-dir "$build" --output-on-failure --timeout 900
 SOCNAVD="$PWD/$build/server/socnavd" bash web/tests/run-e2e.sh
 
-# The compose cluster end to end (docker-compose.yml on a private dockerd; scripts/compose-test.sh skips by
-# itself where no dockerd can run). Opt-in: on 2 cores a cold run (debootstrap, a 1.1 GB image from the
-# Debian archive, the demo experiment with a node stopped mid-training) takes ~15-20 minutes, more than
-# the rest of this script together.
-if [[ ${SOCNAV_COMPOSE_TEST:-0} == 1 ]]; then
+# The compose cluster end to end (docker-compose.yml on a private dockerd: build, up, the demo through the
+# published port with a compute node stopped mid-training, down; the host is left as it was).
+# scripts/compose-test.sh skips by itself, saying why, where no dockerd can run. SOCNAV_COMPOSE_TEST=0 skips it.
+if [[ ${SOCNAV_COMPOSE_TEST:-1} != 0 ]]; then
   BUILD_DIR="$build" bash scripts/compose-test.sh
 else
-  echo "compose-test: skipped (SOCNAV_COMPOSE_TEST=1 bash scripts/test.sh runs it; ~15-20 min cold on 2 cores)"
+  echo "compose-test: skipped (SOCNAV_COMPOSE_TEST=0)"
 fi
