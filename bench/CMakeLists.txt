@@ -13,3 +13,9 @@ if(TARGET socnav_eval)
   add_executable(collision_anatomy collision_anatomy.cc)
   target_link_libraries(collision_anatomy PRIVATE socnav_eval socnav_env socnav_layout)
 endif()
+
+# bench_eval: evaluation episodes/s (SAC actor, ROS-NAV), the reference path beside today's.
+if(TARGET socnav_baselines)
+  add_executable(bench_eval bench_eval.cc)
+  target_link_libraries(bench_eval PRIVATE socnav_baselines socnav_eval socnav_env socnav_layout)
+endif()

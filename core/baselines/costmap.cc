@@ -69,6 +69,19 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : gr
   tmp_.resize(wn_);
   v_.resize(wn_ + 1);
   z_.resize(wn_ + 2);
+  col_.resize(wn_);
+  out_.resize(wn_);
+  // Squared distances between window cells are integers below 2 * wn^2.
+  mark_dist_.resize(2 * static_cast<size_t>(wn_) * wn_ + 1);
+  for (size_t e = 0; e < mark_dist_.size(); ++e) {
+    mark_dist_[e] = std::sqrt(static_cast<double>(static_cast<float>(e))) * grid_.resolution;
+  }
+  static_lut_cost_.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    const double d = grid_.clearance[i];
+    const size_t k = static_cast<size_t>(d / kLutStep + 0.5);
+    static_lut_cost_[i] = d <= params_.inscribed_radius() ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
+  }
   wx0_ = wy0_ = -10 * wn_;  // no window until the first update
 }
 
@@ -128,6 +141,83 @@ void Costmap::UpdateFromScan(const geom::Vec2& position, double heading, const s
 }
 
 void Costmap::UpdateWindow(const geom::Vec2& centre) {
+  wx0_ = CellXOf(centre.x()) - wn_ / 2;
+  wy0_ = CellYOf(centre.y()) - wn_ / 2;
+  // Squared distance (cells) to the nearest mark inside the window.
+  std::fill(edt_.begin(), edt_.end(), kInf);
+  bool any = false;
+  for (int idx : mark_list_) {
+    const int ix = idx % grid_.width - wx0_, iy = idx / grid_.width - wy0_;
+    if (ix < 0 || iy < 0 || ix >= wn_ || iy >= wn_) continue;
+    edt_[static_cast<size_t>(iy) * wn_ + ix] = 0;
+    any = true;
+  }
+  const int W = grid_.width, H = grid_.height;
+  if (!any) {
+    // Static costs (lethal off the map), as the reference computes them.
+    for (int y = 0; y < wn_; ++y) {
+      uint8_t* row = &window_cost_[static_cast<size_t>(y) * wn_];
+      const int iy = wy0_ + y;
+      if (iy < 0 || iy >= H) {
+        std::fill(row, row + wn_, kLethalCost);
+        continue;
+      }
+      for (int x = 0; x < wn_; ++x) {
+        const int ix = wx0_ + x;
+        row[x] = ix < 0 || ix >= W ? kLethalCost : static_cost_[static_cast<size_t>(iy) * W + ix];
+      }
+    }
+    return;
+  }
+  for (int x = 0; x < wn_; ++x) {
+    for (int y = 0; y < wn_; ++y) col_[y] = edt_[static_cast<size_t>(y) * wn_ + x];
+    Edt1d(col_.data(), wn_, out_.data(), v_.data(), z_.data());
+    for (int y = 0; y < wn_; ++y) edt_[static_cast<size_t>(y) * wn_ + x] = out_[y];
+  }
+  for (int y = 0; y < wn_; ++y) {
+    float* row = &edt_[static_cast<size_t>(y) * wn_];
+    std::copy(row, row + wn_, tmp_.begin());
+    Edt1d(tmp_.data(), wn_, row, v_.data(), z_.data());
+  }
+  const double inscribed = params_.inscribed_radius();
+  for (int y = 0; y < wn_; ++y) {
+    uint8_t* crow = &window_cost_[static_cast<size_t>(y) * wn_];
+    const float* erow = &edt_[static_cast<size_t>(y) * wn_];
+    const int iy = wy0_ + y;
+    if (iy < 0 || iy >= H) {
+      std::fill(crow, crow + wn_, kLethalCost);
+      continue;
+    }
+    for (int x = 0; x < wn_; ++x) {
+      const int ix = wx0_ + x;
+      if (ix < 0 || ix >= W) {
+        crow[x] = kLethalCost;
+        continue;
+      }
+      const size_t idx = static_cast<size_t>(iy) * W + ix;
+      if (static_cost_[idx] == kLethalCost) {
+        crow[x] = kLethalCost;
+        continue;
+      }
+      const float e = erow[x];
+      if (e == 0) {
+        crow[x] = kLethalCost;
+        continue;
+      }
+      // e is an integer squared distance; the mark distance comes from the table.
+      const double md = mark_dist_[static_cast<size_t>(e)];
+      const double clear = grid_.clearance[idx];
+      if (clear <= md) {
+        crow[x] = static_lut_cost_[idx];
+        continue;
+      }
+      const size_t k = static_cast<size_t>(md / kLutStep + 0.5);
+      crow[x] = md <= inscribed ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
+    }
+  }
+}
+
+void Costmap::UpdateWindowReference(const geom::Vec2& centre) {
   wx0_ = grid_.CellX(centre.x()) - wn_ / 2;
   wy0_ = grid_.CellY(centre.y()) - wn_ / 2;
   // Squared distance (cells) to the nearest mark inside the window.

@@ -10,6 +10,7 @@
 // costmap); outside it a cell has its static cost. A Costmap is one robot's: not thread-safe.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -50,10 +51,27 @@ class Costmap {
                       double range_max);
   // Re-centres the local window on `centre` and inflates the obstacle marks inside it.
   void UpdateWindow(const geom::Vec2& centre);
+  // The original implementation of UpdateWindow: the same window costs, computed without the tables
+  // (kept for benchmarks and the equivalence test).
+  void UpdateWindowReference(const geom::Vec2& centre);
 
   // Cost of cell (ix, iy): window costs inside the window, static costs elsewhere; lethal off the map.
   uint8_t Cost(int ix, int iy) const;
   uint8_t CostAt(const geom::Vec2& p) const { return Cost(grid_.CellX(p.x()), grid_.CellY(p.y())); }
+  // Cost() for callers in a hot loop: the same value, computed inline (CellX/CellY are the Grid's formulae).
+  int CellXOf(double x) const { return static_cast<int>(std::floor((x - grid_.origin.x()) / grid_.resolution)); }
+  int CellYOf(double y) const { return static_cast<int>(std::floor((y - grid_.origin.y()) / grid_.resolution)); }
+  uint8_t FastCost(int ix, int iy) const {
+    if (ix < 0 || iy < 0 || ix >= grid_.width || iy >= grid_.height) return kLethalCost;
+    const unsigned wx = static_cast<unsigned>(ix - wx0_), wy = static_cast<unsigned>(iy - wy0_);
+    if (wx < static_cast<unsigned>(wn_) && wy < static_cast<unsigned>(wn_)) return window_cost_[wy * wn_ + wx];
+    return static_cost_[static_cast<size_t>(iy) * grid_.width + ix];
+  }
+  uint8_t FastCostAt(const geom::Vec2& p) const { return FastCost(CellXOf(p.x()), CellYOf(p.y())); }
+  // Raw layers: static costs per map cell (row-major), window costs per window cell (row-major, lethal
+  // where the window leaves the map).
+  const std::vector<uint8_t>& static_costs() const { return static_cost_; }
+  const std::vector<uint8_t>& window_costs() const { return window_cost_; }
   uint8_t StaticCost(int ix, int iy) const;
   bool Marked(int ix, int iy) const;
 
@@ -77,6 +95,9 @@ class Costmap {
   std::vector<float> edt_, tmp_;     // scratch for the distance transform
   std::vector<int> v_;
   std::vector<float> z_;
+  std::vector<float> col_, out_;
+  std::vector<double> mark_dist_;    // sqrt(e) * resolution for each squared cell distance e in the window
+  std::vector<uint8_t> static_lut_cost_;  // per map cell: the window's cost formula at d = clearance
 };
 
 }  // namespace socnav::baselines

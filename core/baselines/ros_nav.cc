@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <queue>
 
@@ -70,8 +71,8 @@ void RosNavPolicy::BeginEpisode(const env::NavEnv& env) {
   last_ = {};
 }
 
-bool RosNavPolicy::PlanDijkstra(const Costmap& costmap, const Vec2& start, const Vec2& goal, double neutral_cost,
-                                double cost_factor, std::vector<Vec2>* path) {
+bool RosNavPolicy::PlanDijkstraReference(const Costmap& costmap, const Vec2& start, const Vec2& goal,
+                                         double neutral_cost, double cost_factor, std::vector<Vec2>* path) {
   const layout::Grid& g = costmap.grid();
   const int sx = g.CellX(start.x()), sy = g.CellY(start.y());
   const int gx = g.CellX(goal.x()), gy = g.CellY(goal.y());
@@ -123,7 +124,190 @@ bool RosNavPolicy::PlanDijkstra(const Costmap& costmap, const Vec2& start, const
   return true;
 }
 
+namespace {
+
+// A monotone priority queue of 64-bit keys (radix heap): Pop returns the smallest key, and every pushed key
+// must be >= the last popped one (Dijkstra's keys are). Equal keys pop in any order.
+class RadixHeap {
+ public:
+  void Clear() {
+    for (auto& b : buckets_) b.clear();
+    last_ = 0;
+    size_ = 0;
+  }
+  bool Empty() const { return size_ == 0; }
+  void Push(uint64_t key) {
+    buckets_[Bucket(key)].push_back(key);
+    ++size_;
+  }
+  uint64_t Pop() {
+    if (buckets_[0].empty()) {
+      int i = 1;
+      while (buckets_[i].empty()) ++i;
+      std::vector<uint64_t>& b = buckets_[i];
+      last_ = *std::min_element(b.begin(), b.end());
+      for (uint64_t k : b) buckets_[Bucket(k)].push_back(k);
+      b.clear();
+    }
+    const uint64_t k = buckets_[0].back();
+    buckets_[0].pop_back();
+    --size_;
+    return k;
+  }
+
+ private:
+  int Bucket(uint64_t key) const { return key == last_ ? 0 : 64 - __builtin_clzll(key ^ last_); }
+  std::vector<uint64_t> buckets_[65];
+  uint64_t last_ = 0;
+  size_t size_ = 0;
+};
+
+uint32_t FloatBits(float f) {
+  uint32_t u;
+  std::memcpy(&u, &f, sizeof u);
+  return u;
+}
+float BitsFloat(uint32_t u) {
+  float f;
+  std::memcpy(&f, &u, sizeof f);
+  return f;
+}
+
+}  // namespace
+
+// The same search as PlanDijkstraReference, faster. The reference pops its queue in the order of (distance,
+// cell index), a total order (a cell is pushed again only with a strictly smaller distance, so no two
+// entries are equal); this one pops in that same order, with the key (float bits of the distance, which
+// order like the non-negative floats, then the cell index) from a radix heap, and reads costs from a copy of
+// the costmap padded with a lethal border instead of bounds-checked look-ups. Same pops, same relaxations
+// in the same order with the same float arithmetic: the same distances, parents and path.
+bool RosNavPolicy::PlanDijkstra(const Costmap& costmap, const Vec2& start, const Vec2& goal, double neutral_cost,
+                                double cost_factor, std::vector<Vec2>* path) {
+  const layout::Grid& g = costmap.grid();
+  const int sx = g.CellX(start.x()), sy = g.CellY(start.y());
+  const int gx = g.CellX(goal.x()), gy = g.CellY(goal.y());
+  if (!g.InBounds(sx, sy) || !g.InBounds(gx, gy) || costmap.Cost(gx, gy) >= kInscribedCost) return false;
+  const int W = g.width, H = g.height, PW = W + 2;
+  const size_t n = static_cast<size_t>(PW) * (H + 2);
+  // Padded costs: the map's Cost() inside, lethal on the border ring.
+  thread_local std::vector<uint8_t> cost;
+  cost.assign(n, kLethalCost);
+  const std::vector<uint8_t>& st = costmap.static_costs();
+  for (int y = 0; y < H; ++y) std::memcpy(&cost[static_cast<size_t>(y + 1) * PW + 1], &st[static_cast<size_t>(y) * W], W);
+  const int wn = costmap.window_size(), wx0 = costmap.window_x0(), wy0 = costmap.window_y0();
+  const std::vector<uint8_t>& wc = costmap.window_costs();
+  for (int y = std::max(0, wy0); y < std::min(H, wy0 + wn); ++y) {
+    for (int x = std::max(0, wx0); x < std::min(W, wx0 + wn); ++x) {
+      cost[static_cast<size_t>(y + 1) * PW + x + 1] = wc[static_cast<size_t>(y - wy0) * wn + (x - wx0)];
+    }
+  }
+  // Edge weight per cell cost, as the reference computes it.
+  float weight[256];
+  for (int c = 0; c < 256; ++c) weight[c] = static_cast<float>(neutral_cost + cost_factor * c);
+  thread_local std::vector<float> dist;
+  thread_local std::vector<int> parent;
+  thread_local RadixHeap open;
+  dist.assign(n, std::numeric_limits<float>::infinity());
+  parent.assign(n, -1);
+  open.Clear();
+  const int goal_idx = (gy + 1) * PW + gx + 1, start_idx = (sy + 1) * PW + sx + 1;
+  dist[goal_idx] = 0;
+  open.Push(static_cast<uint64_t>(goal_idx));
+  const int off[8] = {1, -1, PW, -PW, 1 + PW, 1 - PW, -1 + PW, -1 - PW};
+  static const float kLen[8] = {1, 1, 1, 1, 1.41421356f, 1.41421356f, 1.41421356f, 1.41421356f};
+  bool found = false;
+  while (!open.Empty()) {
+    const uint64_t key = open.Pop();
+    const float d = BitsFloat(static_cast<uint32_t>(key >> 32));
+    const int c = static_cast<int>(key & 0xffffffffu);
+    if (d > dist[c]) continue;
+    if (c == start_idx) {
+      found = true;
+      break;
+    }
+    for (int k = 0; k < 8; ++k) {
+      const int ni = c + off[k];
+      const uint8_t cst = cost[ni];
+      if (cst >= kInscribedCost && ni != start_idx) continue;
+      const float nd = d + kLen[k] * weight[ni == start_idx ? 0 : cst];
+      if (nd < dist[ni]) {
+        dist[ni] = nd;
+        parent[ni] = c;
+        open.Push((static_cast<uint64_t>(FloatBits(nd)) << 32) | static_cast<uint32_t>(ni));
+      }
+    }
+  }
+  if (!found) return false;
+  path->clear();
+  for (int c = start_idx; c >= 0; c = parent[c]) {
+    path->push_back(g.CellCentre(c % PW - 1, c / PW - 1));
+    if (c == goal_idx) break;
+  }
+  path->push_back(goal);
+  return true;
+}
+
+// BuildLocalMapsReference with direct reads of the window costs (the local maps live inside the window,
+// where Cost() is the window cost) and the inline cell formulae. BFS distances do not depend on the visiting
+// order, so the maps are the same.
 void RosNavPolicy::BuildLocalMaps(const Vec2& pos) {
+  const Costmap& cm = *costmap_;
+  const int wn = cm.window_size(), x0 = cm.window_x0(), y0 = cm.window_y0();
+  path_dist_.assign(static_cast<size_t>(wn) * wn, -1);
+  goal_dist_.assign(static_cast<size_t>(wn) * wn, -1);
+  if (plan_.empty()) return;
+  size_t nearest = 0;
+  double best = 1e300;
+  for (size_t i = 0; i < plan_.size(); ++i) {
+    const double d = (plan_[i] - pos).squaredNorm();
+    if (d < best) best = d, nearest = i;
+  }
+  const uint8_t* wc = cm.window_costs().data();
+  auto local = [&](const Vec2& p, int* lx, int* ly) {
+    *lx = cm.CellXOf(p.x()) - x0;
+    *ly = cm.CellYOf(p.y()) - y0;
+    return *lx >= 0 && *ly >= 0 && *lx < wn && *ly < wn;
+  };
+  auto bfs = [&](std::vector<int>& dist) {
+    int* dd = dist.data();
+    size_t head = 0;
+    while (head < queue_.size()) {
+      const int c = queue_[head++];
+      const int cx = c % wn, cy = c / wn;
+      const int next = dd[c] + 1;
+      auto visit = [&](int ni) {
+        if (dd[ni] >= 0 || wc[ni] >= kInscribedCost) return;
+        dd[ni] = next;
+        queue_.push_back(ni);
+      };
+      if (cx + 1 < wn) visit(c + 1);
+      if (cx > 0) visit(c - 1);
+      if (cy + 1 < wn) visit(c + wn);
+      if (cy > 0) visit(c - wn);
+    }
+  };
+  queue_.clear();
+  int gx = -1, gy = -1;
+  for (size_t i = nearest; i < plan_.size(); ++i) {
+    int lx, ly;
+    if (!local(plan_[i], &lx, &ly)) break;
+    gx = lx, gy = ly;
+    const int idx = ly * wn + lx;
+    if (path_dist_[idx] < 0 && wc[idx] < kInscribedCost) {
+      path_dist_[idx] = 0;
+      queue_.push_back(idx);
+    }
+  }
+  bfs(path_dist_);
+  queue_.clear();
+  if (gx >= 0 && wc[gy * wn + gx] < kInscribedCost) {
+    goal_dist_[gy * wn + gx] = 0;
+    queue_.push_back(gy * wn + gx);
+    bfs(goal_dist_);
+  }
+}
+
+void RosNavPolicy::BuildLocalMapsReference(const Vec2& pos) {
   const Costmap& cm = *costmap_;
   const layout::Grid& g = cm.grid();
   const int wn = cm.window_size(), x0 = cm.window_x0(), y0 = cm.window_y0();
@@ -180,7 +364,8 @@ void RosNavPolicy::BuildLocalMaps(const Vec2& pos) {
   }
 }
 
-DwaResult RosNavPolicy::Dwa(const Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
+template <bool kFast>
+DwaResult RosNavPolicy::DwaImpl(const Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
                             double period) {
   const Costmap& cm = *costmap_;
   const layout::Grid& g = cm.grid();
@@ -209,7 +394,8 @@ DwaResult RosNavPolicy::Dwa(const Vec2& pos, double heading, double v, double w,
   const double fpd = params_.forward_point_distance;
   const bool align = (goal_ - pos).squaredNorm() > fpd * fpd;
   auto local_dist = [&](const std::vector<int>& map, const Vec2& p) {
-    const int lx = g.CellX(p.x()) - x0, ly = g.CellY(p.y()) - y0;
+    const int lx = (kFast ? cm.CellXOf(p.x()) : g.CellX(p.x())) - x0;
+    const int ly = (kFast ? cm.CellYOf(p.y()) : g.CellY(p.y())) - y0;
     if (lx < 0 || ly < 0 || lx >= wn || ly >= wn) return -1;
     return map[static_cast<size_t>(ly) * wn + lx];
   };
@@ -228,7 +414,7 @@ DwaResult RosNavPolicy::Dwa(const Vec2& pos, double heading, double v, double w,
       for (int k = 1; k <= steps && ok; ++k) {
         p += sv * dt * Vec2(std::cos(th), std::sin(th));
         th += sw * dt;
-        const uint8_t c = cm.CostAt(p);
+        const uint8_t c = kFast ? cm.FastCostAt(p) : cm.CostAt(p);
         if (c >= kInscribedCost) ok = false;
         obstacle = std::max<int>(obstacle, c);
       }
@@ -261,7 +447,11 @@ env::Action RosNavPolicy::Act(const env::NavEnv& env) {
   const double heading = env.RobotHeading();
   goal_ = env.Goal();
   costmap_->UpdateFromScan(pos, heading, env.LidarRanges(), config.lidar.fov, config.lidar.range_max);
-  costmap_->UpdateWindow(pos);
+  if (params_.reference) {
+    costmap_->UpdateWindowReference(pos);
+  } else {
+    costmap_->UpdateWindow(pos);
+  }
   const double period = params_.control_period > 0 ? params_.control_period : config.dt;
   env::Action stop{0.0, 0.0};
   const double now = time_;
@@ -270,7 +460,11 @@ env::Action RosNavPolicy::Act(const env::NavEnv& env) {
   if (plan_.empty() || now - last_plan_time_ >= 1.0 / params_.planner_frequency - 1e-9) {
     last_plan_time_ = now;
     std::vector<Vec2> path;
-    if (PlanDijkstra(*costmap_, pos, goal_, params_.neutral_cost, params_.cost_factor, &path)) {
+    const bool ok =
+        params_.reference
+            ? PlanDijkstraReference(*costmap_, pos, goal_, params_.neutral_cost, params_.cost_factor, &path)
+            : PlanDijkstra(*costmap_, pos, goal_, params_.neutral_cost, params_.cost_factor, &path);
+    if (ok) {
       plan_ = std::move(path);
       last_plan_ok_time_ = now;
     } else if (plan_.empty() && now - last_plan_ok_time_ > params_.planner_patience) {
@@ -279,7 +473,11 @@ env::Action RosNavPolicy::Act(const env::NavEnv& env) {
     }
   }
   if (plan_.empty()) return stop;
-  BuildLocalMaps(pos);
+  if (params_.reference) {
+    BuildLocalMapsReference(pos);
+  } else {
+    BuildLocalMaps(pos);
+  }
   last_ = Dwa(pos, heading, env.RobotV(), env.RobotW(), config.robot, period);
   if (last_.valid) {
     last_valid_time_ = now;

@@ -53,6 +53,9 @@ struct RosNavParams {
   double occdist_scale = 0.01;
   double forward_point_distance = 0.325;  // m
   double control_period = -1.0;       // s: the hold time sizing the window; < 0: the env's dt
+  // The original, unoptimised implementation of the same computation (same decisions, slower): kept for
+  // bench_eval's side-by-side figures and the equivalence test. Not a spec parameter.
+  bool reference = false;
 
   Status Validate() const;
   // Overrides from a policy spec's "params" (unknown keys are errors).
@@ -83,11 +86,22 @@ class RosNavPolicy : public eval::Policy {
   // Dijkstra from goal to start on `costmap` (8-connected). False when the goal is unreachable.
   static bool PlanDijkstra(const Costmap& costmap, const geom::Vec2& start, const geom::Vec2& goal,
                            double neutral_cost, double cost_factor, std::vector<geom::Vec2>* path);
+  // The original implementation (std::priority_queue, bounds-checked cost reads): the same path.
+  static bool PlanDijkstraReference(const Costmap& costmap, const geom::Vec2& start, const geom::Vec2& goal,
+                                    double neutral_cost, double cost_factor, std::vector<geom::Vec2>* path);
 
  private:
   DwaResult Dwa(const geom::Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
-                double period);
+                double period) {
+    return params_.reference ? DwaImpl<false>(pos, heading, v, w, robot, period)
+                             : DwaImpl<true>(pos, heading, v, w, robot, period);
+  }
+  // kFast: inline cell and cost look-ups (the same values as the reference's).
+  template <bool kFast>
+  DwaResult DwaImpl(const geom::Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
+                    double period);
   void BuildLocalMaps(const geom::Vec2& pos);
+  void BuildLocalMapsReference(const geom::Vec2& pos);
 
   RosNavParams params_;
   const layout::Layout* layout_ = nullptr;

@@ -97,6 +97,8 @@ struct NavEnv::Impl {
   EnvConfig config;
   std::unique_ptr<plan::GlobalPlanner> planner;        // keeps planner_clearance
   std::unique_ptr<plan::GlobalPlanner> tight_planner;  // where that is too wide (narrow doors)
+  bool reference_reset = false;
+  std::unique_ptr<plan::GlobalPlanner> ref_planner, ref_tight_planner;  // SetReferenceReset's, made on demand
   sim::Lidar lidar;
   sim::ContactWorld contacts;
   sim::DiffDriveLimits limits;
@@ -149,9 +151,10 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
       continue;
     }
     const uint64_t plan_seed = rng.Next();
-    plan::PlanResult r = planner->Plan(s, g, plan_seed);
+    plan::GlobalPlanner& main_planner = reference_reset ? *ref_planner : *planner;
+    plan::PlanResult r = main_planner.Plan(s, g, plan_seed);
     if (!r.ok() && config.planner_clearance > kTightClearance) {  // e.g. a start by a wall, a narrow door
-      r = tight_planner->Plan(s, g, plan_seed);
+      r = (reference_reset ? *ref_tight_planner : *tight_planner).Plan(s, g, plan_seed);
     }
     if (!r.ok()) {
       last_error = r.error;
@@ -400,6 +403,16 @@ const EnvConfig& NavEnv::Config() const { return impl_->config; }
 uint64_t NavEnv::EpisodeSeed() const { return impl_->seed; }
 const NavEnv::Profile& NavEnv::GetProfile() const { return impl_->profile; }
 void NavEnv::EnableProfile(bool on) { impl_->profiling = on; }
+void NavEnv::SetReferenceReset(bool on) {
+  Impl& m = *impl_;
+  m.reference_reset = on;
+  if (on && !m.ref_planner) {
+    m.ref_planner = plan::MakePlanner(m.config.planner, m.scene->layout, m.config.robot.radius + m.config.planner_clearance,
+                                      kPreferredPlanIterations, /*reference=*/true);
+    m.ref_tight_planner = plan::MakePlanner(m.config.planner, m.scene->layout, m.config.robot.radius + kTightClearance,
+                                            20000, /*reference=*/true);
+  }
+}
 
 void NavEnv::PlaceForTest(const Vec2& robot, double heading, const std::vector<Vec2>& pedestrians) {
   Impl& m = *impl_;

@@ -59,6 +59,9 @@ class NavEnv {
   struct Profile { double pedestrians = 0, robot = 0, physics = 0, lidar = 0, rest = 0; long steps = 0; };
   const Profile& GetProfile() const;
   void EnableProfile(bool on);
+  // Resets through the original, uncached path (OMPL's stock planner set-up): the same episodes, slower.
+  // For bench_eval / bench_sim's side-by-side figures and the equivalence tests.
+  void SetReferenceReset(bool on);
 
   // For tests: places the robot and the pedestrians (positions, velocities zero) and recomputes the
   // observation; the episode continues from there.

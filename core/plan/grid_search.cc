@@ -205,8 +205,8 @@ std::unique_ptr<GlobalPlanner> MakeGridPlanner(std::shared_ptr<const layout::Lay
 }
 
 std::unique_ptr<GlobalPlanner> MakePlanner(const std::string& name, std::shared_ptr<const layout::Layout> layout,
-                                           double clearance, int iterations) {
-  if (name == "ompl") return MakeOmplPlanner(std::move(layout), clearance, iterations);
+                                           double clearance, int iterations, bool reference) {
+  if (name == "ompl") return MakeOmplPlanner(std::move(layout), clearance, iterations, reference);
   if (name == "grid") return MakeGridPlanner(std::move(layout), clearance);
   return nullptr;
 }

@@ -54,8 +54,8 @@ class SeededSampler : public ob::StateSampler {
 class OmplPlanner : public GlobalPlanner {
  public:
   // `iterations`: termination-condition checks allowed, about one per RRT-Connect iteration.
-  OmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance, int iterations)
-      : layout_(std::move(layout)), clearance_(clearance), iterations_(iterations) {
+  OmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance, int iterations, bool reference)
+      : layout_(std::move(layout)), clearance_(clearance), iterations_(iterations), reference_(reference) {
     static std::once_flag quiet;
     std::call_once(quiet, [] {
       ompl::msg::setLogLevel(ompl::msg::LOG_NONE);
@@ -125,6 +125,7 @@ class OmplPlanner : public GlobalPlanner {
   std::shared_ptr<const layout::Layout> layout_;
   double clearance_;
   int iterations_;
+  bool reference_;
   Rng rng_;
   std::unique_ptr<og::SimpleSetup> setup_;
 };
@@ -132,8 +133,8 @@ class OmplPlanner : public GlobalPlanner {
 }  // namespace
 
 std::unique_ptr<GlobalPlanner> MakeOmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance,
-                                               int iterations) {
-  return std::make_unique<OmplPlanner>(std::move(layout), clearance, iterations);
+                                               int iterations, bool reference) {
+  return std::make_unique<OmplPlanner>(std::move(layout), clearance, iterations, reference);
 }
 
 }  // namespace socnav::plan

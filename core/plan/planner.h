@@ -37,13 +37,16 @@ class GlobalPlanner {
 // OMPL RRT-Connect over the plane (states valid where the clearance grid allows `clearance`), with our own
 // seeded sampler and a budget of `iterations` instead of a wall-clock one, so that it is deterministic; past
 // the budget the plan fails with kTimeout.
+// `reference`: OMPL's stock nearest-neighbour structure and validity checks (the original path, kept for
+// benchmarks and the equivalence test); the default finds the same neighbours faster, so the same seed
+// gives the same path either way.
 std::unique_ptr<GlobalPlanner> MakeOmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance,
-                                               int iterations = 20000);
+                                               int iterations = 20000, bool reference = false);
 // A* on the clearance grid (8-connected), optimal on the grid.
 std::unique_ptr<GlobalPlanner> MakeGridPlanner(std::shared_ptr<const layout::Layout> layout, double clearance);
 // "ompl" or "grid"; nullptr for other names. `iterations`: the OMPL planner's budget.
 std::unique_ptr<GlobalPlanner> MakePlanner(const std::string& name, std::shared_ptr<const layout::Layout> layout,
-                                           double clearance, int iterations = 20000);
+                                           double clearance, int iterations = 20000, bool reference = false);
 
 // Whether the straight segment a-b keeps `clearance` everywhere (sampled every grid cell).
 bool SegmentClear(const layout::Grid& grid, const Vec2& a, const Vec2& b, double clearance);

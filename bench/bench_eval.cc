@@ -1,0 +1,183 @@
+// bench_eval: evaluation episodes per second, the optimised code beside the reference path in one run.
+//
+//   build/bench/bench_eval [--json] [--episodes N] [--rounds R] [--policy PATH] [--only sac|ros-nav]
+//
+// Workloads: the SAC actor of models/t1/policy.json and the ROS-NAV baseline on WALLS-H with 6 pedestrians
+// and WALLS-I with 16, the default (paper) pedestrian profile, episodes on the evaluation protocol's seeds
+// (root seed 1, run 0). Each workload runs its episodes twice: through the reference path (ROS-NAV's
+// original implementation; NavEnv's reset without the per-scene caches) and through today's, alternating
+// in rounds so that load changes hit both. The two must meet the same episodes with the same outcomes,
+// steps and returns: the bench prints whether they did (and exits 1 when not).
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/baselines/baselines.h"
+#include "core/baselines/ros_nav.h"
+#include "core/env/nav_env.h"
+#include "core/env/scene.h"
+#include "core/eval/episode_seeds.h"
+#include "core/eval/policy.h"
+#include "core/layout/layout.h"
+
+namespace {
+
+std::string CpuName() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+  }
+  return "unknown";
+}
+
+double LoadAverage() {
+  std::ifstream in("/proc/loadavg");
+  double l = -1;
+  in >> l;
+  return l;
+}
+
+struct Episode {
+  int outcome = -1;
+  long steps = 0;
+  double ret = 0.0;
+  bool operator==(const Episode& o) const { return outcome == o.outcome && steps == o.steps && ret == o.ret; }
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace socnav;
+  bool json = false;
+  int episodes = 60, rounds = 3;
+  std::string policy_path = "models/t1/policy.json", only;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--json")) json = true;
+    else if (!std::strcmp(argv[i], "--episodes") && i + 1 < argc) episodes = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--rounds") && i + 1 < argc) rounds = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--policy") && i + 1 < argc) policy_path = argv[++i];
+    else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
+    else {
+      std::fprintf(stderr,
+                   "usage: bench_eval [--json] [--episodes N] [--rounds R] [--policy PATH] [--only sac|ros-nav]\n");
+      return 2;
+    }
+  }
+  if (episodes < 1 || rounds < 1 || rounds > episodes) {
+    std::fprintf(stderr, "bench_eval: need episodes >= rounds >= 1\n");
+    return 2;
+  }
+  baselines::RegisterAll();
+  struct Workload { const char* policy; const char* layout; int pedestrians; };
+  const Workload workloads[] = {{"sac", "WALLS-H", 6}, {"sac", "WALLS-I", 16},
+                                {"ros-nav", "WALLS-H", 6}, {"ros-nav", "WALLS-I", 16}};
+  const double load_before = LoadAverage();
+  nlohmann::json results = nlohmann::json::array();
+  bool all_same = true;
+  for (const Workload& w : workloads) {
+    if (!only.empty() && only != w.policy) continue;
+    auto layout = layout::LoadNamed(w.layout);
+    if (!layout.ok()) {
+      std::fprintf(stderr, "%s\n", layout.status().message().c_str());
+      return 1;
+    }
+    env::EnvConfig config;
+    auto scene = env::BuildScene(*layout, config);
+    if (!scene.ok()) {
+      std::fprintf(stderr, "%s\n", scene.status().message().c_str());
+      return 1;
+    }
+    // Variant 0: the reference path; 1: today's.
+    struct Variant {
+      std::unique_ptr<env::NavEnv> env;
+      std::unique_ptr<eval::Policy> policy;
+      std::vector<Episode> episodes;
+      double seconds = 0.0, reset_seconds = 0.0;
+      long steps = 0;
+    };
+    Variant v[2];
+    for (int k = 0; k < 2; ++k) {
+      v[k].env = std::make_unique<env::NavEnv>(*scene, config);
+      v[k].env->SetReferenceReset(k == 0);
+      if (!std::strcmp(w.policy, "sac")) {
+        auto p = eval::MakePolicy({{"type", "sac"}, {"path", policy_path}});
+        if (!p.ok()) {
+          std::fprintf(stderr, "%s\n", p.status().message().c_str());
+          return 1;
+        }
+        v[k].policy = std::move(*p);
+      } else {
+        baselines::RosNavParams params;
+        params.reference = k == 0;
+        v[k].policy = std::make_unique<baselines::RosNavPolicy>(params);
+      }
+    }
+    for (int r = 0; r < rounds; ++r) {
+      const int from = episodes * r / rounds, to = episodes * (r + 1) / rounds;
+      for (int k = 0; k < 2; ++k) {
+        Variant& x = v[k];
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int e = from; e < to; ++e) {
+          const auto r0 = std::chrono::steady_clock::now();
+          if (Status s = x.env->Reset(eval::EpisodeSeed(1, w.layout, w.pedestrians, 0, e), w.pedestrians); !s.ok()) {
+            std::fprintf(stderr, "%s\n", s.message().c_str());
+            return 1;
+          }
+          x.reset_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - r0).count();
+          x.policy->BeginEpisode(*x.env);
+          while (!x.env->Done()) x.env->Step(x.policy->Act(*x.env));
+          x.policy->EndEpisode(*x.env);
+          const env::EpisodeMetrics& m = x.env->Metrics();
+          x.episodes.push_back({static_cast<int>(m.outcome), m.steps, m.episode_return});
+          x.steps += m.steps;
+        }
+        x.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      }
+    }
+    const bool same = v[0].episodes == v[1].episodes;
+    all_same = all_same && same;
+    int success = 0;
+    for (const Episode& e : v[1].episodes) success += e.outcome == static_cast<int>(env::Outcome::kSuccess);
+    nlohmann::json row = {{"policy", w.policy}, {"layout", w.layout}, {"pedestrians", w.pedestrians},
+                          {"episodes", episodes}, {"success", success}, {"same_episodes", same}};
+    for (int k = 0; k < 2; ++k) {
+      const Variant& x = v[k];
+      row[k == 0 ? "reference" : "current"] = {{"episodes_per_second", episodes / x.seconds},
+                                               {"steps_per_second", x.steps / x.seconds},
+                                               {"ms_per_reset", 1e3 * x.reset_seconds / episodes},
+                                               {"mean_steps", static_cast<double>(x.steps) / episodes}};
+    }
+    row["speedup"] = v[0].seconds / v[1].seconds;
+    results.push_back(row);
+    if (!json) {
+      std::printf("%-7s %-7s %2d peds, %d episodes (%d successes), same episodes: %s\n", w.policy, w.layout,
+                  w.pedestrians, episodes, success, same ? "yes" : "NO");
+      for (int k = 0; k < 2; ++k) {
+        const Variant& x = v[k];
+        std::printf("   %-9s: %7.2f episodes/s  %8.0f steps/s  reset %.3f ms  %.1f steps/episode\n",
+                    k == 0 ? "reference" : "current", episodes / x.seconds, x.steps / x.seconds,
+                    1e3 * x.reset_seconds / episodes, static_cast<double>(x.steps) / episodes);
+      }
+      std::printf("   speed-up: %.2fx\n", v[0].seconds / v[1].seconds);
+      std::fflush(stdout);
+    }
+  }
+  const double load_after = LoadAverage();
+  if (json) {
+    nlohmann::json out = {{"machine", {{"cpu", CpuName()}, {"cores", std::thread::hardware_concurrency()},
+                                       {"load_average_before", load_before}, {"load_average_after", load_after}}},
+                          {"benchmark", "bench_eval"},
+                          {"results", results}};
+    std::printf("%s\n", out.dump(2).c_str());
+  } else {
+    std::printf("load average: %.2f before, %.2f after\n", load_before, load_after);
+  }
+  return all_same ? 0 : 1;
+}

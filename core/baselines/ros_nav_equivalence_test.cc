@@ -1,0 +1,118 @@
+// The optimised ROS-NAV path (RosNavParams::reference = false, the default) against the original one: the
+// same plans, window costs, local decisions and episodes, on the shipped layouts; and the outcomes of a fixed
+// set of evaluation episodes pinned, so that a change of behaviour in either path fails here.
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "core/base/rng.h"
+#include "core/baselines/ros_nav.h"
+#include "core/env/nav_env.h"
+#include "core/eval/episode_seeds.h"
+#include "core/layout/layout.h"
+
+namespace socnav::baselines {
+namespace {
+
+using geom::Vec2;
+
+bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+struct Pinned {
+  int episode;
+  env::Outcome outcome;
+  long steps;
+};
+
+void RunLockStep(const std::string& layout_name, int pedestrians, const std::vector<Pinned>& pinned) {
+  auto layout = layout::LoadNamed(layout_name);
+  ASSERT_TRUE(layout.ok()) << layout.status().message();
+  env::EnvConfig config;
+  auto scene = env::BuildScene(*layout, config);
+  ASSERT_TRUE(scene.ok()) << scene.status().message();
+  env::NavEnv env_ref(*scene, config), env_fast(*scene, config);
+  RosNavParams ref_params;
+  ref_params.reference = true;
+  RosNavPolicy ref(ref_params), fast;
+  for (const Pinned& p : pinned) {
+    const uint64_t seed = eval::EpisodeSeed(1, layout_name, pedestrians, 0, p.episode);
+    ASSERT_TRUE(env_ref.Reset(seed, pedestrians).ok());
+    ASSERT_TRUE(env_fast.Reset(seed, pedestrians).ok());
+    ref.BeginEpisode(env_ref);
+    fast.BeginEpisode(env_fast);
+    long step = 0;
+    while (!env_ref.Done()) {
+      ASSERT_FALSE(env_fast.Done()) << "episode " << p.episode << " step " << step;
+      const env::Action a = ref.Act(env_ref), b = fast.Act(env_fast);
+      ASSERT_TRUE(SameBits(a.v, b.v) && SameBits(a.w, b.w))
+          << layout_name << " episode " << p.episode << " step " << step << ": (" << a.v << ", " << a.w << ") vs ("
+          << b.v << ", " << b.w << ")";
+      ASSERT_EQ(ref.GlobalPlan().size(), fast.GlobalPlan().size()) << "episode " << p.episode << " step " << step;
+      for (size_t i = 0; i < ref.GlobalPlan().size(); ++i) ASSERT_EQ(ref.GlobalPlan()[i], fast.GlobalPlan()[i]);
+      ASSERT_EQ(ref.GetCostmap()->window_costs(), fast.GetCostmap()->window_costs())
+          << "episode " << p.episode << " step " << step;
+      ASSERT_EQ(ref.LastDwa().admissible, fast.LastDwa().admissible);
+      env_ref.Step(a);
+      env_fast.Step(b);
+      ++step;
+    }
+    ASSERT_TRUE(env_fast.Done());
+    EXPECT_EQ(env_ref.Metrics().outcome, env_fast.Metrics().outcome);
+    EXPECT_TRUE(SameBits(env_ref.Metrics().episode_return, env_fast.Metrics().episode_return));
+    // Pinned: what these episodes gave when the optimised path was introduced.
+    EXPECT_EQ(std::string(env::OutcomeName(env_fast.Metrics().outcome)), std::string(env::OutcomeName(p.outcome)))
+        << layout_name << " episode " << p.episode;
+    EXPECT_EQ(env_fast.Metrics().steps, p.steps) << layout_name << " episode " << p.episode;
+  }
+}
+
+TEST(RosNavEquivalence, WallsHSixPedestrians) {
+  RunLockStep("WALLS-H", 6, {{0, env::Outcome::kSuccess, 89}, {4, env::Outcome::kPedestrianCollision, 87}});
+}
+
+TEST(RosNavEquivalence, WallsISixteenPedestrians) {
+  RunLockStep("WALLS-I", 16, {{2, env::Outcome::kPedestrianCollision, 32}, {3, env::Outcome::kPedestrianCollision, 51},
+                              {5, env::Outcome::kTimeout, 500}});
+}
+
+// Dijkstra on the static costmap with a window of marks, between random free cells: the same paths.
+TEST(RosNavEquivalence, DijkstraMatchesTheReference) {
+  for (const char* name : {"WALLS-H", "WALLS-I"}) {
+    auto layout = layout::LoadNamed(name);
+    ASSERT_TRUE(layout.ok()) << layout.status().message();
+    const layout::Layout& l = **layout;
+    Costmap cm(l, CostmapParams{});
+    Rng rng(7);
+    int planned = 0;
+    for (int trial = 0; trial < 20; ++trial) {
+      auto free_point = [&] {
+        Vec2 p;
+        do {
+          p = Vec2(rng.Uniform(l.world_min.x(), l.world_max.x()), rng.Uniform(l.world_min.y(), l.world_max.y()));
+        } while (l.grid.ClearanceAt(p) < 0.3);
+        return p;
+      };
+      const Vec2 a = free_point(), b = free_point();
+      // A fake scan: beams of random length marking obstacles round the start.
+      std::vector<float> ranges(64);
+      for (float& r : ranges) r = static_cast<float>(rng.Uniform(0.3, 4.0));
+      cm.ClearObstacles();
+      cm.UpdateFromScan(a, rng.Uniform(-M_PI, M_PI), ranges, 4.7, 10.0);
+      cm.UpdateWindow(a);
+      std::vector<Vec2> p_ref, p_fast;
+      const bool ok_ref = RosNavPolicy::PlanDijkstraReference(cm, a, b, 50.0, 3.0, &p_ref);
+      const bool ok_fast = RosNavPolicy::PlanDijkstra(cm, a, b, 50.0, 3.0, &p_fast);
+      ASSERT_EQ(ok_ref, ok_fast) << name << " trial " << trial;
+      ASSERT_EQ(p_ref, p_fast) << name << " trial " << trial;
+      planned += ok_ref;
+      // The window costs of both implementations.
+      const std::vector<uint8_t> fast_window = cm.window_costs();
+      cm.UpdateWindowReference(a);
+      ASSERT_EQ(fast_window, cm.window_costs()) << name << " trial " << trial;
+    }
+    EXPECT_GT(planned, 5) << name;  // the trials did plan
+  }
+}
+
+}  // namespace
+}  // namespace socnav::baselines
