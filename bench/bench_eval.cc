@@ -1,6 +1,7 @@
 // bench_eval: evaluation episodes per second, the optimised code beside the reference path in one run.
 //
 //   build/bench/bench_eval [--json] [--episodes N] [--rounds R] [--policy PATH] [--only sac|ros-nav]
+//                          [--variant both|reference|current]   (one variant: for profiling)
 //
 // Workloads: the SAC actor of models/t1/policy.json and the ROS-NAV baseline on WALLS-H with 6 pedestrians
 // and WALLS-I with 16, the default (paper) pedestrian profile, episodes on the evaluation protocol's seeds
@@ -57,16 +58,18 @@ int main(int argc, char** argv) {
   using namespace socnav;
   bool json = false;
   int episodes = 60, rounds = 3;
-  std::string policy_path = "models/t1/policy.json", only;
+  std::string policy_path = "models/t1/policy.json", only, variant = "both";
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--json")) json = true;
     else if (!std::strcmp(argv[i], "--episodes") && i + 1 < argc) episodes = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--rounds") && i + 1 < argc) rounds = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--policy") && i + 1 < argc) policy_path = argv[++i];
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
+    else if (!std::strcmp(argv[i], "--variant") && i + 1 < argc) variant = argv[++i];
     else {
       std::fprintf(stderr,
-                   "usage: bench_eval [--json] [--episodes N] [--rounds R] [--policy PATH] [--only sac|ros-nav]\n");
+                   "usage: bench_eval [--json] [--episodes N] [--rounds R] [--policy PATH] [--only sac|ros-nav]\n"
+                   "                  [--variant both|reference|current]\n");
       return 2;
     }
   }
@@ -122,6 +125,7 @@ int main(int argc, char** argv) {
     for (int r = 0; r < rounds; ++r) {
       const int from = episodes * r / rounds, to = episodes * (r + 1) / rounds;
       for (int k = 0; k < 2; ++k) {
+        if (variant != "both" && variant != (k == 0 ? "reference" : "current")) continue;
         Variant& x = v[k];
         const auto t0 = std::chrono::steady_clock::now();
         for (int e = from; e < to; ++e) {
@@ -141,10 +145,10 @@ int main(int argc, char** argv) {
         x.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       }
     }
-    const bool same = v[0].episodes == v[1].episodes;
+    const bool same = variant != "both" || v[0].episodes == v[1].episodes;
     all_same = all_same && same;
     int success = 0;
-    for (const Episode& e : v[1].episodes) success += e.outcome == static_cast<int>(env::Outcome::kSuccess);
+    for (const Episode& e : v[variant == "reference" ? 0 : 1].episodes) success += e.outcome == static_cast<int>(env::Outcome::kSuccess);
     nlohmann::json row = {{"policy", w.policy}, {"layout", w.layout}, {"pedestrians", w.pedestrians},
                           {"episodes", episodes}, {"success", success}, {"same_episodes", same}};
     for (int k = 0; k < 2; ++k) {

@@ -4,9 +4,11 @@
 //
 // Random actions (seeded), auto-reset at episode end (resets are counted in the wall-clock but not in the
 // phase split). Workloads: WALLS-A, WALLS-H and WALLS-I with 6 and 16 pedestrians. Each workload runs twice,
-// the same episodes: with the ORCA obstacle edges found by a scan of every edge ("scan", the original
-// search) and through OrcaObstacles' grid index ("index"), alternating in rounds so that load changes hit
-// both; the two produce the same trajectories (orca_index_test), so only the time differs.
+// the same episodes, alternating in rounds so that load changes hit both: the reference path ("scan": ORCA
+// obstacle edges found by a scan of every edge, every pedestrian carrot walked down its field, NavEnv's
+// reset through OMPL's stock set-up) and today's ("index": OrcaObstacles' grid index, the router's
+// remembered carrot walks, the reset's faster planner). The two produce the same trajectories
+// (orca_index_test, router_memo_test, plan_test), so only the time differs.
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -75,6 +77,7 @@ int main(int argc, char** argv) {
     if (!done.insert({w.layout, peds}).second) continue;
     // The bench owns the scene (BuildScene made it non-const): switching the search is safe between runs.
     auto& obstacles = const_cast<ped::OrcaObstacles&>((*scene)->obstacles);
+    auto& router = const_cast<ped::PedestrianRouter&>((*scene)->router);
     struct Run {
       std::unique_ptr<env::NavEnv> env;
       Rng rng{1};
@@ -86,12 +89,14 @@ int main(int argc, char** argv) {
       r.env = std::make_unique<env::NavEnv>(*scene, config);
       r.env->EnableProfile(true);
     }
+    runs[0].env->SetReferenceReset(true);
     const long round = 5000;
     for (long done_steps = 0; done_steps < steps; done_steps += round) {
       for (int k = 0; k < 2; ++k) {
         if (search != "both" && search != (k == 0 ? "scan" : "index")) continue;
         Run& r = runs[k];
         obstacles.set_indexed(k == 1);
+        router.set_memoised(k == 1);
         const long until = std::min(steps, done_steps + round);
         const auto start = std::chrono::steady_clock::now();
         for (; r.t < until; ++r.t) {
@@ -111,6 +116,7 @@ int main(int argc, char** argv) {
       }
     }
     obstacles.set_indexed(true);
+    router.set_memoised(true);
     for (int k = 0; k < 2; ++k) {
       if (search != "both") break;
       const Run& run = runs[k];

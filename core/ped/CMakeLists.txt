@@ -9,3 +9,6 @@ socnav_test(crowd_test SOURCES crowd_test.cc LIBS socnav_ped_router)
 
 # The obstacle index against the full scan of edges, on every shipped layout.
 socnav_test(orca_index_test SOURCES orca_index_test.cc LIBS socnav_ped_orca socnav_layout)
+
+# The router's remembered carrot walks against walking every time.
+socnav_test(router_memo_test SOURCES router_memo_test.cc LIBS socnav_ped_router)

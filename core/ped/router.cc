@@ -12,6 +12,9 @@ PedestrianRouter::PedestrianRouter(std::shared_ptr<const layout::Layout> layout,
   for (const auto& end : layout_->pedestrian_ends) {
     fields_.push_back(plan::DistanceField(layout_->grid, plan::CellsInDisc(layout_->grid, end.centre, end.radius),
                                           clearance));
+    const size_t n = fields_.back().size();
+    walk_end_.emplace_back(new std::atomic<int32_t>[n]);
+    for (size_t i = 0; i < n; ++i) walk_end_.back()[i].store(-1, std::memory_order_relaxed);
   }
 }
 
@@ -44,6 +47,23 @@ geom::Vec2 PedestrianRouter::Carrot(const geom::Vec2& p, int end, const geom::Ve
   const auto& f = fields_[end];
   int c = FieldCell(p, end);
   if (c < 0 || f[c] <= lookahead_) return goal;
+  if (memoised_) {
+    std::atomic<int32_t>& slot = walk_end_[end][c];
+    int32_t last = slot.load(std::memory_order_relaxed);
+    if (last < 0) {
+      last = WalkFrom(c, end);
+      slot.store(last, std::memory_order_relaxed);
+    }
+    c = last;
+  } else {
+    c = WalkFrom(c, end);
+  }
+  return g.CellCentre(c % g.width, c / g.width);
+}
+
+int PedestrianRouter::WalkFrom(int c, int end) const {
+  const layout::Grid& g = layout_->grid;
+  const auto& f = fields_[end];
   const float target = f[c] - static_cast<float>(lookahead_);
   static constexpr int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1};
   static constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
@@ -58,7 +78,7 @@ geom::Vec2 PedestrianRouter::Carrot(const geom::Vec2& p, int end, const geom::Ve
     if (next == c) break;
     c = next;
   }
-  return g.CellCentre(c % g.width, c / g.width);
+  return c;
 }
 
 }  // namespace socnav::ped

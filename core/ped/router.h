@@ -6,6 +6,8 @@
 // where it stands, so that it is never bound to a stale path after ORCA pushed it aside.
 #pragma once
 
+#include <atomic>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -26,11 +28,21 @@ class PedestrianRouter {
   // within the lookahead, else a point down the field. Falls back to the goal when p is off the field.
   geom::Vec2 Carrot(const geom::Vec2& p, int end, const geom::Vec2& goal) const;
 
+  // The carrot walk is a function of the start cell alone: its end cell is remembered per (end area, cell)
+  // the first time it is walked, and read back afterwards (the same carrots). Off: every carrot is walked,
+  // as originally (benchmarks). Set it before the router is shared between threads.
+  void set_memoised(bool on) { memoised_ = on; }
+
  private:
   int FieldCell(const geom::Vec2& p, int end) const;  // p's cell, or the nearest finite one in a small window
   std::shared_ptr<const layout::Layout> layout_;
   double lookahead_;
+  int WalkFrom(int c, int end) const;  // the steepest-descent walk's last cell from field cell c
   std::vector<std::vector<float>> fields_;
+  bool memoised_ = true;
+  // Per end area, per cell: the walk's last cell; -1 not walked yet. Threads racing on a cell store the
+  // same value, so relaxed atomics suffice.
+  std::vector<std::unique_ptr<std::atomic<int32_t>[]>> walk_end_;
 };
 
 }  // namespace socnav::ped

@@ -63,6 +63,38 @@ TEST(Planner, OmplIsDeterministicPerSeed) {
   EXPECT_EQ(ra.path, rb.path);
 }
 
+// The default OMPL set-up (flat nearest-neighbour search, inline clearance checks) against OMPL's stock one:
+// the same paths for the same seeds, on the shipped layouts, at the env's two clearances.
+TEST(Planner, FastOmplSetUpGivesTheReferencePaths) {
+  for (const char* name : {"WALLS-H", "WALLS-I"}) {
+    auto l = layout::LoadNamed(name);
+    ASSERT_TRUE(l.ok()) << l.status().message();
+    for (double clearance : {0.48, 0.23}) {
+      auto ref = MakeOmplPlanner(*l, clearance, 3000, /*reference=*/true);
+      auto fast = MakeOmplPlanner(*l, clearance, 3000);
+      Rng rng(11);
+      int planned = 0;
+      for (int trial = 0; trial < 60; ++trial) {
+        auto free_point = [&] {
+          Vec2 p;
+          do {
+            p = Vec2(rng.Uniform((*l)->world_min.x(), (*l)->world_max.x()),
+                     rng.Uniform((*l)->world_min.y(), (*l)->world_max.y()));
+          } while ((*l)->grid.ClearanceAt(p) < clearance);
+          return p;
+        };
+        const Vec2 a = free_point(), b = free_point();
+        const uint64_t seed = rng.Next();
+        const PlanResult r = ref->Plan(a, b, seed), f = fast->Plan(a, b, seed);
+        ASSERT_EQ(r.error, f.error) << name << " trial " << trial;
+        ASSERT_EQ(r.path, f.path) << name << " trial " << trial;
+        planned += r.ok();
+      }
+      EXPECT_GT(planned, 30) << name;
+    }
+  }
+}
+
 TEST(Planner, DistanceFieldIsGeodesic) {
   auto l = RoomWithGap();
   const auto& g = l->grid;

@@ -1,0 +1,40 @@
+// PedestrianRouter's remembered carrot walks: on every shipped test layout, the carrot for random positions
+// and end areas is the walked one, cold (first query of a cell) and warm (read back).
+#include <gtest/gtest.h>
+
+#include "core/base/rng.h"
+#include "core/layout/layout.h"
+#include "core/ped/router.h"
+
+namespace socnav::ped {
+namespace {
+
+using geom::Vec2;
+
+TEST(RouterMemo, RememberedCarrotsAreTheWalkedOnes) {
+  for (const char* name : {"WALLS-A", "WALLS-H", "WALLS-I", "CIRCLE"}) {
+    auto l = layout::LoadNamed(name);
+    ASSERT_TRUE(l.ok()) << l.status().message();
+    PedestrianRouter walked(*l, 0.35), memo(*l, 0.35);
+    walked.set_memoised(false);
+    ASSERT_GT(memo.num_ends(), 0) << name;
+    Rng rng(3);
+    int away = 0;
+    for (int pass = 0; pass < 2; ++pass) {  // the second pass reads what the first remembered
+      Rng points(5);
+      for (int i = 0; i < 2000; ++i) {
+        const Vec2 p(points.Uniform((*l)->world_min.x(), (*l)->world_max.x()),
+                     points.Uniform((*l)->world_min.y(), (*l)->world_max.y()));
+        const int end = static_cast<int>(points.Index(memo.num_ends()));
+        const Vec2 goal(1e3, 1e3);  // marks "the goal" in the answer
+        const Vec2 a = walked.Carrot(p, end, goal), b = memo.Carrot(p, end, goal);
+        ASSERT_EQ(a, b) << name << " pass " << pass << " point " << i;
+        away += a != goal;
+      }
+    }
+    EXPECT_GT(away, 200) << name;  // most queries walked down a field
+  }
+}
+
+}  // namespace
+}  // namespace socnav::ped
