@@ -151,25 +151,28 @@ int main(int argc, char** argv) {
     for (const Episode& e : v[variant == "reference" ? 0 : 1].episodes) success += e.outcome == static_cast<int>(env::Outcome::kSuccess);
     nlohmann::json row = {{"policy", w.policy}, {"layout", w.layout}, {"pedestrians", w.pedestrians},
                           {"episodes", episodes}, {"success", success}, {"same_episodes", same}};
+    const bool both = variant == "both";
     for (int k = 0; k < 2; ++k) {
+      if (!both && variant != (k == 0 ? "reference" : "current")) continue;
       const Variant& x = v[k];
       row[k == 0 ? "reference" : "current"] = {{"episodes_per_second", episodes / x.seconds},
                                                {"steps_per_second", x.steps / x.seconds},
                                                {"ms_per_reset", 1e3 * x.reset_seconds / episodes},
                                                {"mean_steps", static_cast<double>(x.steps) / episodes}};
     }
-    row["speedup"] = v[0].seconds / v[1].seconds;
+    if (both) row["speedup"] = v[0].seconds / v[1].seconds;
     results.push_back(row);
     if (!json) {
       std::printf("%-7s %-7s %2d peds, %d episodes (%d successes), same episodes: %s\n", w.policy, w.layout,
                   w.pedestrians, episodes, success, same ? "yes" : "NO");
       for (int k = 0; k < 2; ++k) {
+        if (!both && variant != (k == 0 ? "reference" : "current")) continue;
         const Variant& x = v[k];
         std::printf("   %-9s: %7.2f episodes/s  %8.0f steps/s  reset %.3f ms  %.1f steps/episode\n",
                     k == 0 ? "reference" : "current", episodes / x.seconds, x.steps / x.seconds,
                     1e3 * x.reset_seconds / episodes, static_cast<double>(x.steps) / episodes);
       }
-      std::printf("   speed-up: %.2fx\n", v[0].seconds / v[1].seconds);
+      if (both) std::printf("   speed-up: %.2fx\n", v[0].seconds / v[1].seconds);
       std::fflush(stdout);
     }
   }
