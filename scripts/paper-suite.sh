@@ -20,7 +20,7 @@ port=${SOCNAV_PORT:-8090}
 url="http://127.0.0.1:$port"
 build=${BUILD_DIR:-build}
 bin=${SOCNAV_SUITE_BIN:-$data/bin}
-specs=(t1 table2 courteous table1 table3 contact)  # the order the queue runs them in
+specs=(t1 table2 courteous table1 table3 contact circle)  # the order the queue runs them in
 
 case $cmd in
   start)

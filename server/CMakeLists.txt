@@ -31,6 +31,6 @@ socnav_test(server_store_test SOURCES store_test.cc LIBS socnav_server_lib)
 add_executable(socnav-report report_main.cc)
 target_link_libraries(socnav-report PRIVATE socnav_server_lib)
 
-socnav_test(server_report_test SOURCES report_test.cc LIBS socnav_report)
+socnav_test(server_report_test SOURCES report_test.cc LIBS socnav_report socnav_server_lib)
 socnav_test(server_options_test SOURCES options_test.cc LIBS socnav_server_lib)
 socnav_test(server_logging_test SOURCES logging_test.cc LIBS socnav_server_lib)

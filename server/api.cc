@@ -393,6 +393,7 @@ void Routes::SubmitExperiment(const Request& req, Response& res) {
     const Expansion expansion = Expand(spec, s_.catalog);
     errors = ValidateJobs(expansion, [&](const Json& job) { return s_.validator->Validate(job); });
     if (errors.empty()) {
+      AnnotateModels(s_.options.models_dir, &spec);
       const CreateResult r = s_.store->CreateExperiment(spec, expansion, key, hash);
       if (r.kind == CreateResult::kKeyConflict) {
         Problem(res, 422, "Idempotency-Key \"" + key + "\" was used for a different experiment");

@@ -181,10 +181,14 @@ std::string OurLayoutName(const std::string& paper) {
 }
 
 std::string TrainedOn(const Json& p) {
-  // An exported policy evaluated as it is: what it was trained on is not in the spec.
-  if (p.is_object() && p.contains("model") && p["model"].is_string()) return "model " + p["model"].get<std::string>();
-  if (!p.is_object() || !p.contains("train") || !p["train"].is_object()) return "none";
-  const Json& t = p["train"];
+  // An exported policy evaluated as it is: what it was trained on is what the daemon read from the model's
+  // policy.json at submit ("model_info"), else unknown.
+  const bool model = p.is_object() && p.contains("model") && p["model"].is_string();
+  if (model && !(p.contains("model_info") && p["model_info"].contains("layouts"))) {
+    return "model " + p["model"].get<std::string>();
+  }
+  if (!model && (!p.is_object() || !p.contains("train") || !p["train"].is_object())) return "none";
+  const Json& t = model ? p["model_info"] : p["train"];
   std::vector<std::string> layouts;
   if (t.contains("set") && t["set"].is_string()) {
     auto it = TrainingSetNames().find(t["set"].get<std::string>());
@@ -212,6 +216,10 @@ std::string TrainedOn(const Json& p) {
 }
 
 std::string TrainProfile(const Json& p) {
+  if (p.is_object() && p.contains("model_info") && p["model_info"].contains("profile") &&
+      p["model_info"]["profile"].is_string()) {
+    return p["model_info"]["profile"];
+  }
   if (!p.is_object() || !p.contains("train")) return "";
   return ProfileAt(p["train"]);
 }
@@ -225,6 +233,25 @@ std::string ProfileGroup(const Json& spec, const Json& p) {
   const std::string train = TrainProfile(p);
   if (train.empty() || train == eval) return eval;
   return "trained " + train + ", evaluated " + eval;
+}
+
+// The paper runs circle crossing in CrowdNav's own domain (PAPER.md, Layouts): its humans (the "crowdnav"
+// pedestrian profile) and its 25 s time limit. This is the evaluation environment of that domain, as
+// ProfileAt names it.
+std::string CrowdNavDomain() {
+  return ProfileAt({{"env", {{"pedestrians", {{"profile", "crowdnav"}}}, {"max_steps", 100}}}});
+}
+
+// A CIRCLE cell belongs to the paper's ledger when it was evaluated in CrowdNav's domain by a policy trained
+// under the paper's pedestrians (or an exported model, whose training the spec does not say). CIRCLE figures
+// under the paper's own pedestrians are not that task: they form a group of their own. Other groups keep
+// their CIRCLE figures as they are (comparisons beyond the paper).
+std::string CircleGroup(const std::string& group, const std::string& paper_layout) {
+  if (paper_layout != "CIRCLE") return group;
+  const std::string domain = CrowdNavDomain();
+  if (group == domain || group == "trained paper, evaluated " + domain) return "paper";
+  if (group == "paper") return "paper pedestrians on CIRCLE (not CrowdNav's domain)";
+  return group;
 }
 
 std::string ExperimentTable(const Json& spec) {
@@ -611,9 +638,9 @@ Json BuildReport(const std::vector<PaperRow>& paper, const std::vector<Experimen
       if (!sp) continue;
       Candidate c;
       c.experiment = e;
-      c.group = ProfileGroup(x.spec, *sp);
       c.paper_policy = PaperPolicyName(name);
       c.paper_layout = PaperLayoutName(row["layout"].get<std::string>());
+      c.group = CircleGroup(ProfileGroup(x.spec, *sp), c.paper_layout);
       c.trained_on = TrainedOn(*sp);
       c.spec_policy = sp;
       c.row = &row;

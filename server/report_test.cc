@@ -1,6 +1,7 @@
 // The verdict logic of the reproduction report on hand-made results: cells that reproduce, come out better,
 // worse or missing; every claim holding on the paper's own numbers and failing where a condition breaks.
 #include "server/report.h"
+#include "server/spec.h"
 
 #include <cmath>
 #include <cstdlib>
@@ -77,6 +78,10 @@ std::vector<ExperimentData> PaperAsResults(
                 {"policies", Json::array()},
                 {"evaluate", {{"runs", 3}, {"episodes", 100}}}};
       if (!profile.empty()) e.spec["evaluate"]["env"] = {{"pedestrians", {{"profile", profile}}}};
+      // Circle crossing is CrowdNav's domain (its humans and 25 s limit) where the paper's task is meant.
+      if (profile.empty() && r.table == "circle") {
+        e.spec["evaluate"]["env"] = {{"pedestrians", {{"profile", "crowdnav"}}}, {"max_steps", 100}};
+      }
       e.results = {{"rows", Json::array()}};
     }
     std::string ours = r.policy.rfind("PI_", 0) == 0 ? r.policy.substr(3) : r.policy;
@@ -349,6 +354,7 @@ TEST(ReportLedger, ThePaperSuiteSpecsFillEveryPaperCell) {
     e.id = entry.path().stem().string();
     std::ifstream f(entry.path());
     e.spec = Json::parse(f);
+    AnnotateModels((std::filesystem::path(root ? root : ".") / "models").string(), &e.spec);  // as the daemon does
     e.results = {{"rows", Json::array()}};
     for (const auto& p : e.spec["policies"]) {
       const bool untrained = p.contains("baseline") || p.contains("model");  // one group of episodes, no seed
@@ -390,6 +396,39 @@ TEST(ReportLedger, ThePaperSuiteSpecsFillEveryPaperCell) {
   bool walls_c = false;
   for (const auto& o : paper["other_figures"]) walls_c = walls_c || o["layout"] == "WALLS-C";
   EXPECT_TRUE(walls_c);
+}
+
+// The paper's circle crossing is CrowdNav's domain: an exported T1 model evaluated there fills PI_T1's cell
+// (what it was trained on comes from the model's info); CIRCLE under the paper's own pedestrians does not.
+TEST(ReportLedger, CircleCrossingIsJudgedInCrowdNavsDomain) {
+  auto circle = [](const std::string& id, Json env) {
+    ExperimentData e;
+    e.id = id;
+    e.source = "hand-made";
+    e.spec = {{"name", "Circle crossing: " + id},
+              {"policies", {{{"name", "T1"}, {"model", "t1"},
+                             {"model_info", {{"layouts", {"WALLS-A", "WALLS-B", "WALLS-F"}}, {"profile", "paper"}}}}}},
+              {"evaluate", {{"runs", 3}, {"episodes", 100}, {"env", env}}}};
+    Json runs = Json::array();
+    for (int k = 0; k < 3; ++k) runs.push_back(RunJson(std::nullopt, k, 100, id == "crowdnav" ? 99 : 40, 1, 0));
+    e.results = {{"rows", {Row("T1", "CIRCLE", 5, runs)}}};
+    EXPECT_TRUE(CheckExperiment(e).ok()) << CheckExperiment(e).message();
+    return e;
+  };
+  const Json report = BuildReport(
+      Paper(), {circle("crowdnav", {{"pedestrians", {{"profile", "crowdnav"}}}, {"max_steps", 100}}),
+                circle("paper-peds", {{"pedestrians", {{"profile", "paper"}}}})});
+  const Json& g = Group(report, "paper");
+  const Json& s = Metric(g, "circle", "PI_T1", "CIRCLE", 5, "S");
+  EXPECT_NEAR(s["mean"].get<double>(), 99.0, 1e-9) << s.dump();
+  EXPECT_EQ(ClaimVerdict(g, 5), "holds") << g["claims"][4].dump(2);
+  const Json& other = Group(report, "paper pedestrians on CIRCLE (not CrowdNav's domain)");
+  EXPECT_NEAR(Metric(other, "circle", "PI_T1", "CIRCLE", 5, "S")["mean"].get<double>(), 40.0, 1e-9);
+  // Without the model's info its training is unknown, and it fills no paper cell.
+  ExperimentData bare = circle("crowdnav", {{"pedestrians", {{"profile", "crowdnav"}}}, {"max_steps", 100}});
+  bare.spec["policies"][0].erase("model_info");
+  const Json unknown = BuildReport(Paper(), {bare});
+  EXPECT_EQ(Metric(Group(unknown, "paper"), "circle", "PI_T1", "CIRCLE", 5, "S")["verdict"], "missing");
 }
 
 TEST(ReportLedger, APolicyTrainedElsewhereIsNotThePapersPolicy) {

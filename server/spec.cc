@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
+#include <fstream>
 #include <set>
 
 #include "core/base/json_util.h"
@@ -522,6 +523,30 @@ std::string BodyHash(const std::string& body) {
   std::snprintf(buf, sizeof buf, "%016llx%016llx", static_cast<unsigned long long>(a),
                 static_cast<unsigned long long>(b));
   return buf;
+}
+
+// An exported model's policy.json says what it was trained on and under which pedestrians ("info"): the
+// stored spec keeps that beside the model's name ("model_info"), so that results evaluated with it can be
+// read against the paper's rows of the same training (server/report.cc) however the folder changes later.
+void AnnotateModels(const std::string& models_dir, Json* spec) {
+  if (!spec->contains("policies") || !(*spec)["policies"].is_array()) return;
+  for (Json& p : (*spec)["policies"]) {
+    if (!p.is_object() || !p.contains("model") || !p["model"].is_string()) continue;
+    std::ifstream file(models_dir + "/" + p["model"].get<std::string>() + "/policy.json");
+    const Json doc = file ? Json::parse(file, nullptr, false) : Json();
+    if (!doc.is_object() || !doc.contains("info") || !doc["info"].is_object()) continue;
+    const Json& info = doc["info"];
+    Json m = Json::object();
+    if (info.contains("layouts") && info["layouts"].is_array()) m["layouts"] = info["layouts"];
+    if (info.contains("env") && info["env"].is_object() && info["env"].contains("pedestrians") &&
+        info["env"]["pedestrians"].is_object() && info["env"]["pedestrians"].contains("profile")) {
+      m["profile"] = info["env"]["pedestrians"]["profile"];
+    }
+    for (const char* k : {"env_steps", "seed"}) {
+      if (info.contains(k)) m[k] = info[k];
+    }
+    p["model_info"] = std::move(m);
+  }
 }
 
 }  // namespace socnav::server

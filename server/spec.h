@@ -56,6 +56,11 @@ struct SpecLimits {
 // limits: `train` is a policy's train section (sac, num_envs), unchecked values fall back to defaults.
 double EstimateTrainMemory(const Json& train);
 
+// Adds to every policy of `spec` that evaluates an exported model ("model": NAME) what that model's
+// MODELS_DIR/NAME/policy.json says it was trained on: "model_info": {"layouts", "profile", "env_steps",
+// "seed"}. Called on an accepted spec before it is stored; a model file without info adds nothing.
+void AnnotateModels(const std::string& models_dir, Json* spec);
+
 struct ExpandedJob {
   std::string kind;                   // "train" | "eval"
   std::vector<std::string> policies;  // experiment policy names served by this job (>= 1)

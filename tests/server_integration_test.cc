@@ -131,6 +131,10 @@ TEST(ServerIntegration, ModelPolicyIsEvaluatedFromTheModelsFolder) {
   EXPECT_EQ(row["policy"], "T1 (models/t1)");
   EXPECT_EQ(row["episodes"], 3);
   EXPECT_TRUE(row["train_profile"].is_null());
+  // The stored spec says what the model was trained on, as its policy.json does.
+  const Json stored = d.GetJson("/v1/experiments/" + exp)["spec"]["policies"][0];
+  EXPECT_EQ(stored["model_info"]["layouts"], Json({"WALLS-A", "WALLS-B", "WALLS-F"})) << stored.dump();
+  EXPECT_EQ(stored["model_info"]["profile"], "paper");
 }
 
 // The reproduction ledger through the daemon: a finished ROS-NAV experiment fills the paper's ROS-NAV cells

@@ -83,9 +83,11 @@ struct RobotConfig {
 //     SocialNavRandomTask): plain reciprocal ORCA with the robot as a participant agent, no backing off,
 //     and a pedestrian collision when the centres come within 0.3 m;
 //   "courteous": pedestrians that give way to the robot entirely, see it 0.15 m larger than it is, treat it
-//     as hard as a wall, and a collision is any contact of the bodies (socnav's model before the paper's).
+//     as hard as a wall, and a collision is any contact of the bodies (socnav's model before the paper's);
+//   "crowdnav": the humans of CrowdNav's circle crossing, the domain of the paper's comparison with SARL:
+//     1 m/s, plain ORCA among themselves, blind to the robot, a collision is any contact.
 struct PedestrianConfig {
-  std::string profile = "paper";  // "paper" or "courteous": the profile the fields below were set from
+  std::string profile = "paper";  // "paper", "courteous" or "crowdnav": the profile the fields were set from
   double radius = 0.3;            // m
   double pref_speed = 2.0;        // m/s, paper's preferred speed
   double max_speed = 2.0;         // m/s, >= pref_speed
@@ -135,7 +137,8 @@ struct PedestrianConfig {
   double collision_distance = 0.3;  // m, > 0: "centre" only
 };
 
-// Sets every field of *p to the named profile's values ("paper" or "courteous"); an error names the profile.
+// Sets every field of *p to the named profile's values ("paper", "courteous" or "crowdnav"); an error names
+// the profile.
 Status ApplyPedestrianProfile(const std::string& profile, PedestrianConfig* p);
 
 struct LidarConfig {

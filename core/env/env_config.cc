@@ -54,7 +54,25 @@ Status ApplyPedestrianProfile(const std::string& profile, PedestrianConfig* p) {
     *p = c;
     return Status::Ok();
   }
-  return Status::Error("pedestrians.profile: '" + profile + "' is not one of paper, courteous");
+  if (profile == "crowdnav") {
+    // The humans of CrowdNav's circle crossing (vita-epfl/CrowdNav, crowd_nav/configs/env.config and its
+    // ORCA policy): the domain the paper runs its T1 in for the comparison with SARL.
+    PedestrianConfig c;
+    c.profile = "crowdnav";
+    c.radius = 0.3;             // humans.radius
+    c.pref_speed = 1.0;         // humans.v_pref
+    c.max_speed = 1.0;
+    c.neighbor_dist = 10.0;     // ORCA policy: neighbor_dist, max_neighbors, time_horizon, time_horizon_obst
+    c.max_neighbors = 10;
+    c.time_horizon = 5.0;
+    c.time_horizon_obst = 5.0;
+    c.robot_visible = false;    // robot.visible = false: humans do not react to the robot at all
+    c.backoff_angle = M_PI;     // no stop rule: plain ORCA
+    c.collision = "contact";    // a collision is robot and human discs touching
+    *p = c;
+    return Status::Ok();
+  }
+  return Status::Error("pedestrians.profile: '" + profile + "' is not one of paper, courteous, crowdnav");
 }
 
 Status EnvConfig::Validate() const {
@@ -73,8 +91,8 @@ Status EnvConfig::Validate() const {
   if (!(pedestrians.max_speed >= pedestrians.pref_speed && pedestrians.pref_speed >= 0))
     return bad("pedestrians.max_speed", pedestrians.max_speed, "must be >= pref_speed >= 0");
   if (!(pedestrians.personal_space >= 0)) return bad("pedestrians.personal_space", pedestrians.personal_space, "must be >= 0");
-  if (pedestrians.profile != "paper" && pedestrians.profile != "courteous")
-    return Status::Error("pedestrians.profile: '" + pedestrians.profile + "' is not one of paper, courteous");
+  if (pedestrians.profile != "paper" && pedestrians.profile != "courteous" && pedestrians.profile != "crowdnav")
+    return Status::Error("pedestrians.profile: '" + pedestrians.profile + "' is not one of paper, courteous, crowdnav");
   if (!(pedestrians.neighbor_dist > 0)) return bad("pedestrians.neighbor_dist", pedestrians.neighbor_dist, "must be positive");
   if (pedestrians.max_neighbors < 0) return bad("pedestrians.max_neighbors", pedestrians.max_neighbors, "must be >= 0 (0: the number of pedestrians)");
   if (!(pedestrians.time_horizon > 0)) return bad("pedestrians.time_horizon", pedestrians.time_horizon, "must be positive");

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cstring>
 
@@ -243,6 +244,39 @@ TEST(Pedestrians, PaperPedestriansWalkIntoARobotThatDoesNotDoItsHalf) {
       EXPECT_GE(hit, 3) << "pedestrians expect the robot to step aside";
     } else {
       EXPECT_EQ(hit, 0);
+    }
+  }
+}
+
+// CrowdNav's humans (the paper's circle-crossing domain) are blind to the robot and walk at 1 m/s: the crowd
+// moves the same whatever the robot does, where the paper's pedestrians react to it.
+TEST(Pedestrians, CrowdNavHumansIgnoreTheRobotAndWalkAtOneMetrePerSecond) {
+  auto scene = SceneOf("CIRCLE");
+  for (const char* profile : {"crowdnav", "paper"}) {
+    EnvConfig config;
+    ASSERT_TRUE(ApplyPedestrianProfile(profile, &config.pedestrians).ok());
+    NavEnv still(scene, config), driving(scene, config);
+    ASSERT_TRUE(still.Reset(77, 5).ok());
+    ASSERT_TRUE(driving.Reset(77, 5).ok());
+    double max_speed = 0.0, max_diff = 0.0;
+    for (int t = 0; t < 40 && !still.Done() && !driving.Done(); ++t) {
+      const std::vector<geom::Vec2> before = still.PedestrianPositions();
+      still.Step({0.0, 0.0});
+      driving.Step({1.0, 0.0});
+      const auto& a = still.PedestrianPositions();
+      const auto& b = driving.PedestrianPositions();
+      for (size_t i = 0; i < a.size(); ++i) {
+        max_speed = std::max(max_speed, (a[i] - before[i]).norm() / config.dt);
+        max_diff = std::max(max_diff, (a[i] - b[i]).norm());
+      }
+    }
+    if (std::string(profile) == "crowdnav") {
+      EXPECT_EQ(max_diff, 0.0) << "the robot changed the crowd's motion";
+      EXPECT_LE(max_speed, 1.0 + 1e-9);
+      EXPECT_GT(max_speed, 0.9);
+    } else {
+      EXPECT_GT(max_diff, 0.01) << "the paper's pedestrians see the robot";
+      EXPECT_GT(max_speed, 1.5);
     }
   }
 }

@@ -1,0 +1,65 @@
+#!/usr/bin/env python3
+"""The table of a learner study, from exported experiments (socnav-report --export DIR).
+
+  bench/learner_table.py DIR [DIR...] [--layouts WALLS-A,WALLS-B,WALLS-F,WALLS-C] [--out FILE.md]
+
+Every DIR holds spec.json and results.json of one experiment. For each policy (rows merged over the
+experiments, so seeds submitted as separate experiments join) and layout: S % as the mean over seeds, each
+seed's S (the mean of its runs), and PC / OC / TO % over all episodes. Only the layouts asked for are
+shown: a learner study is judged on training layouts and the validation layout.
+"""
+import argparse, json, os
+from collections import defaultdict
+
+ap = argparse.ArgumentParser()
+ap.add_argument('dirs', nargs='+')
+ap.add_argument('--layouts', default='WALLS-A,WALLS-B,WALLS-F,WALLS-C')
+ap.add_argument('--out')
+a = ap.parse_args()
+layouts = a.layouts.split(',')
+
+# (policy, layout, pedestrians) -> seed -> counts
+cells = defaultdict(lambda: defaultdict(lambda: defaultdict(int)))
+profiles, names = set(), []
+for d in a.dirs:
+    res = json.load(open(os.path.join(d, 'results.json')))
+    spec = json.load(open(os.path.join(d, 'spec.json')))
+    names.append(f"{res['experiment']}: {spec.get('name', '')}")
+    for r in res['rows']:
+        if r['layout'] not in layouts or not r.get('episodes'):
+            continue
+        profiles.add(r.get('profile', '?'))
+        for run in r['per_run']:
+            c = cells[(r['policy'], r['layout'], r['pedestrians'])][run.get('seed', 0)]
+            for k in ('episodes', 'success', 'pedestrian_collision', 'obstacle_collision', 'timeout'):
+                c[k] += run[k]
+            c['runs'] += 1
+
+policies = sorted({p for p, _, _ in cells}, key=lambda p: (p != 'T1', p))
+out = ['| policy | ' + ' | '.join(f'{l} S (seeds)' for l in layouts) + ' | mean S | PC / OC / TO over all |',
+       '|---|' + '---|' * (len(layouts) + 2)]
+for p in policies:
+    row, means, tot = [], [], defaultdict(int)
+    for l in layouts:
+        keys = [k for k in cells if k[0] == p and k[1] == l]
+        if not keys:
+            row.append('-')
+            continue
+        seeds = cells[keys[0]]
+        per_seed = [100.0 * c['success'] / c['episodes'] for _, c in sorted(seeds.items())]
+        m = sum(per_seed) / len(per_seed)
+        means.append(m)
+        for c in seeds.values():
+            for k, v in c.items():
+                tot[k] += v
+        row.append(f"{m:.1f} ({' / '.join(f'{s:.0f}' for s in per_seed)})")
+    n = max(tot['episodes'], 1)
+    mean = f"{sum(means) / len(means):.1f}" if means else '-'
+    out.append(f'| {p} | ' + ' | '.join(row) + f' | {mean} | ' +
+               f"{100.0 * tot['pedestrian_collision'] / n:.1f} / {100.0 * tot['obstacle_collision'] / n:.1f} / "
+               f"{100.0 * tot['timeout'] / n:.1f} |")
+text = '\n'.join(out) + '\n\nPedestrian profile: ' + ', '.join(sorted(profiles)) + '. Experiments: ' + \
+       '; '.join(names) + '.\n'
+if a.out:
+    open(a.out, 'w').write(text)
+print(text)
