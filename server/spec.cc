@@ -512,6 +512,25 @@ double EstimateTrainMemory(const Json& train) {
   return buffer_bytes + net_bytes;
 }
 
+int JsonNestingDepth(const std::string& text) {
+  int depth = 0, max_depth = 0;
+  bool in_string = false, escaped = false;
+  for (char c : text) {
+    if (in_string) {
+      if (escaped) escaped = false;
+      else if (c == '\\') escaped = true;
+      else if (c == '"') in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      max_depth = std::max(max_depth, ++depth);
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+  return max_depth;
+}
+
 std::string BodyHash(const std::string& body) {
   // FNV-1a 64, twice with different offsets: collisions are irrelevant for a same-key comparison.
   uint64_t a = 1469598103934665603ull, b = 1099511628211ull * 7;

@@ -95,6 +95,11 @@ Expansion Expand(const Json& spec, const LayoutCatalog& layouts);
 std::vector<FieldError> ValidateJobs(const Expansion& expansion,
                                      const std::function<Status(const Json& job_spec)>& validate);
 
+// Nesting depth of a JSON text (brackets outside strings), counted without parsing it. A body nested deeper
+// than kMaxJsonDepth is refused before nlohmann::json (whose parser and serialiser recurse) sees it.
+constexpr int kMaxJsonDepth = 64;
+int JsonNestingDepth(const std::string& text);
+
 // A stable hash of a request body, for Idempotency-Key comparison (hex).
 std::string BodyHash(const std::string& body);
 
