@@ -1,11 +1,14 @@
 // bench_server: socnavd under load with 1,000,000 stored metric points.
 //
-//   build/bench/bench_server [--json] [--points N] [--requests N] [--wrk-seconds S]
+//   build/bench/bench_server [--json] [--points N] [--experiments N] [--requests N] [--wrk-seconds S]
+//                            [--socnavd PATH]
 //
 // Fills a fresh data folder through the Store (an experiment of 4 training seeds x 7 series, N points in all,
-// and 12 finished eval jobs), starts the real socnavd on a free loopback port, then measures
-//   - p50/p99 latency of GET /v1/experiments/{id}/curves?points=500 and of GET /v1/experiments/{id}/results
-//     (sequential requests over one keep-alive connection),
+// and 12 finished eval jobs, then more experiments of 4 jobs each up to --experiments, default 1,000), starts
+// the real socnavd (or --socnavd PATH, e.g. an older build) on a free loopback port, then measures
+//   - p50/p99 latency of GET /v1/experiments/{id}/curves?points=500, of GET /v1/experiments/{id}/results and
+//     of the experiment list (GET /v1/experiments, 50 and 200 a page) (sequential requests over one
+//     keep-alive connection; the first 3 of each are not counted),
 //   - requests/s of GET /healthz and GET /v1/experiments/{id} under wrk (2 threads, 16 connections).
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -17,6 +20,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -105,6 +109,40 @@ std::string Fill(Store& store, long total_points) {
   return ExperimentName(created.id);
 }
 
+// Experiments of one train job and 3 eval jobs each (2 of them finished, as on a busy daemon), up to `total`.
+void FillList(Store& store, long total) {
+  for (long i = store.ExperimentCount(); i < total; ++i) {
+    Json spec = {{"name", "list-" + std::to_string(i)},
+                 {"policies", {{{"name", "P"}, {"train", {{"layouts", {"WALLS-A"}}, {"env_steps", 1000}, {"seeds", {1}}}}}}},
+                 {"evaluate", {{"layouts", {{"WALLS-A", {1, 2, 3}}}}, {"runs", 1}, {"episodes", 10}}}};
+    Expansion e;
+    ExpandedJob t;
+    t.kind = "train";
+    t.policies = {"P"};
+    t.seed = 1;
+    t.spec = {{"kind", "train"}, {"seed", 1}, {"layouts", {"WALLS-A"}}, {"env_steps", 1000}};
+    e.jobs.push_back(t);
+    for (int peds = 1; peds <= 3; ++peds) {
+      ExpandedJob j;
+      j.kind = "eval";
+      j.policies = {"P"};
+      j.seed = 1;
+      j.layout = "WALLS-A";
+      j.pedestrians = peds;
+      j.spec = {{"kind", "eval"}, {"layouts", {{"WALLS-A", {peds}}}}, {"runs", 1}, {"episodes", 10}};
+      j.depends_on = {0};
+      e.jobs.push_back(j);
+    }
+    const auto created = store.CreateExperiment(spec, e, "", "list");
+    const auto jobs = store.ExperimentJobs(created.id);
+    for (size_t k = 0; k < 2; ++k) {
+      const double now = Now();
+      store.StartAttempt(jobs[k].id, "bench", now + 3600, now);
+      store.Finish(jobs[k].id, "bench", "succeeded", nullptr, "", Now());
+    }
+  }
+}
+
 struct Latency {
   double p50_ms, p99_ms, mean_ms;
   size_t bytes;
@@ -152,16 +190,20 @@ double Wrk(const std::string& url, int seconds) {
 
 int main(int argc, char** argv) {
   bool json = false;
-  long points = 1'000'000;
+  long points = 1'000'000, experiments = 1000;
+  std::string socnavd = SOCNAVD_PATH;
   int requests = 200, wrk_seconds = 10;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--json") json = true;
     else if (a == "--points" && i + 1 < argc) points = std::stol(argv[++i]);
     else if (a == "--requests" && i + 1 < argc) requests = std::stoi(argv[++i]);
+    else if (a == "--experiments" && i + 1 < argc) experiments = std::stol(argv[++i]);
+    else if (a == "--socnavd" && i + 1 < argc) socnavd = argv[++i];
     else if (a == "--wrk-seconds" && i + 1 < argc) wrk_seconds = std::stoi(argv[++i]);
     else {
-      std::cerr << "usage: bench_server [--json] [--points N] [--requests N] [--wrk-seconds S]\n";
+      std::cerr << "usage: bench_server [--json] [--points N] [--experiments N] [--requests N] [--wrk-seconds S] "
+                   "[--socnavd PATH]\n";
       return 2;
     }
   }
@@ -172,6 +214,7 @@ int main(int argc, char** argv) {
   {
     Store store(dir + "/data");
     exp = Fill(store, points);
+    FillList(store, experiments);
   }
   const double fill_s = std::chrono::duration<double>(Clock::now() - t0).count();
   const int port = FreePort();
@@ -180,7 +223,7 @@ int main(int argc, char** argv) {
   if (pid == 0) {
     const std::string listen = "127.0.0.1:" + std::to_string(port), data = dir + "/data";
     dup2(2, 1);  // the daemon's banner must not mix with the JSON on stdout
-    execl(SOCNAVD_PATH, SOCNAVD_PATH, "--listen", listen.c_str(), "--data", data.c_str(), "--quiet", "--http-threads",
+    execl(socnavd.c_str(), socnavd.c_str(), "--listen", listen.c_str(), "--data", data.c_str(), "--quiet", "--http-threads",
           "16", static_cast<char*>(nullptr));
     _exit(127);
   }
@@ -196,6 +239,8 @@ int main(int argc, char** argv) {
     const Latency curves = Measure(url, "/v1/experiments/" + exp + "/curves?points=500", requests);
     const Latency results = Measure(url, "/v1/experiments/" + exp + "/results", requests);
     const Latency csv = Measure(url, "/v1/experiments/" + exp + "/results", requests / 2, {{"Accept", "text/csv"}});
+    const Latency list50 = Measure(url, "/v1/experiments", requests);
+    const Latency list200 = Measure(url, "/v1/experiments?limit=200", requests / 2);
     const double healthz_rps = Wrk(url + "/healthz", wrk_seconds);
     const double experiment_rps = Wrk(url + "/v1/experiments/" + exp, wrk_seconds);
     auto lat = [](const Latency& l) {
@@ -203,13 +248,19 @@ int main(int argc, char** argv) {
     };
     char host[256] = "";
     gethostname(host, sizeof host);
-    out = {{"machine", {{"host", host}, {"cores", std::thread::hardware_concurrency()}}},
+    double load[3] = {0, 0, 0};
+    getloadavg(load, 3);
+    out = {{"machine", {{"host", host}, {"cores", std::thread::hardware_concurrency()}, {"load_average_1m", load[0]}}},
+           {"socnavd", socnavd},
            {"stored_metric_points", points},
+           {"stored_experiments", experiments},
            {"fill_seconds", fill_s},
            {"results",
             {{{"request", "GET /v1/experiments/{id}/curves?points=500"}, {"series", 28}, {"latency", lat(curves)}},
              {{"request", "GET /v1/experiments/{id}/results"}, {"latency", lat(results)}},
              {{"request", "GET /v1/experiments/{id}/results (text/csv)"}, {"latency", lat(csv)}},
+             {{"request", "GET /v1/experiments (50 of " + std::to_string(experiments) + ")"}, {"latency", lat(list50)}},
+             {{"request", "GET /v1/experiments?limit=200"}, {"latency", lat(list200)}},
              {{"request", "GET /healthz"}, {"wrk", "-t2 -c16"}, {"requests_per_second", healthz_rps}},
              {{"request", "GET /v1/experiments/{id}"}, {"wrk", "-t2 -c16"}, {"requests_per_second", experiment_rps}}}}};
   }

@@ -158,6 +158,77 @@ Json CurvesJson(Store& store, const ExperimentRow& experiment, const std::vector
   return {{"experiment", ExperimentName(experiment.id)}, {"series", series}};
 }
 
+std::shared_ptr<const std::string> CurveCache::Points(Store& store, const SeriesInfo& series, int max_points) {
+  const auto key = std::make_pair(series.id, max_points);
+  {
+    std::lock_guard lock(mutex_);
+    auto it = entries_.find(key);
+    if (it != entries_.end() && it->second.n == series.n && it->second.max_step == series.max_step) {
+      it->second.used = ++clock_;
+      ++hits_;
+      return it->second.text;
+    }
+    ++misses_;
+  }
+  // Computed outside the lock: two requests may compute the same curve at once; both results are equal.
+  Json points = Json::array();
+  for (const auto& p : store.SeriesCurve(series, max_points)) points.push_back({p[0], p[1], p[2]});
+  auto text = std::make_shared<const std::string>(points.dump(-1, ' ', false, Json::error_handler_t::replace));
+  std::lock_guard lock(mutex_);
+  Entry& e = entries_[key];
+  if (e.text) bytes_ -= e.text->size();
+  e = {series.n, series.max_step, text, ++clock_};
+  bytes_ += text->size();
+  while (bytes_ > max_bytes_ && entries_.size() > 1) {
+    auto oldest = entries_.begin();
+    for (auto it = entries_.begin(); it != entries_.end(); ++it) {
+      if (it->second.used < oldest->second.used) oldest = it;
+    }
+    bytes_ -= oldest->second.text->size();
+    entries_.erase(oldest);
+  }
+  return text;
+}
+
+size_t CurveCache::bytes() const {
+  std::lock_guard lock(mutex_);
+  return bytes_;
+}
+int64_t CurveCache::hits() const {
+  std::lock_guard lock(mutex_);
+  return hits_;
+}
+int64_t CurveCache::misses() const {
+  std::lock_guard lock(mutex_);
+  return misses_;
+}
+
+std::string CurvesBody(Store& store, CurveCache& cache, const ExperimentRow& experiment,
+                       const std::vector<JobRow>& jobs, int max_points, const std::string& series_filter) {
+  auto text = [](const Json& j) { return j.dump(-1, ' ', false, Json::error_handler_t::replace); };
+  std::map<int64_t, const JobRow*> by_id;
+  for (const auto& j : jobs) by_id[j.id] = &j;
+  // Keys in nlohmann::json's (sorted) order: experiment, series; job, name, points, policy, seed.
+  std::string out = "{\"experiment\":" + text(ExperimentName(experiment.id)) + ",\"series\":[";
+  bool first = true;
+  for (const SeriesInfo& s : store.CurveSeries(experiment.id, series_filter)) {
+    auto it = by_id.find(s.job_id);
+    if (it == by_id.end()) continue;
+    const auto points = cache.Points(store, s, max_points);
+    const std::string seed = it->second->seed ? text(*it->second->seed) : std::string("null");
+    const std::string head = "{\"job\":" + text(JobName(s.job_id)) + ",\"name\":" + text(s.name) + ",\"points\":";
+    for (const auto& policy : it->second->policies) {
+      if (!first) out += ',';
+      first = false;
+      out += head;
+      out += *points;
+      out += ",\"policy\":" + text(policy) + ",\"seed\":" + seed + "}";
+    }
+  }
+  out += "]}";
+  return out;
+}
+
 Result<std::vector<report::ExperimentData>> StoredExperiments(Store& store, const std::string& ids,
                                                               const std::string& source) {
   std::vector<ExperimentRow> chosen;

@@ -324,14 +324,37 @@ std::optional<ExperimentRow> Store::GetExperiment(int64_t id) {
   return ExperimentRow{q.Int(0), q.Text(1), Json::parse(q.Text(2)), q.Real(3), q.Int(4) != 0};
 }
 
-std::vector<ExperimentRow> Store::ListExperiments(int limit, int64_t before) {
+std::vector<ExperimentRow> Store::ListExperiments(int limit, int64_t before, bool with_spec) {
   auto db = Reader();
   Stmt q(db->get(),
-         "SELECT id, name, spec, created_at, cancel_requested FROM experiments WHERE id < ? ORDER BY id DESC "
-         "LIMIT ?");
+         std::string("SELECT id, name, ") + (with_spec ? "spec" : "NULL") +
+             ", created_at, cancel_requested FROM experiments WHERE id < ? ORDER BY id DESC LIMIT ?");
   q.Bind(1, before > 0 ? before : INT64_MAX).Bind(2, limit);
   std::vector<ExperimentRow> out;
-  while (q.Step()) out.push_back({q.Int(0), q.Text(1), Json::parse(q.Text(2)), q.Real(3), q.Int(4) != 0});
+  while (q.Step()) {
+    out.push_back({q.Int(0), q.Text(1), with_spec ? Json::parse(q.Text(2)) : Json(), q.Real(3), q.Int(4) != 0});
+  }
+  return out;
+}
+
+std::map<int64_t, std::vector<JobStateTotals>> Store::JobTotals(int64_t first, int64_t last) {
+  auto db = Reader();
+  Stmt q(db->get(),
+         "SELECT experiment_id, state, COUNT(*), SUM(weight), SUM(weight * MIN(MAX(progress, 0.0), 1.0)), "
+         "MIN(started_at), MAX(finished_at) FROM jobs WHERE experiment_id BETWEEN ? AND ? "
+         "GROUP BY experiment_id, state");
+  q.Bind(1, first).Bind(2, last);
+  std::map<int64_t, std::vector<JobStateTotals>> out;
+  while (q.Step()) {
+    JobStateTotals t;
+    t.state = q.Text(1);
+    t.n = q.Int(2);
+    t.weight = q.Real(3);
+    t.weighted_progress = q.Real(4);
+    if (!q.IsNull(5)) t.first_started = q.Real(5);
+    if (!q.IsNull(6)) t.last_finished = q.Real(6);
+    out[q.Int(0)].push_back(std::move(t));
+  }
   return out;
 }
 
@@ -823,48 +846,53 @@ std::vector<std::pair<int64_t, std::string>> Store::JobEpisodes(int64_t job_id) 
   return out;
 }
 
-std::vector<SeriesPoints> Store::Curves(int64_t experiment_id, int max_points, const std::string& series_filter) {
+std::vector<SeriesInfo> Store::CurveSeries(int64_t experiment_id, const std::string& series_filter) {
   auto db = Reader();
   Stmt q(db->get(),
          "SELECT s.id, s.job_id, s.name, s.n, s.min_step, s.max_step FROM series s JOIN jobs j ON j.id = s.job_id "
          "WHERE j.experiment_id = ? AND j.kind = 'train' AND s.n > 0 ORDER BY s.job_id, s.name");
   q.Bind(1, experiment_id);
-  struct S {
-    int64_t id, job, n, lo, hi;
-    std::string name;
-  };
-  std::vector<S> list;
+  std::vector<SeriesInfo> list;
   while (q.Step()) {
     if (!series_filter.empty() && q.Text(2) != series_filter) continue;
-    list.push_back({q.Int(0), q.Int(1), q.Int(3), q.Int(4), q.Int(5), q.Text(2)});
+    list.push_back({q.Int(0), q.Int(1), q.Text(2), q.Int(3), q.Int(4), q.Int(5)});
   }
-  Stmt all(db->get(), "SELECT step, value, wall_time FROM metrics WHERE series_id = ? ORDER BY step, seq");
+  return list;
+}
+
+std::vector<std::array<double, 3>> Store::SeriesCurve(const SeriesInfo& s, int max_points) {
+  auto db = Reader();
+  std::vector<std::array<double, 3>> points;
+  if (s.n <= max_points) {
+    Stmt all(db->get(), "SELECT step, value, wall_time FROM metrics WHERE series_id = ? ORDER BY step, seq");
+    all.Bind(1, s.id);
+    while (all.Step()) points.push_back({all.Real(0), all.Real(1), all.Real(2)});
+    return points;
+  }
+  // Buckets of equal step width over [lo, hi]; each bucket's mean is a difference of running sums, read at
+  // the last point before each bucket edge.
   Stmt before(db->get(),
               "SELECT c_n, c_step, c_value, c_wall FROM metrics WHERE series_id = ? AND step < ? ORDER BY step DESC, "
               "seq DESC LIMIT 1");
+  const double span = static_cast<double>(s.max_step - s.min_step + 1);
+  std::array<double, 4> prev{0, 0, 0, 0};
+  for (int k = 1; k <= max_points; ++k) {
+    std::array<double, 4> cur{0, 0, 0, 0};
+    const int64_t edge = s.min_step + static_cast<int64_t>(std::ceil(span * k / max_points));
+    before.Bind(1, s.id).Bind(2, edge);
+    if (before.Step()) cur = {static_cast<double>(before.Int(0)), before.Real(1), before.Real(2), before.Real(3)};
+    before.Reset();
+    const double n = cur[0] - prev[0];
+    if (n > 0) points.push_back({(cur[1] - prev[1]) / n, (cur[2] - prev[2]) / n, (cur[3] - prev[3]) / n});
+    prev = cur;
+  }
+  return points;
+}
+
+std::vector<SeriesPoints> Store::Curves(int64_t experiment_id, int max_points, const std::string& series_filter) {
   std::vector<SeriesPoints> out;
-  for (const S& s : list) {
-    SeriesPoints sp{s.job, s.name, {}};
-    if (s.n <= max_points) {
-      all.Bind(1, s.id);
-      while (all.Step()) sp.points.push_back({all.Real(0), all.Real(1), all.Real(2)});
-      all.Reset();
-    } else {
-      // Buckets of equal step width over [lo, hi]; each bucket's mean is a difference of running sums.
-      const double span = static_cast<double>(s.hi - s.lo + 1);
-      std::array<double, 4> prev{0, 0, 0, 0};
-      for (int k = 1; k <= max_points; ++k) {
-        std::array<double, 4> cur{0, 0, 0, 0};
-        const int64_t edge = s.lo + static_cast<int64_t>(std::ceil(span * k / max_points));
-        before.Bind(1, s.id).Bind(2, edge);
-        if (before.Step()) cur = {static_cast<double>(before.Int(0)), before.Real(1), before.Real(2), before.Real(3)};
-        before.Reset();
-        const double n = cur[0] - prev[0];
-        if (n > 0) sp.points.push_back({(cur[1] - prev[1]) / n, (cur[2] - prev[2]) / n, (cur[3] - prev[3]) / n});
-        prev = cur;
-      }
-    }
-    out.push_back(std::move(sp));
+  for (const SeriesInfo& s : CurveSeries(experiment_id, series_filter)) {
+    out.push_back({s.job_id, s.name, SeriesCurve(s, max_points)});
   }
   return out;
 }

@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -64,6 +65,15 @@ struct JobRow {
   Json slurm = Json::array();
 };
 
+// The jobs of one experiment in one state, summed.
+struct JobStateTotals {
+  std::string state;
+  int64_t n = 0;
+  double weight = 0;             // sum of weights
+  double weighted_progress = 0;  // sum of weight x progress clamped to [0, 1]
+  std::optional<double> first_started, last_finished;
+};
+
 struct ExperimentRow {
   int64_t id = 0;
   std::string name;
@@ -81,6 +91,15 @@ struct ArtifactRow {
 struct CreateResult {
   enum Kind { kCreated, kExisting, kKeyConflict } kind = kCreated;
   int64_t id = 0;
+};
+
+// One stored metric series: what identifies its contents (n and max_step grow with every point stored).
+struct SeriesInfo {
+  int64_t id = 0;
+  int64_t job_id = 0;
+  std::string name;
+  int64_t n = 0;
+  int64_t min_step = 0, max_step = 0;
 };
 
 struct SeriesPoints {
@@ -116,7 +135,11 @@ class Store {
   std::optional<std::pair<int64_t, std::string>> FindByIdempotencyKey(const std::string& key);
   std::optional<ExperimentRow> GetExperiment(int64_t id);
   // Newest first, ids below `before` (0: from the newest).
-  std::vector<ExperimentRow> ListExperiments(int limit, int64_t before);
+  // `with_spec` false: the rows' spec stays null (a list page shows no specs and need not parse them).
+  std::vector<ExperimentRow> ListExperiments(int limit, int64_t before, bool with_spec = true);
+  // The jobs of experiments first..last (ids), summed by experiment and state: what a list page needs of
+  // them, in one query instead of every job row of every experiment.
+  std::map<int64_t, std::vector<JobStateTotals>> JobTotals(int64_t first, int64_t last);
   std::vector<JobRow> ExperimentJobs(int64_t experiment_id);
   // Marks the experiment cancelled: pending and queued jobs become cancelled; running ones get
   // cancel_requested (the scheduler stops their workers). Returns false when there is no such experiment.
@@ -171,6 +194,10 @@ class Store {
   // Training curves of the experiment's train jobs, each series downsampled to at most max_points bucket
   // means. `series_filter` empty: all series.
   std::vector<SeriesPoints> Curves(int64_t experiment_id, int max_points, const std::string& series_filter);
+  // The same in two steps, for callers that cache a series' curve until it grows: the experiment's non-empty
+  // train-job series (ordered by job, then name), and one series downsampled.
+  std::vector<SeriesInfo> CurveSeries(int64_t experiment_id, const std::string& series_filter);
+  std::vector<std::array<double, 3>> SeriesCurve(const SeriesInfo& series, int max_points);
 
   // For /metrics: job counts by state, stored metric points, experiments.
   std::vector<std::pair<std::string, int64_t>> JobCountsByState();

@@ -1,5 +1,7 @@
 #include "server/store.h"
 
+#include "server/results.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -132,6 +134,39 @@ TEST_F(StoreTest, ASecondStoreOnTheSameFolderIsRefused) {
     EXPECT_NE(std::string(e.what()).find("in use by another socnavd (pid " + std::to_string(getpid())), std::string::npos)
         << e.what();
   }
+}
+
+
+TEST_F(StoreTest, CachedCurvesBodyIsCurvesJsonAndFollowsNewPoints) {
+  Store store(dir_.string());
+  const int64_t job = OneTrainJob(store);
+  ASSERT_TRUE(store.StartAttempt(job, "L", Now() + 10, Now()));
+  auto add = [&](int from, int to) {
+    Json batch = Json::array();
+    for (int s = from; s < to; ++s) {
+      batch.push_back({{"series", s % 2 ? "a" : "b\xff"}, {"step", s}, {"value", s * 0.5}, {"wall_time", s * 0.01}});
+    }
+    ASSERT_TRUE(store.AddMetrics(job, "L", batch));
+  };
+  add(0, 3000);
+  const auto e = *store.GetExperiment(store.GetJob(job)->experiment_id);
+  CurveCache cache;
+  auto expected = [&](int points, const std::string& filter) {
+    return CurvesJson(store, e, store.ExperimentJobs(e.id), points, filter)
+        .dump(-1, ' ', false, Json::error_handler_t::replace);
+  };
+  const auto jobs = store.ExperimentJobs(e.id);
+  const std::string first = CurvesBody(store, cache, e, jobs, 100, "");
+  EXPECT_EQ(first, expected(100, ""));
+  EXPECT_EQ(cache.misses(), 2);
+  EXPECT_EQ(CurvesBody(store, cache, e, jobs, 100, ""), expected(100, ""));
+  EXPECT_EQ(cache.hits(), 2);  // the second request computed nothing
+  EXPECT_EQ(CurvesBody(store, cache, e, jobs, 5000, "a"), expected(5000, "a"));
+  // New points: the grown series is computed again, the answer is the new one.
+  add(3000, 3100);
+  const std::string grown = CurvesBody(store, cache, e, jobs, 100, "");
+  EXPECT_EQ(grown, expected(100, ""));
+  EXPECT_NE(grown, first);
 }
 
 }  // namespace
