@@ -83,28 +83,6 @@ void Problem(Response& res, int status, const std::string& detail, const std::ve
   res.set_content(Dump(body), "application/problem+json");
 }
 
-// Nesting depth of a JSON text (brackets outside strings), without parsing it: a body nested deeper than
-// kMaxJsonDepth is refused before nlohmann::json (whose serialiser recurses) sees it.
-constexpr int kMaxJsonDepth = 64;
-int JsonDepth(const std::string& text) {
-  int depth = 0, max_depth = 0;
-  bool in_string = false, escaped = false;
-  for (char c : text) {
-    if (in_string) {
-      if (escaped) escaped = false;
-      else if (c == '\\') escaped = true;
-      else if (c == '"') in_string = false;
-    } else if (c == '"') {
-      in_string = true;
-    } else if (c == '[' || c == '{') {
-      max_depth = std::max(max_depth, ++depth);
-    } else if (c == ']' || c == '}') {
-      --depth;
-    }
-  }
-  return max_depth;
-}
-
 // A query parameter that must be an integer in [lo, hi] as a whole ("5x" is not 5).
 std::optional<long> StrictInt(const std::string& text, long lo, long hi) {
   if (text.empty() || text.size() > 18) return std::nullopt;
@@ -136,21 +114,22 @@ struct Summary {
   std::optional<double> started_at, finished_at;
 };
 
-Summary Summarise(const ExperimentRow& e, const std::vector<JobRow>& jobs) {
+Summary Summarise(const std::vector<JobStateTotals>& totals) {
   Summary s;
   double wsum = 0, wdone = 0;
   bool all_done = true, any_failed = false, any_cancelled = false, any_started = false;
-  for (const auto& j : jobs) {
-    ++s.counts[j.state];
-    const bool done = IsFinished(j.state);
+  for (const auto& t : totals) {
+    if (t.n == 0) continue;
+    s.counts[t.state] += static_cast<int>(t.n);
+    const bool done = IsFinished(t.state);
     all_done = all_done && done;
-    any_failed = any_failed || j.state == "failed";
-    any_cancelled = any_cancelled || j.state == "cancelled";
-    any_started = any_started || j.state == "running" || j.state == "succeeded";
-    wsum += j.weight;
-    wdone += j.weight * (done ? 1.0 : (j.state == "running" ? std::clamp(j.progress, 0.0, 1.0) : 0.0));
-    if (j.started_at && (!s.started_at || *j.started_at < *s.started_at)) s.started_at = j.started_at;
-    if (j.finished_at && (!s.finished_at || *j.finished_at > *s.finished_at)) s.finished_at = j.finished_at;
+    any_failed = any_failed || t.state == "failed";
+    any_cancelled = any_cancelled || t.state == "cancelled";
+    any_started = any_started || t.state == "running" || t.state == "succeeded";
+    wsum += t.weight;
+    wdone += done ? t.weight : (t.state == "running" ? t.weighted_progress : 0.0);
+    if (t.first_started && (!s.started_at || *t.first_started < *s.started_at)) s.started_at = t.first_started;
+    if (t.last_finished && (!s.finished_at || *t.last_finished > *s.finished_at)) s.finished_at = t.last_finished;
   }
   s.progress = wsum > 0 ? wdone / wsum : 1.0;
   if (all_done) {
@@ -167,6 +146,23 @@ Summary Summarise(const ExperimentRow& e, const std::vector<JobRow>& jobs) {
     }
   }
   return s;
+}
+
+// The same from the job rows (what Store::JobTotals sums in SQL).
+Summary Summarise(const std::vector<JobRow>& jobs) {
+  std::map<std::string, JobStateTotals> by_state;
+  for (const auto& j : jobs) {
+    JobStateTotals& t = by_state[j.state];
+    t.state = j.state;
+    ++t.n;
+    t.weight += j.weight;
+    t.weighted_progress += j.weight * std::clamp(j.progress, 0.0, 1.0);
+    if (j.started_at && (!t.first_started || *j.started_at < *t.first_started)) t.first_started = j.started_at;
+    if (j.finished_at && (!t.last_finished || *j.finished_at > *t.last_finished)) t.last_finished = j.finished_at;
+  }
+  std::vector<JobStateTotals> totals;
+  for (auto& [state, t] : by_state) totals.push_back(std::move(t));
+  return Summarise(totals);
 }
 
 Json JobBrief(const JobRow& j) {
@@ -187,19 +183,22 @@ Json JobBrief(const JobRow& j) {
           {"depends_on", deps}};
 }
 
+Json ExperimentJson(const ExperimentRow& e, const Summary& s) {
+  return {{"id", ExperimentName(e.id)},
+          {"name", e.name},
+          {"status", s.status},
+          {"created_at", IsoTime(e.created_at)},
+          {"started_at", OptTime(s.started_at)},
+          {"finished_at", OptTime(s.finished_at)},
+          {"progress", std::round(s.progress * 10000.0) / 10000.0},
+          {"eta_seconds", s.eta},
+          {"cancel_requested", e.cancel_requested},
+          {"job_counts", s.counts},
+          {"url", "/v1/experiments/" + ExperimentName(e.id)}};
+}
+
 Json ExperimentJson(const ExperimentRow& e, const std::vector<JobRow>& jobs, bool full) {
-  const Summary s = Summarise(e, jobs);
-  Json out = {{"id", ExperimentName(e.id)},
-              {"name", e.name},
-              {"status", s.status},
-              {"created_at", IsoTime(e.created_at)},
-              {"started_at", OptTime(s.started_at)},
-              {"finished_at", OptTime(s.finished_at)},
-              {"progress", std::round(s.progress * 10000.0) / 10000.0},
-              {"eta_seconds", s.eta},
-              {"cancel_requested", e.cancel_requested},
-              {"job_counts", s.counts},
-              {"url", "/v1/experiments/" + ExperimentName(e.id)}};
+  Json out = ExperimentJson(e, Summarise(jobs));
   if (full) {
     out["spec"] = e.spec;
     Json list = Json::array();
@@ -294,7 +293,7 @@ class Routes {
       Problem(res, 413, "request body over " + std::to_string(s_.options.max_body_bytes) + " bytes");
       return false;
     }
-    if (JsonDepth(req.body) > kMaxJsonDepth) {
+    if (JsonNestingDepth(req.body) > kMaxJsonDepth) {
       Problem(res, 400, "the body is nested deeper than " + std::to_string(kMaxJsonDepth) + " levels",
               {{"$", "at most " + std::to_string(kMaxJsonDepth) + " levels of [ and {"}});
       return false;
@@ -432,8 +431,13 @@ void Routes::ListExperiments(const Request& req, Response& res) {
     before = *c;
   }
   Json items = Json::array();
-  const auto rows = s_.store->ListExperiments(limit, before);
-  for (const auto& e : rows) items.push_back(ExperimentJson(e, s_.store->ExperimentJobs(e.id), false));
+  const auto rows = s_.store->ListExperiments(limit, before, false);
+  const auto totals = rows.empty() ? std::map<int64_t, std::vector<JobStateTotals>>()
+                                   : s_.store->JobTotals(rows.back().id, rows.front().id);
+  for (const auto& e : rows) {
+    auto t = totals.find(e.id);
+    items.push_back(ExperimentJson(e, Summarise(t == totals.end() ? std::vector<JobStateTotals>() : t->second)));
+  }
   Json next = static_cast<int>(rows.size()) == limit && !rows.empty() ? Json(ExperimentName(rows.back().id)) : Json();
   SendJson(res, 200, {{"items", items}, {"next_cursor", next}});
 }
@@ -501,9 +505,9 @@ void Routes::Claim(const Request& req, Response& res) {
       restore.push_back({{"name", a.name}, {"bytes", a.bytes}, {"url", "/v1/jobs/" + JobName(j->id) + "/artifacts/" + a.name}});
     }
   }
-  std::ofstream(s_.store->LogPath(j->id), std::ios::app)
-      << "socnavd: " << JobName(j->id) << " attempt " << claimed->attempts << " claimed"
-      << (restore.empty() ? "" : ", resuming from its checkpoint") << "\n";
+  AppendJobLog(s_.store->LogPath(j->id), "socnavd: " + JobName(j->id) + " attempt " +
+                                            std::to_string(claimed->attempts) + " claimed" +
+                                            (restore.empty() ? "" : ", resuming from its checkpoint") + "\n");
   SendJson(res, 200,
            {{"job", JobName(j->id)},
             {"lease", claimed->lease},
@@ -609,13 +613,29 @@ void Routes::Result(const Request& req, Response& res) {
   }
   std::string error = body.value("error", "");
   if (error.size() > 10000) error.resize(10000);
+  // A job that fails while the data folder is short of space or failing writes may have failed for the disk's
+  // sake (a checkpoint it could not write), not its own: the attempt is lost and retried (counted against
+  // --max-failures; no attempt starts while the disk stays low) instead of failing the job for good.
+  if (outcome == "failed" && j->state == "running" && j->lease == Lease(req) && !Lease(req).empty()) {
+    const auto problems = HealthProblems(*s_.store, s_.options);
+    if (!problems.empty()) {
+      const std::string reason = "worker failed while the data folder was unhealthy (" + problems.front() +
+                                 "): " + error + "; retried";
+      const std::string next = s_.store->EndAttemptWithoutResult(j->id, j->lease, reason, true, s_.options.max_failures,
+                                                                 s_.options.retry_backoff_s, Now());
+      AppendJobLog(s_.store->LogPath(j->id), "socnavd: " + reason + " -> " + next + "\n");
+      s_.scheduler->Wake();
+      SendJson(res, 200, {{"state", next}});
+      return;
+    }
+  }
   auto next = s_.store->Finish(j->id, Lease(req), outcome, result, error, Now());
   if (!next) {
     StaleLease(res, *j);
     return;
   }
-  std::ofstream(s_.store->LogPath(j->id), std::ios::app)
-      << "socnavd: worker reported " << outcome << (error.empty() ? "" : ": " + error) << " -> " << *next << "\n";
+  AppendJobLog(s_.store->LogPath(j->id),
+               "socnavd: worker reported " + outcome + (error.empty() ? "" : ": " + error) + " -> " + *next + "\n");
   s_.scheduler->Wake();
   SendJson(res, 200, {{"state", *next}});
 }
@@ -701,7 +721,7 @@ void Routes::Register(httplib::Server& http) {
     if (!e) return;
     const auto jobs = s_.store->ExperimentJobs(e->id);
     if (std::all_of(jobs.begin(), jobs.end(), [](const JobRow& j) { return IsFinished(j.state); })) {
-      Problem(res, 409, ExperimentName(e->id) + " has finished (" + Summarise(*e, jobs).status + "); nothing to cancel");
+      Problem(res, 409, ExperimentName(e->id) + " has finished (" + Summarise(jobs).status + "); nothing to cancel");
       return;
     }
     s_.store->RequestCancel(e->id);
@@ -760,7 +780,10 @@ void Routes::Register(httplib::Server& http) {
       }
       points = static_cast<int>(*v);
     }
-    SendJson(res, 200, CurvesJson(*s_.store, *e, s_.store->ExperimentJobs(e->id), points, q.get_param_value("series")));
+    res.status = 200;
+    res.set_content(CurvesBody(*s_.store, s_.curve_cache, *e, s_.store->ExperimentJobs(e->id), points,
+                               q.get_param_value("series")),
+                    "application/json");
   });
 
   Get(http, "/v1/jobs/" + id, [this](const Request& q, Response& r) { JobDetail(q, r); });
@@ -778,7 +801,7 @@ void Routes::Register(httplib::Server& http) {
   Get(http, "/v1/jobs/" + id + "/log", [this](const Request& q, Response& res) {
     auto j = FindJob(q, res);
     if (!j) return;
-    res.set_content(ReadFile(s_.store->LogPath(j->id)), "text/plain; charset=utf-8");
+    res.set_content(ReadJobLog(s_.store->LogPath(j->id)), "text/plain; charset=utf-8");
   });
   Get(http, "/v1/jobs/" + id + "/artifacts/(.+)", [this](const Request& q, Response& res) {
     auto j = FindJob(q, res);
@@ -873,10 +896,11 @@ void Routes::Register(httplib::Server& http) {
       StaleLease(res, *j);
       return;
     }
-    std::ofstream out(s_.store->LogPath(j->id), std::ios::app);
+    std::string text;
     for (const auto& line : body.value("lines", Json::array())) {
-      if (line.is_string()) out << line.get<std::string>() << "\n";
+      if (line.is_string()) text += line.get<std::string>() + "\n";
     }
+    AppendJobLog(s_.store->LogPath(j->id), text);
     res.status = 204;
   });
   Put(http, "/v1/jobs/" + id + "/artifacts/(.+)",

@@ -13,6 +13,7 @@
 #include "server/job_validator.h"
 #include "server/logging.h"
 #include "server/options.h"
+#include "server/results.h"
 #include "server/scheduler.h"
 #include "server/spec.h"
 #include "server/store.h"
@@ -43,6 +44,8 @@ struct Service {
 
   std::mutex counters_mutex;
   std::map<int, int64_t> responses_by_status;
+
+  CurveCache curve_cache;  // GET /v1/experiments/{id}/curves: downsampled series until they grow
 
   RateLimiter log_limiter;                  // daemon messages that a fault could repeat many times a second
   std::unique_ptr<RotatingLog> request_log;  // DATA/logs/requests.log unless quiet

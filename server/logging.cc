@@ -1,6 +1,8 @@
 #include "server/logging.h"
 
 #include <chrono>
+#include <sys/stat.h>
+
 #include <cstdio>
 
 namespace socnav::server {
@@ -60,6 +62,38 @@ void RotatingLog::Write(const std::string& line) {
     size_ += static_cast<int64_t>(line.size()) + 1;
   }
   std::fflush(file_);
+}
+
+namespace {
+std::mutex& JobLogMutex() {
+  static std::mutex m;
+  return m;
+}
+}  // namespace
+
+void AppendJobLog(const std::string& path, const std::string& text, int64_t max_bytes) {
+  std::lock_guard lock(JobLogMutex());
+  struct stat st {};
+  if (stat(path.c_str(), &st) == 0 && st.st_size > 0 && st.st_size + static_cast<int64_t>(text.size()) > max_bytes) {
+    std::rename(path.c_str(), (path + ".1").c_str());
+  }
+  std::FILE* f = std::fopen(path.c_str(), "a");
+  if (!f) return;
+  std::fwrite(text.data(), 1, text.size(), f);
+  std::fclose(f);
+}
+
+std::string ReadJobLog(const std::string& path) {
+  std::string out;
+  for (const std::string& p : {path + ".1", path}) {
+    std::FILE* f = std::fopen(p.c_str(), "rb");
+    if (!f) continue;
+    char buf[65536];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, n);
+    std::fclose(f);
+  }
+  return out;
 }
 
 }  // namespace socnav::server

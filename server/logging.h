@@ -46,4 +46,14 @@ class RotatingLog {
   int64_t size_ = 0;
 };
 
+// A job's log (DATA/logs/job-N.log): what the daemon and the worker's POST /log write to it goes through
+// AppendJobLog, which first moves a log of more than `max_bytes` to path.1 (dropping the previous path.1), so a
+// job keeps at most about 2 x max_bytes of log. (A local worker's own stdout and stderr, normally empty but
+// for a crash message, go straight to the file that was current when its attempt started.) A failed write is
+// dropped. Thread-safe.
+constexpr int64_t kJobLogMaxBytes = 16 << 20;
+void AppendJobLog(const std::string& path, const std::string& text, int64_t max_bytes = kJobLogMaxBytes);
+// The job's log as served: path.1 (if any) followed by path.
+std::string ReadJobLog(const std::string& path);
+
 }  // namespace socnav::server

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -44,8 +45,8 @@ void Scheduler::RecoverOrphans() {
         executor_.Adopt(job.id, JobName(job.id), job.lease, job.slurm.back().value("job_id", ""))) {
       store_.Heartbeat(job.id, job.lease, job.progress, job.message, Now() + options_.lease_timeout_s);
       RecordEngineUpdates();
-      std::ofstream(store_.LogPath(job.id), std::ios::app)
-          << "socnavd: restarted; adopted Slurm job " << job.slurm.back().value("job_id", "") << "\n";
+      AppendJobLog(store_.LogPath(job.id),
+                   "socnavd: restarted; adopted Slurm job " + job.slurm.back().value("job_id", "") + "\n");
       std::cerr << "socnavd: adopted " << JobName(job.id) << " (Slurm job " << job.slurm.back().value("job_id", "")
                 << ")\n";
       continue;
@@ -149,7 +150,7 @@ void Scheduler::Tick() {
                                                                 !job.cancel_requested, options_.max_failures,
                                                                 options_.retry_backoff_s, now);
         ++counters_.attempts_lost;
-        std::ofstream(store_.LogPath(job.id), std::ios::app) << "socnavd: lease expired -> " << next << "\n";
+        AppendJobLog(store_.LogPath(job.id), "socnavd: lease expired -> " + next + "\n");
       }
     } else if (job.cancel_requested && local && cancelling_.insert(job.id).second) {
       executor_.Terminate(job.id, Ms(options_.kill_grace_s));
@@ -180,8 +181,8 @@ void Scheduler::Tick() {
       LaunchRequest r{job.id, JobName(job.id), lease, server_url_, "", store_.WorkDir(job.id),
                       store_.LogPath(job.id), job.kind};
       int64_t pid = 0;
-      std::ofstream(store_.LogPath(job.id), std::ios::app)
-          << "socnavd: starting attempt " << job.attempts + 1 << " of " << JobName(job.id) << "\n";
+      AppendJobLog(store_.LogPath(job.id), "socnavd: starting attempt " + std::to_string(job.attempts + 1) + " of " +
+                                               JobName(job.id) + "\n");
       if (Status s = executor_.Launch(r, &pid); !s.ok()) {
         store_.EndAttemptWithoutResult(job.id, lease, "cannot start worker: " + s.message(), true,
                                        options_.max_failures, options_.retry_backoff_s, now);
@@ -194,7 +195,8 @@ void Scheduler::Tick() {
   RecordEngineUpdates();
   running_ = executor_.Running();
   if (now >= next_sweep_) {
-    next_sweep_ = now + 30;
+    // Every 30 s, or sooner for a short retention, so that a folder outlives its retention by little.
+    next_sweep_ = now + std::clamp(options_.work_retention_s, 1.0, 30.0);
     SweepWorkDirs(now);
   }
 }
@@ -209,7 +211,7 @@ void Scheduler::HandleExit(const ExitReport& exit, double now) {
     const std::string next = store_.EndAttemptWithoutResult(job->id, exit.lease, reason, lost, options_.max_failures,
                                                             options_.retry_backoff_s, now);
     if (lost) ++counters_.attempts_lost;
-    std::ofstream(store_.LogPath(job->id), std::ios::app) << "socnavd: " << reason << " -> " << next << "\n";
+    AppendJobLog(store_.LogPath(job->id), "socnavd: " + reason + " -> " + next + "\n");
   }
   expired_.erase(exit.job_id);
   cancelling_.erase(exit.job_id);
