@@ -121,7 +121,15 @@ void Scheduler::Tick() {
   // (1) Ended workers. Each is removed from the list only once recorded, so a failed write is retried.
   for (ExitReport& exit : executor_.Poll()) exits_.push_back(std::move(exit));
   while (!exits_.empty()) {
-    HandleExit(exits_.front(), now);
+    try {
+      HandleExit(exits_.front(), now);
+    } catch (const SqliteError& e) {
+      // A full disk must not leave the job "running" with no worker: the reserve is given up to record it.
+      if (!store_.ReleaseReserve()) throw;
+      std::cerr << "socnavd: " << e.what() << ": released the data folder's space reserve to record job states"
+                << std::endl;
+      HandleExit(exits_.front(), now);
+    }
     exits_.erase(exits_.begin());
   }
   RecordEngineUpdates();
@@ -168,6 +176,7 @@ void Scheduler::Tick() {
                                           : std::string("data folder has space again: attempts start"))
               << std::endl;
     low_disk_ = low_disk;
+    if (!low_disk) store_.RestoreReserve();
   }
   const int free_slots = low_disk ? 0 : executor_.Capacity() - executor_.Running();
   if (free_slots > 0) {

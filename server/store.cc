@@ -211,6 +211,8 @@ Store::Store(const std::string& data_dir, Access access)
   fs::create_directories(data_dir_ + "/artifacts");
   fs::create_directories(data_dir_ + "/work");
   fs::create_directories(data_dir_ + "/logs");
+  reserve_path_ = data_dir_ + "/reserve";
+  if (access == Access::kOwner) RestoreReserve();
   db_path_ = data_dir_ + "/socnav.db";
   writer_ = std::make_unique<Db>(db_path_);
   writer_->Exec(kSchema);
@@ -235,6 +237,29 @@ void Store::RecordFault(const std::string& what) {
   ++health_.faults;
   health_.last_fault_at = Now();
   health_.last_fault = what;
+}
+
+bool Store::ReleaseReserve() {
+  std::error_code ec;
+  return fs::remove(reserve_path_, ec);
+}
+
+void Store::RestoreReserve() {
+  std::error_code ec;
+  if (fs::exists(reserve_path_, ec)) return;
+  const std::string tmp = reserve_path_ + ".tmp";
+  const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return;
+  // Written, not only allocated: every file system then holds the blocks for it.
+  const std::string zeros(1 << 20, '\0');
+  bool ok = true;
+  for (int64_t done = 0; ok && done < kReserveBytes; done += static_cast<int64_t>(zeros.size())) {
+    ok = write(fd, zeros.data(), zeros.size()) == static_cast<ssize_t>(zeros.size());
+  }
+  ok = ok && fsync(fd) == 0;
+  close(fd);
+  if (ok) fs::rename(tmp, reserve_path_, ec);
+  if (!ok || ec) fs::remove(tmp, ec);
 }
 
 Store::Health Store::GetHealth() {

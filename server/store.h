@@ -213,6 +213,12 @@ class Store {
     std::string last_fault;
     int64_t free_bytes = -1;   // available on the data folder's file system; -1: unknown
   };
+  // DATA/reserve: space kept back (kReserveBytes) for the writes that record job states, so that a full disk
+  // cannot leave a job "running" with no worker. ReleaseReserve deletes it (true if it was there), to be called
+  // when such a write failed; RestoreReserve makes it again (best effort) once the disk has space.
+  static constexpr int64_t kReserveBytes = 4 << 20;
+  bool ReleaseReserve();
+  void RestoreReserve();
   Health GetHealth();
 
   // Bulk load for benchmarks: appends points to a job's series without a lease check.
@@ -227,6 +233,7 @@ class Store {
   std::string data_dir_;
   std::string db_path_;
   int lock_fd_ = -1;
+  std::string reserve_path_;
   std::mutex health_mutex_;
   Health health_;
   std::mutex write_mutex_;
