@@ -19,3 +19,14 @@ set_tests_properties(SlurmCluster PROPERTIES ENVIRONMENT "SOCNAV_ROOT=${PROJECT_
 
 socnav_test(server_hardening_test SOURCES server_hardening_test.cc LIBS socnav_daemon_harness GTest::gtest)
 add_dependencies(server_hardening_test socnavd socnav-worker)
+
+socnav_test(server_faults_test SOURCES server_faults_test.cc LIBS socnav_daemon_harness GTest::gtest)
+add_dependencies(server_faults_test socnavd socnav-worker)
+
+# fuzz_daemon: a seeded mutation fuzzer of the spec validator and the HTTP request path (tests/fuzz/). A short
+# run is a test; longer runs: build/tests/fuzz_daemon --seconds 300.
+add_executable(fuzz_daemon fuzz/fuzz_daemon.cc)
+target_link_libraries(fuzz_daemon PRIVATE socnav_daemon_harness socnav_server_lib)
+add_dependencies(fuzz_daemon socnavd socnav-worker)
+add_test(NAME ServerFuzz COMMAND fuzz_daemon --seconds 15 --seed 1 --json --out ${CMAKE_CURRENT_BINARY_DIR}/fuzz-failures)
+set_tests_properties(ServerFuzz PROPERTIES ENVIRONMENT "SOCNAV_ROOT=${PROJECT_SOURCE_DIR}" TIMEOUT 120)
