@@ -19,3 +19,10 @@ if(TARGET socnav_baselines)
   add_executable(bench_eval bench_eval.cc)
   target_link_libraries(bench_eval PRIVATE socnav_baselines socnav_eval socnav_env socnav_layout)
 endif()
+
+# proc_bench: the procedural test benchmark (S over generated test layouts, by feature) and the cost of
+# procedural training sets for the environment.
+if(TARGET socnav_eval AND TARGET socnav_baselines)
+  add_executable(proc_bench proc_bench.cc)
+  target_link_libraries(proc_bench PRIVATE socnav_eval socnav_baselines socnav_env socnav_layout)
+endif()

@@ -11,7 +11,9 @@
 
 #include "core/base/json_util.h"
 #include "core/layout/layout_internal.h"
+#include "core/layout/map_import.h"
 #include "core/layout/map_server.h"
+#include "core/layout/procedural.h"
 
 namespace socnav::layout {
 
@@ -266,7 +268,7 @@ void RasteriseObstacles(Layout& layout, double resolution) {
 Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::string& source,
                                                   const std::string& base_dir) {
   auto fail = [&](const Status& s) -> Result<std::shared_ptr<const Layout>> { return s.Context(source); };
-  if (Status s = ju::CheckKeys(doc, "", {"name", "description", "test", "world", "walls", "map", "robot", "pedestrians", "comment"});
+  if (Status s = ju::CheckKeys(doc, "", {"name", "description", "test", "world", "walls", "map", "map_import", "robot", "pedestrians", "comment"});
       !s.ok()) return fail(s);
   auto layout = std::make_shared<Layout>();
   layout->source = source;
@@ -292,7 +294,30 @@ Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::st
     if (extent.x() < 1.0 || extent.y() < 1.0 || extent.x() > kMaxWorld || extent.y() > kMaxWorld) {
       return fail(Status::Error("map: each side must be in [1, 200] m"));
     }
-    BuildLayoutFromMap(*map, kMapTolerance, *layout);
+    // "map_import" (or a map without "robot") cleans the map and simplifies its walls within the import's
+    // tolerance; without it the map is taken pixel for pixel (the shipped maps).
+    const bool auto_areas = !doc.contains("robot");
+    MapImportParams import;
+    if (doc.contains("map_import")) {
+      auto p = MapImportParams::FromJson(doc["map_import"]);
+      if (!p.ok()) return fail(p.status());
+      import = *p;
+    }
+    const bool cleaned = auto_areas || doc.contains("map_import");
+    if (cleaned) CleanMap(*map, import.speckle_size, import.hole_size);
+    BuildLayoutFromMap(*map, cleaned ? import.tolerance : kMapTolerance, *layout);
+    if (auto_areas) {
+      // No hand-placed areas: sample them on the cleaned map, then compile the completed document (the same
+      // cleaning again, so the areas fit the walls they were sampled on).
+      RasteriseObstacles(*layout, kGridResolution);
+      auto areas = SampleMapAreas(*layout, import);
+      if (!areas.ok()) return fail(areas.status());
+      Json full = doc;
+      full["robot"] = (*areas)["robot"];
+      full["pedestrians"] = (*areas)["pedestrians"];
+      if (!full.contains("map_import")) full["map_import"] = Json::object();
+      return ParseLayout(full, source, base_dir);
+    }
   } else {
     // world: [width, height], the world spans [0, width] x [0, height].
     auto world = doc.find("world");
@@ -358,8 +383,12 @@ Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::st
   }
 
   if (!from_map) BuildOutlines(*layout, boxes, polygons);
+  if (doc.contains("map_import") && !from_map) return fail(Status::Error("map_import: only with map"));
   RasteriseObstacles(*layout, kGridResolution);
   if (Status s = Validate(*layout); !s.ok()) return fail(s);
+  if (from_map && doc.contains("map_import")) {
+    if (Status s = CheckRobotReachesPedestrians(*layout); !s.ok()) return fail(s);
+  }
   return std::shared_ptr<const Layout>(std::move(layout));
 }
 
@@ -407,6 +436,13 @@ Result<std::shared_ptr<const Layout>> LoadNamed(const std::string& name) {
   if (!plain) return Status::Error("layout name '" + name + "': only letters, digits, '-' and '_'");
   std::lock_guard<std::mutex> lock(mutex);
   if (auto it = cache.find(name); it != cache.end()) return it->second;
+  if (uint64_t seed = 0; ParseProcName(name, &seed)) {
+    // A procedural layout: generated (a few ms), not read from a file.
+    auto generated = GenerateNamed(name);
+    if (!generated.ok()) return generated.status();
+    cache[name] = generated->layout;
+    return generated->layout;
+  }
   const std::string path = LayoutDir() + "/" + name + ".json";
   if (!std::filesystem::exists(path)) return Status::Error("unknown layout '" + name + "' (no " + path + ")");
   auto loaded = LoadLayoutFile(path);
@@ -420,6 +456,11 @@ std::vector<std::string> TrainingSet(const std::string& name) {
   if (name == "T2") return {"WALLS-A", "WALLS-B", "WALLS-D"};
   if (name == "T3") return {"WALLS-A", "WALLS-D", "WALLS-F"};
   if (name == "T4") return {"WALLS-A", "WALLS-D", "WALLS-E"};
+  if (name == "PROC" || name == "T1+PROC") {
+    std::vector<std::string> out = name == "PROC" ? std::vector<std::string>{} : TrainingSet("T1");
+    for (uint64_t k = 0; k < kProcTrainCount; ++k) out.push_back(ProcName(kProcTrainFirst + k));
+    return out;
+  }
   return {};
 }
 
