@@ -85,7 +85,8 @@ struct RobotConfig {
 //   "courteous": pedestrians that give way to the robot entirely, see it 0.15 m larger than it is, treat it
 //     as hard as a wall, and a collision is any contact of the bodies (socnav's model before the paper's);
 //   "crowdnav": the humans of CrowdNav's circle crossing, the domain of the paper's comparison with SARL:
-//     1 m/s, plain ORCA among themselves, blind to the robot, a collision is any contact.
+//     1 m/s, plain reciprocal ORCA with each other and with the robot (seen at its real velocity), a
+//     collision is any contact.
 struct PedestrianConfig {
   std::string profile = "paper";  // "paper", "courteous" or "crowdnav": the profile the fields were set from
   double radius = 0.3;            // m

@@ -66,7 +66,14 @@ Status ApplyPedestrianProfile(const std::string& profile, PedestrianConfig* p) {
     c.max_neighbors = 10;
     c.time_horizon = 5.0;
     c.time_horizon_obst = 5.0;
-    c.robot_visible = false;    // robot.visible = false: humans do not react to the robot at all
+    // The paper runs T1 there "for the case of cooperative ORCA pedestrians": the humans see the robot, as
+    // CrowdNav's humans do with robot.visible = true, as an agent moving at its real velocity that takes
+    // half of each avoidance (plain reciprocal ORCA), with CrowdNav's 0.01 m added to the radius.
+    // CrowdNav's own default, robot.visible = false, is robot_visible false over this profile.
+    c.robot_agent = "unsteered";
+    c.robot_responsibility = 0.5;
+    c.robot_hard = false;
+    c.robot_margin = 0.01;
     c.backoff_angle = M_PI;     // no stop rule: plain ORCA
     c.collision = "contact";    // a collision is robot and human discs touching
     *p = c;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstring>
 
 #include "core/env/nav_env.h"
@@ -248,13 +249,14 @@ TEST(Pedestrians, PaperPedestriansWalkIntoARobotThatDoesNotDoItsHalf) {
   }
 }
 
-// CrowdNav's humans (the paper's circle-crossing domain) are blind to the robot and walk at 1 m/s: the crowd
-// moves the same whatever the robot does, where the paper's pedestrians react to it.
-TEST(Pedestrians, CrowdNavHumansIgnoreTheRobotAndWalkAtOneMetrePerSecond) {
+// CrowdNav's humans (the paper's circle-crossing domain) walk at 1 m/s and react to the robot; with
+// CrowdNav's own default, robot_visible false, the crowd moves the same whatever the robot does.
+TEST(Pedestrians, CrowdNavHumansWalkAtOneMetrePerSecondAndSeeTheRobotUnlessMadeBlind) {
   auto scene = SceneOf("CIRCLE");
-  for (const char* profile : {"crowdnav", "paper"}) {
+  for (const bool visible : {true, false}) {
     EnvConfig config;
-    ASSERT_TRUE(ApplyPedestrianProfile(profile, &config.pedestrians).ok());
+    ASSERT_TRUE(ApplyPedestrianProfile("crowdnav", &config.pedestrians).ok());
+    config.pedestrians.robot_visible = visible;
     NavEnv still(scene, config), driving(scene, config);
     ASSERT_TRUE(still.Reset(77, 5).ok());
     ASSERT_TRUE(driving.Reset(77, 5).ok());
@@ -262,7 +264,10 @@ TEST(Pedestrians, CrowdNavHumansIgnoreTheRobotAndWalkAtOneMetrePerSecond) {
     for (int t = 0; t < 40 && !still.Done() && !driving.Done(); ++t) {
       const std::vector<geom::Vec2> before = still.PedestrianPositions();
       still.Step({0.0, 0.0});
-      driving.Step({1.0, 0.0});
+      // The driving robot heads for the circle's centre, where the humans cross.
+      const geom::Vec2 to_centre = geom::Vec2(10.0, 10.0) - driving.RobotPosition();
+      const double turn = std::remainder(std::atan2(to_centre.y(), to_centre.x()) - driving.RobotHeading(), 2 * M_PI);
+      driving.Step({1.0, std::clamp(2.0 * turn, -0.5, 0.5)});
       const auto& a = still.PedestrianPositions();
       const auto& b = driving.PedestrianPositions();
       for (size_t i = 0; i < a.size(); ++i) {
@@ -270,13 +275,12 @@ TEST(Pedestrians, CrowdNavHumansIgnoreTheRobotAndWalkAtOneMetrePerSecond) {
         max_diff = std::max(max_diff, (a[i] - b[i]).norm());
       }
     }
-    if (std::string(profile) == "crowdnav") {
-      EXPECT_EQ(max_diff, 0.0) << "the robot changed the crowd's motion";
-      EXPECT_LE(max_speed, 1.0 + 1e-9);
-      EXPECT_GT(max_speed, 0.9);
+    EXPECT_LE(max_speed, 1.0 + 1e-9);
+    EXPECT_GT(max_speed, 0.9);
+    if (visible) {
+      EXPECT_GT(max_diff, 0.01) << "the humans see the robot";
     } else {
-      EXPECT_GT(max_diff, 0.01) << "the paper's pedestrians see the robot";
-      EXPECT_GT(max_speed, 1.5);
+      EXPECT_EQ(max_diff, 0.0) << "the robot changed a blind crowd's motion";
     }
   }
 }
