@@ -997,7 +997,9 @@ std::vector<std::string> HealthProblems(Store& store, const ServerOptions& optio
 }
 
 void LoadLayouts(Service& service) {
-  for (const char* set : {"T1", "T2", "T3", "T4"}) service.catalog.training_sets[set] = layout::TrainingSet(set);
+  for (const char* set : {"T1", "T2", "T3", "T4", "PROC", "T1+PROC"}) {
+    service.catalog.training_sets[set] = layout::TrainingSet(set);
+  }
   for (const std::string& name : layout::LayoutNames()) {
     auto l = layout::LoadNamed(name);
     if (!l.ok()) {

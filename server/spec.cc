@@ -10,8 +10,20 @@
 #include <set>
 
 #include "core/base/json_util.h"
+#include "core/layout/procedural.h"
 
 namespace socnav::server {
+
+bool LayoutCatalog::Has(const std::string& name) const {
+  uint64_t seed = 0;
+  return max_pedestrians.count(name) > 0 || layout::ParseProcName(name, &seed);
+}
+
+int LayoutCatalog::MaxPedestrians(const std::string& name) const {
+  if (auto it = max_pedestrians.find(name); it != max_pedestrians.end()) return it->second;
+  uint64_t seed = 0;
+  return layout::ParseProcName(name, &seed) ? layout::kProcMaxPedestrians : 64;
+}
 
 namespace {
 
@@ -157,7 +169,7 @@ std::vector<std::string> TrainLayouts(Checker& c, const Json& train, const std::
   std::vector<std::string> out;
   const bool has_set = train.contains("set"), has_layouts = train.contains("layouts");
   if (has_set == has_layouts) {
-    c.Error(path, "give exactly one of \"set\" (T1..T4) or \"layouts\" (a list of layout names)");
+    c.Error(path, "give exactly one of \"set\" (T1..T4, PROC, T1+PROC) or \"layouts\" (a list of layout names)");
     return out;
   }
   if (has_set) {
@@ -196,10 +208,7 @@ std::vector<std::string> TrainLayouts(Checker& c, const Json& train, const std::
 
 int MaxPedestrians(const LayoutCatalog& layouts, const std::vector<std::string>& names) {
   int m = 64;
-  for (const auto& n : names) {
-    auto it = layouts.max_pedestrians.find(n);
-    if (it != layouts.max_pedestrians.end()) m = std::min(m, it->second);
-  }
+  for (const auto& n : names) m = std::min(m, layouts.MaxPedestrians(n));
   return m;
 }
 
@@ -270,6 +279,14 @@ std::vector<Cell> CheckEvaluate(Checker& c, const Json& ev, const LayoutCatalog&
   } else {
     for (auto l = it->begin(); l != it->end(); ++l) {
       const std::string field = At(At(path, "layouts"), l.key());
+      // A procedural family ("PROC-TEST-200": the first 200 test layouts) is one cell per layout.
+      if (const auto family = layout::ProcFamily(l.key()); !family.empty()) {
+        const std::vector<int> counts = ReadCounts(c, l.value(), field, layout::kProcMaxPedestrians);
+        for (const std::string& name : family) {
+          for (int n : counts) cells.push_back({name, n});
+        }
+        continue;
+      }
       if (!layouts.Has(l.key())) {
         c.Error(field, "unknown layout \"" + l.key() + "\" (GET /v1/layouts lists them)");
         continue;

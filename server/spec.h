@@ -35,7 +35,10 @@ struct LayoutCatalog {
   // Exported policies a spec may evaluate by name ("model": "t1"): the folders of the daemon's models folder
   // that hold a policy.json (served at /v1/models/NAME/policy.json).
   std::set<std::string> models;
-  bool Has(const std::string& name) const { return max_pedestrians.count(name) > 0; }
+  // Installed layouts, and every procedural one ("PROC-<seed>", generated where it is used).
+  bool Has(const std::string& name) const;
+  // The most pedestrians `name` supports (64 when unknown).
+  int MaxPedestrians(const std::string& name) const;
 };
 
 // Limits of one experiment, so that one submit cannot flood the queue.

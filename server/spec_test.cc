@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
+
 namespace socnav::server {
 namespace {
 
@@ -93,6 +95,27 @@ TEST(SpecTest, EveryBadFieldIsNamed) {
   for (const char* f : {"name", "colour", "policies[0].train.set", "policies[0].train.env_steps",
                         "policies[0].train.seeds[1]", "policies[1].name", "policies[1].baseline", "policies[2]",
                         "evaluate.layouts.NOWHERE", "evaluate.layouts.WALLS-H.to", "evaluate.runs", "evaluate.record"}) {
+    EXPECT_TRUE(HasField(errors, f)) << f;
+  }
+}
+
+TEST(SpecTest, ProceduralLayoutsAndTheTestFamilyAreCells) {
+  const Json spec = Json::parse(R"({
+    "name": "proc",
+    "policies": [{"name": "ROS-NAV", "baseline": "ros-nav"}],
+    "evaluate": {"layouts": {"PROC-TEST-4": [3], "PROC-17": [2, 6]}, "runs": 1, "episodes": 5}})");
+  ASSERT_TRUE(ValidateExperiment(spec, Catalog()).empty());
+  const Expansion e = Expand(spec, Catalog());
+  ASSERT_EQ(e.jobs.size(), 4u + 2u);  // one eval job per layout of the family, and per count of PROC-17
+  std::set<std::string> layouts;
+  for (const auto& j : e.jobs) layouts.insert(*j.layout + "/" + std::to_string(*j.pedestrians));
+  EXPECT_EQ(layouts, (std::set<std::string>{"PROC-1000000/3", "PROC-1000001/3", "PROC-1000002/3", "PROC-1000003/3",
+                                            "PROC-17/2", "PROC-17/6"}));
+  // Generated layouts support 6 pedestrians; a family of 0 or 5000 layouts is no layout.
+  Json bad = spec;
+  bad["evaluate"]["layouts"] = {{"PROC-TEST-2", {7}}, {"PROC-TEST-5000", {1}}, {"PROC-x", {1}}};
+  const auto errors = ValidateExperiment(bad, Catalog());
+  for (const char* f : {"evaluate.layouts.PROC-TEST-2[0]", "evaluate.layouts.PROC-TEST-5000", "evaluate.layouts.PROC-x"}) {
     EXPECT_TRUE(HasField(errors, f)) << f;
   }
 }
