@@ -39,7 +39,7 @@ function startDaemon(dataDir) {
     const timer = setTimeout(() => reject(new Error(`socnavd did not start in 60 s:\n${out}`)), 60000);
     const onData = (d) => {
       out += d;
-      const m = /listening on (http:\/\/[^\s)]+)/.exec(out);
+      const m = /listening on (http:\/\/[^\s),]+)/.exec(out);
       if (m) {
         clearTimeout(timer);
         resolveUrl(m[1]);
