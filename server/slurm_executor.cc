@@ -256,8 +256,9 @@ Status SlurmExecutor::Launch(const LaunchRequest& r, int64_t* pid_out) {
   const std::string& time = r.kind == "train" ? options_.time_train : options_.time_eval;
   if (!time.empty()) args.push_back("--time=" + time);
   args.insert(args.end(), options_.sbatch_args.begin(), options_.sbatch_args.end());
-  // The script holds no secret (scontrol shows it); the lease and the token are in the job's environment,
-  // which sbatch exports to the job (its default --export=ALL).
+  // The script holds no secret (scontrol shows it); the lease, which carries the attempt's secret, is in the
+  // job's environment, which sbatch exports to the job (its default --export=ALL). The scheduler passes no
+  // user token (LaunchRequest::token is empty), so none reaches a compute node.
   const std::string script = "#!/bin/sh\n# socnav " + r.job_name + " (" + r.kind + ")\n" +
                              "mkdir -p " + ShellQuote(work) + " 2>/dev/null\n" + "exec " + ShellQuote(worker_path_) +
                              " serve --server " + ShellQuote(r.server_url) + " --job " + r.job_name + " --work " +
