@@ -183,6 +183,13 @@ Json Daemon::WaitExperiment(const std::string& id, const std::vector<std::string
   return last;
 }
 
+std::string ReadFile(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
 Json TinyExperiment(const std::string& name, long env_steps, bool eval, long checkpoint_every) {
   Json spec = {
       {"name", name},

@@ -60,6 +60,9 @@ class Daemon {
   pid_t pid_ = -1;
 };
 
+// A whole file's bytes ("" when it cannot be read): /proc entries, logs, stored artifacts.
+std::string ReadFile(const std::string& path);
+
 // The repository root (SOCNAV_ROOT) and the tiny real experiments the tests run.
 std::string RepoRoot();
 // A train job of `env_steps` on WALLS-A with 0-2 pedestrians and a tiny network, and (if eval) an eval of

@@ -54,13 +54,6 @@ std::set<std::tuple<std::string, double, double, double>> AllPoints(Daemon& d, c
   return out;
 }
 
-std::string ReadFile(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 // The attempt secret of a running local worker, read from its environment (as the worker itself has it).
 std::string WorkerSecret(pid_t pid) {
   const std::string env = ReadFile("/proc/" + std::to_string(pid) + "/environ");

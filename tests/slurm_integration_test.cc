@@ -39,13 +39,6 @@ std::string Sh(const std::string& cmd, int* rc = nullptr) {
   return out;
 }
 
-std::string ReadFile(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 class SlurmCluster : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {

@@ -408,13 +408,6 @@ std::string MutateHttp(const std::string& seed, Rng& rng) {
   return s;
 }
 
-std::string ReadAll(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 // The input under test, written where a crash of the in-process target leaves it.
 int g_current_fd = -1;
 void SaveCurrent(const std::string& s) {
@@ -466,7 +459,7 @@ int main(int argc, char** argv) {
       if (e.path().extension() == ".json") files.push_back(e.path());
     }
     std::sort(files.begin(), files.end());  // a fixed order, for determinism
-    for (const auto& f : files) seeds.push_back(ReadAll(f));
+    for (const auto& f : files) seeds.push_back(socnav::test::ReadFile(f.string()));
   }
   if (seeds.empty()) {
     std::cerr << "fuzz_daemon: no *.json seeds in the corpus folders\n";
@@ -489,7 +482,7 @@ int main(int argc, char** argv) {
   client.set_write_timeout(60);
   // One valid submit first, outside the budget: it starts the daemon's validator process.
   {
-    auto warm = client.Post("/v1/experiments", ReadAll(root + "/tests/fuzz/corpus/valid_baseline.json"), "application/json");
+    auto warm = client.Post("/v1/experiments", socnav::test::ReadFile(root + "/tests/fuzz/corpus/valid_baseline.json"), "application/json");
     if (!warm || warm->status != 201) {
       std::cerr << "fuzz_daemon: the warm-up submit failed: " << (warm ? warm->body : "no answer") << "\n"
                 << daemon.LogTail() << "\n";
