@@ -11,6 +11,7 @@
 
 #include <unistd.h>
 
+#include "core/layout/free_fraction_test_util.h"
 #include "core/layout/svg.h"
 
 namespace socnav::layout {
@@ -71,20 +72,6 @@ TEST(ShippedLayouts, TestFlagsAndPedestrianCountsFollowThePaper) {
       EXPECT_FALSE((*l)->test) << name << " is in training set " << set;
     }
   }
-}
-
-// Fraction of an area's grid cells where an agent of `radius` fits (clearance >= radius).
-double FreeFraction(const Layout& l, const Area& a, double radius) {
-  int inside = 0, free = 0;
-  const Grid& g = l.grid;
-  for (int iy = g.CellY(a.centre.y() - a.radius); iy <= g.CellY(a.centre.y() + a.radius); ++iy) {
-    for (int ix = g.CellX(a.centre.x() - a.radius); ix <= g.CellX(a.centre.x() + a.radius); ++ix) {
-      if (!g.InBounds(ix, iy) || (g.CellCentre(ix, iy) - a.centre).norm() > a.radius) continue;
-      ++inside;
-      free += g.clearance[g.Index(ix, iy)] >= radius ? 1 : 0;
-    }
-  }
-  return inside == 0 ? (l.grid.ClearanceAt(a.centre) >= radius ? 1.0 : 0.0) : double(free) / inside;
 }
 
 TEST(ShippedLayouts, AreasLeaveRoomForTheirAgents) {

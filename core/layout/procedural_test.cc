@@ -6,24 +6,12 @@
 #include <queue>
 #include <set>
 
+#include "core/layout/free_fraction_test_util.h"
+
 namespace socnav::layout {
 namespace {
 
 using Json = nlohmann::json;
-
-// Fraction of an area's cells where an agent of `radius` fits (as layout_test checks shipped layouts).
-double FreeFraction(const Layout& l, const Area& a, double radius) {
-  int inside = 0, free = 0;
-  const Grid& g = l.grid;
-  for (int iy = g.CellY(a.centre.y() - a.radius); iy <= g.CellY(a.centre.y() + a.radius); ++iy) {
-    for (int ix = g.CellX(a.centre.x() - a.radius); ix <= g.CellX(a.centre.x() + a.radius); ++ix) {
-      if (!g.InBounds(ix, iy) || (g.CellCentre(ix, iy) - a.centre).norm() > a.radius) continue;
-      ++inside;
-      free += g.clearance[g.Index(ix, iy)] >= radius ? 1 : 0;
-    }
-  }
-  return inside == 0 ? (g.ClearanceAt(a.centre) >= radius ? 1.0 : 0.0) : double(free) / inside;
-}
 
 // Path length (m, 4-connected cells at `clearance`) from a to b; -1 when unreached.
 double PathLength(const Grid& g, const Vec2& a, const Vec2& b, double clearance) {
