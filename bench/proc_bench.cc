@@ -119,7 +119,8 @@ int Eval(bool json, const std::vector<std::pair<std::string, std::string>>& poli
   }
   const double gen_s = Since(t_gen);
   Json out = {{"layouts", {{"first", layout::ProcName(first)}, {"count", n_layouts}}},
-              {"episodes_per_layout", episodes}, {"pedestrians", peds}, {"seed", seed},
+              {"episodes_per_layout", episodes}, {"pedestrians", peds},
+              {"pedestrian_profile", config.pedestrians.profile}, {"seed", seed},
               {"generation_and_scenes_s", gen_s}, {"policies", Json::array()}};
   for (const auto& [pname, pspec] : policies) {
     const bool is_file = pspec.find(".json") != std::string::npos;
