@@ -2,7 +2,9 @@
 // files that disappear under it, work-folder retention, job-log rotation and a resumed attempt's wall time.
 // Each asserts what a user would notice: nothing acknowledged is lost, nothing false is stored, the daemon
 // says what is wrong, and the job ends (or goes on) visibly.
+#include <fcntl.h>
 #include <sys/mount.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -87,15 +89,25 @@ class Tmpfs {
   std::string error_;
 };
 
-// Fills the file system of `path` with a file until a write fails; returns the bytes written.
+// Fills the file system of `path` with a file down to its last byte (writes of 256 KiB, then 4 KiB, then one
+// byte, each until one fails); returns the bytes written.
 int64_t FillDisk(const std::string& path) {
-  std::FILE* f = std::fopen(path.c_str(), "wb");
-  if (!f) return 0;
+  const int fd = open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return 0;
   const std::string chunk(256 << 10, 'x');
   int64_t total = 0;
-  while (std::fwrite(chunk.data(), 1, chunk.size(), f) == chunk.size() && std::fflush(f) == 0) total += chunk.size();
-  std::fclose(f);
+  for (const size_t size : {chunk.size(), size_t{4096}, size_t{1}}) {
+    for (ssize_t n; (n = write(fd, chunk.data(), size)) > 0;) total += n;
+  }
+  close(fd);
   return total;
+}
+
+// Free bytes on the file system of `path`, as an unprivileged writer sees them.
+int64_t FreeBytes(const std::string& path) {
+  struct statvfs st {};
+  if (statvfs(path.c_str(), &st) != 0) return -1;
+  return static_cast<int64_t>(st.f_bavail) * static_cast<int64_t>(st.f_frsize);
 }
 
 // The daemon's log lines since `from` bytes, each with its digits removed (so that repeats of one message
@@ -122,7 +134,7 @@ TEST(ServerFaults, DiskFullIsReportedNothingStoredIsLostAndTheJobFinishesOnceSpa
   d.Start();
   ASSERT_EQ(d.Get("/healthz")->status, 200) << d.Get("/healthz")->body;
   // A small network (fast on a loaded machine) with enough steps to be running when the disk fills.
-  const std::string exp = Submit(d, TinyExperiment("disk-full", 20000, false, 1000));
+  const std::string exp = Submit(d, TinyExperiment("disk-full", 60000, false, 1000));
   const std::string job = d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"];
   Json j;
   ASSERT_TRUE(WaitFor([&] {
@@ -137,6 +149,7 @@ TEST(ServerFaults, DiskFullIsReportedNothingStoredIsLostAndTheJobFinishesOnceSpa
   const size_t log_from = fs::file_size(log_path);
   const std::string filler = d.data_dir() + "/data/filler";
   ASSERT_GT(FillDisk(filler), 0);
+  ASSERT_EQ(FreeBytes(filler), 0) << "the filler left space on the data folder";
   const auto full_at = std::chrono::steady_clock::now();
 
   // /healthz says degraded and names the problem.
