@@ -9,8 +9,9 @@
 #   scripts/paper-suite.sh report [DATA]   export the experiments' raw data to bench/results/paper/ (one
 #                                          folder per experiment, beside the folders already there) and
 #                                          regenerate docs/reproduction.md from all of them
-# Environment: SOCNAV_PORT (8090), BUILD_DIR (build), SOCNAV_SUITE_BIN (a copy of the binaries the daemon
-# runs, so that rebuilding the tree does not swap them under running jobs; default DATA/bin).
+# Environment: SOCNAV_SUITE_SPECS (which specs `start` submits, default all), SOCNAV_PORT (8090), BUILD_DIR
+# (build), SOCNAV_SUITE_BIN (a copy of the binaries the daemon runs, so that rebuilding the tree does not swap
+# them under running jobs; default DATA/bin).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -20,7 +21,9 @@ port=${SOCNAV_PORT:-8090}
 url="http://127.0.0.1:$port"
 build=${BUILD_DIR:-build}
 bin=${SOCNAV_SUITE_BIN:-$data/bin}
-specs=(t1 table2 courteous table1 table3 contact circle)  # the order the queue runs them in
+# The order the queue runs them in; SOCNAV_SUITE_SPECS (space-separated names of configs/paper/*.json) submits
+# only those.
+read -r -a specs <<<"${SOCNAV_SUITE_SPECS:-t1 table2 courteous table1 table3 contact circle}"
 
 case $cmd in
   start)
