@@ -98,6 +98,7 @@ int main(int argc, char** argv) {
 
     ConnectionLimits limits;
     limits.connection_threads = options.http_threads;
+    limits.max_connections = options.max_connections;
     limits.header_timeout_s = options.header_timeout_s;
     HttpServer http(limits);
     const int port = http.Bind(options.host, options.port);

@@ -62,7 +62,8 @@ std::string ServerOptions::Usage() {
   --kill-grace S          SIGTERM -> SIGKILL delay on cancel (default 10)
   --token-file FILE       read the token from FILE (keeps it out of the process list)
   --max-body BYTES        JSON body size cap, larger bodies get 413 (default 1048576)
-  --http-threads N        connections served at once (default 64)
+  --http-threads N        requests handled at once (default 64); idle and slow connections hold none
+  --max-connections N     open connections on the API port; more are answered 503 (default 4096)
   --header-timeout S      seconds a request's line and headers may take to arrive (default 10)
   --worker-listen H:P     listener for local workers' calls (default 127.0.0.1:0; "" to use --listen)
   --allow-insecure-listen serve a non-loopback address without a token
@@ -123,6 +124,8 @@ Status ServerOptions::MergeFile(const std::string& path) {
         max_body_bytes = v.get<size_t>();
       } else if (k == "http_threads") {
         http_threads = v.get<int>();
+      } else if (k == "max_connections") {
+        max_connections = v.get<int>();
       } else if (k == "token_file") {
         if (Status s = ReadTokenFile(v.get<std::string>(), &token); !s.ok()) return s.Context(path);
       } else if (k == "min_free_disk_mib") {
@@ -230,6 +233,8 @@ Status ServerOptions::MergeArgs(int argc, char** argv) {
       if (s = whole(1024, 1 << 30); s.ok()) max_body_bytes = static_cast<size_t>(d);
     } else if (a == "--http-threads") {
       if (s = whole(2, 1024); s.ok()) http_threads = static_cast<int>(d);
+    } else if (a == "--max-connections") {
+      if (s = whole(8, 1 << 20); s.ok()) max_connections = static_cast<int>(d);
     } else if (a == "--quiet") {
       quiet = true;
     } else {
@@ -251,6 +256,7 @@ Status ServerOptions::Validate() const {
   if (max_body_bytes < 1024) return Status::Error("max-body must be at least 1024 bytes");
   if (max_body_bytes > (size_t{1} << 30)) return Status::Error("max-body must be at most 1 GiB");
   if (http_threads < 2 || http_threads > 1024) return Status::Error("http-threads must be in [2, 1024]");
+  if (max_connections < 8 || max_connections > (1 << 20)) return Status::Error("max-connections must be in [8, 1048576]");
   if (!(header_timeout_s >= 0.5 && header_timeout_s <= 600)) return Status::Error("header-timeout must be in [0.5, 600] s");
   if (!(min_free_disk_mib >= 0)) return Status::Error("min-free-disk must be >= 0 MiB");
   if (!(max_job_memory_gib >= 0)) return Status::Error("max-job-memory must be >= 0 GiB");

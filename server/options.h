@@ -50,7 +50,9 @@ struct ServerOptions {
   size_t max_body_bytes = 1 << 20;          // JSON request bodies (specs, metric batches); larger: 413
   size_t max_artifact_bytes = size_t{1} << 30;  // one uploaded artifact
   double header_timeout_s = 10;     // a request's line and headers must arrive within this time
-  int http_threads = 64;            // connections served at once (each holds a thread while it is open)
+  int http_threads = 64;            // requests handled at once (a connection holds a thread only while one
+                                    // of its requests is handled: server/http_server.h)
+  int max_connections = 4096;       // open connections on the API port (within the open-file limit)
   // Local workers report to a listener of their own (loopback, any free port), so that their heartbeats
   // never wait behind dashboard connections. "": workers use the API's address.
   std::string worker_listen = "127.0.0.1:0";

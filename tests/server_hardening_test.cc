@@ -449,5 +449,104 @@ TEST(ServerHardening, SlowClientsNeitherFreezeTheApiNorCostRunningJobsTheirAttem
   d.WaitExperiment(exp, {"cancelled"}, 60s);
 }
 
+// Many more connections than request threads: idle ones, ones that trickle their headers, keep-alive ones
+// between requests, and pipelined requests. None holds a thread, so a normal client is answered at once.
+TEST(ServerHardening, HundredsOfIdleAndSlowConnectionsHoldNoRequestThread) {
+  Daemon d({"--http-threads", "4", "--header-timeout", "3", "--max-connections", "1000"});
+  d.Start();
+  const std::string host = "Host: 127.0.0.1:" + std::to_string(d.port()) + "\r\n";
+  // 200 connections that send nothing, 100 that send a header byte every 250 ms, 50 keep-alive connections
+  // left open after one answered request.
+  std::vector<int> idle, slow, kept;
+  for (int i = 0; i < 200; ++i) idle.push_back(Connect(d.port()));
+  for (int i = 0; i < 100; ++i) slow.push_back(Connect(d.port()));
+  for (int i = 0; i < 50; ++i) {
+    const int fd = Connect(d.port());
+    const std::string req = "GET /healthz HTTP/1.1\r\n" + host + "\r\n";
+    send(fd, req.data(), req.size(), MSG_NOSIGNAL);
+    EXPECT_EQ(StatusOf(ReadAll(fd, 5s)), 200);
+    kept.push_back(fd);
+  }
+  for (int fd : idle) ASSERT_GE(fd, 0);
+  for (int fd : slow) ASSERT_GE(fd, 0);
+  std::atomic<bool> stop{false};
+  std::thread trickle([&] {
+    const std::string req = "GET /healthz HTTP/1.1\r\n" + host + "X-Slow: ";
+    for (size_t k = 0; !stop; ++k) {
+      for (int fd : slow) send(fd, &req[k % req.size()], 1, MSG_NOSIGNAL);
+      std::this_thread::sleep_for(250ms);
+    }
+  });
+  // For 2.5 s (inside the header timeout, so every slow and idle connection is still open): a fresh client's
+  // request and a pipelined pair on one connection are answered quickly.
+  int answered = 0, slowest_ms = 0;
+  const auto end = std::chrono::steady_clock::now() + 2500ms;
+  while (std::chrono::steady_clock::now() < end) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::string two = "GET /healthz HTTP/1.1\r\n" + host + "\r\nGET /v1/experiments HTTP/1.1\r\n" + host +
+                            "Connection: close\r\n\r\n";
+    const int fd = Connect(d.port());
+    ASSERT_GE(fd, 0);
+    send(fd, two.data(), two.size(), MSG_NOSIGNAL);
+    bool closed = false;
+    std::string both;
+    while (!closed && std::chrono::steady_clock::now() - t0 < 5s) both += ReadAll(fd, 5s, &closed);
+    close(fd);
+    const int ms = static_cast<int>(
+        std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t0).count());
+    slowest_ms = std::max(slowest_ms, ms);
+    size_t answers = 0;
+    for (size_t at = both.find("HTTP/1.1 200"); at != std::string::npos; at = both.find("HTTP/1.1 200", at + 1)) ++answers;
+    EXPECT_EQ(answers, 2u) << both;
+    ++answered;
+    std::this_thread::sleep_for(50ms);
+  }
+  EXPECT_GE(answered, 10);
+  EXPECT_LE(slowest_ms, 1000) << "a request waited behind idle or slow connections";
+  // The trickling connections are answered 408 and closed at the header timeout; idle ones are closed.
+  std::this_thread::sleep_for(1500ms);
+  int timed_out = 0, idle_closed = 0;
+  for (int fd : slow) {
+    bool closed = false;
+    const std::string answer = ReadAll(fd, 2s, &closed);
+    if (StatusOf(answer) == 408) ++timed_out;
+  }
+  stop = true;
+  trickle.join();
+  for (int fd : idle) {
+    bool closed = false;
+    ReadAll(fd, 2s, &closed);
+    if (closed) ++idle_closed;
+  }
+  EXPECT_EQ(timed_out, 100);
+  EXPECT_EQ(idle_closed, 200);
+  for (int fd : slow) close(fd);
+  for (int fd : idle) close(fd);
+  for (int fd : kept) close(fd);
+  ExpectAlive(d);
+}
+
+// Connections over --max-connections are answered 503 at once and closed; the daemon goes on serving.
+TEST(ServerHardening, ConnectionsOverTheCapAreAnswered503) {
+  Daemon d({"--max-connections", "40"});
+  d.Start();
+  std::vector<int> held;
+  for (int i = 0; i < 40; ++i) held.push_back(Connect(d.port()));
+  std::this_thread::sleep_for(300ms);
+  const int extra = Connect(d.port());
+  ASSERT_GE(extra, 0);
+  bool closed = false;
+  const std::string answer = ReadAll(extra, 5s, &closed);
+  EXPECT_EQ(StatusOf(answer), 503) << answer;
+  if (!closed) ReadAll(extra, 5s, &closed);
+  EXPECT_TRUE(closed) << "the connection over the cap was left open";
+  close(extra);
+  for (int fd : held) close(fd);
+  EXPECT_TRUE(WaitFor([&] {
+    auto r = d.Get("/healthz");
+    return r && r->status == 200;
+  }, 5s));
+}
+
 }  // namespace
 }  // namespace socnav::test
