@@ -216,6 +216,43 @@ TEST(ServerFaults, DiskFullIsReportedNothingStoredIsLostAndTheJobFinishesOnceSpa
   (void)checkpoint_before;
 }
 
+// An input the worker cannot fetch for a reason of its own side (here its input folder cannot be made) ends
+// only that attempt: the job is retried, not failed, and succeeds once the fault is gone.
+TEST(ServerFaults, AnInputTheWorkerCannotFetchEndsOnlyThatAttemptAndTheJobIsRetried) {
+  Daemon d({"--retry-backoff", "1", "--max-failures", "10"}, "fetchfault");
+  d.Start();
+  const std::string exp = Submit(d, TinyExperiment("fetch-fault", 300, true));
+  const Json submitted = d.GetJson("/v1/experiments/" + exp);
+  std::string eval_job;
+  for (const Json& j : submitted["jobs"]) {
+    if (j["kind"] == "eval") eval_job = j["id"];
+  }
+  ASSERT_FALSE(eval_job.empty()) << submitted.dump(2);
+  // A file where the worker's input folder goes: the download of the policy cannot be written.
+  const std::string work = d.data_dir() + "/data/work/" + eval_job;
+  fs::create_directories(work);
+  { std::ofstream(work + "/inputs") << "not a folder"; }
+  Json j;
+  ASSERT_TRUE(WaitFor([&] {
+    j = Job(d, eval_job);
+    return j["failures"].get<int>() >= 1 || j["state"] == "failed" || j["state"] == "succeeded";
+  }, 180s)) << j.dump(2) << d.LogTail();
+  EXPECT_NE(j["state"], "succeeded") << "the job ran without its input";
+  EXPECT_NE(j["state"], "failed") << "a fault on the worker's side failed the job for good: " << j.dump(2);
+  const std::string log = d.Get("/v1/jobs/" + eval_job + "/log")->body;
+  EXPECT_NE(log.find("cannot fetch input"), std::string::npos) << log;
+  EXPECT_NE(log.find("cannot write"), std::string::npos) << "the worker blamed the daemon for its own disk: " << log;
+  fs::remove(work + "/inputs");
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+  j = Job(d, eval_job);
+  EXPECT_GE(j["attempts"].get<int>(), 2) << j.dump(2);
+  // The evaluation's episodes are in the results, once.
+  const Json results = d.GetJson("/v1/experiments/" + exp + "/results");
+  ASSERT_EQ(results["rows"].size(), 1u) << results.dump(2);
+  EXPECT_EQ(results["rows"][0]["episodes"], 3) << results.dump(2);
+}
+
 TEST(ServerFaults, WorkFoldersAreDeletedAfterTheRetentionAndKeptWhenItIsNegative) {
   for (const double retention : {2.0, -1.0}) {
     Daemon d({"--work-retention", retention > 0 ? "2" : "-1"}, "retention");
