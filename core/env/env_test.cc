@@ -268,6 +268,8 @@ TEST(Pedestrians, CrowdNavHumansWalkAtOneMetrePerSecondAndSeeTheRobotUnlessMadeB
       const geom::Vec2 to_centre = geom::Vec2(10.0, 10.0) - driving.RobotPosition();
       const double turn = std::remainder(std::atan2(to_centre.y(), to_centre.x()) - driving.RobotHeading(), 2 * M_PI);
       driving.Step({1.0, std::clamp(2.0 * turn, -0.5, 0.5)});
+      // An episode's last step (the driving robot may run into a human) ends it before the humans move.
+      if (still.Done() || driving.Done()) break;
       const auto& a = still.PedestrianPositions();
       const auto& b = driving.PedestrianPositions();
       for (size_t i = 0; i < a.size(); ++i) {

@@ -186,7 +186,11 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
                          " that " + layout.name + " allows (pedestrians.max of its layout file)");
   }
   if (n > 0 && layout.pedestrian_starts.empty()) return Status::Error(layout.name + ": has no pedestrian areas");
-  if (Status st = crowd.Spawn(n, robot.position, kPedRobotSpawnGap, rng); !st.ok()) return st;
+  // Circle crossing keeps CrowdNav's spacing: pedestrian radius + robot radius + discomfort distance.
+  const double spawn_gap = layout.pedestrian_circle.enabled
+                               ? config.pedestrians.radius + config.robot.radius + layout.pedestrian_circle.discomfort
+                               : kPedRobotSpawnGap;
+  if (Status st = crowd.Spawn(n, robot.position, spawn_gap, rng, &goal); !st.ok()) return st;
   const auto& ped_pos = crowd.positions();
   const double pr = config.pedestrians.radius;
 

@@ -366,7 +366,9 @@ Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::st
   // pedestrians: {"count": n, "max": m, "starts": [areas], "ends": [areas]}
   auto peds = doc.find("pedestrians");
   if (peds != doc.end()) {
-    if (Status s = ju::CheckKeys(*peds, "pedestrians", {"count", "max", "starts", "ends", "paired"}); !s.ok()) return fail(s);
+    if (Status s = ju::CheckKeys(*peds, "pedestrians", {"count", "max", "starts", "ends", "paired", "circle"}); !s.ok()) {
+      return fail(s);
+    }
     long count = 0, max = -1;
     if (Status s = ju::ReadInt(*peds, "count", "pedestrians", 0, kMaxPedestrians, &count, true); !s.ok()) return fail(s);
     if (Status s = ju::ReadInt(*peds, "max", "pedestrians", 0, kMaxPedestrians, &max, false); !s.ok()) return fail(s);
@@ -379,6 +381,27 @@ Result<std::shared_ptr<const Layout>> ParseLayout(const Json& doc, const std::st
     if (Status s = ju::ReadBool(*peds, "paired", "pedestrians", &layout->pedestrians_paired, false); !s.ok()) return fail(s);
     if (layout->pedestrians_paired && layout->pedestrian_starts.size() != layout->pedestrian_ends.size()) {
       return fail(Status::Error("pedestrians.paired: needs as many ends as starts (ends[i] belongs to starts[i])"));
+    }
+    if (auto c = peds->find("circle"); c != peds->end()) {
+      CircleCrossing& cc = layout->pedestrian_circle;
+      if (!c->is_object()) return fail(Status::Error("pedestrians.circle: expected an object"));
+      if (Status s = ju::CheckKeys(*c, "pedestrians.circle", {"centre", "radius", "noise", "discomfort"}); !s.ok()) {
+        return fail(s);
+      }
+      if (!c->contains("centre")) return fail(Status::Error("pedestrians.circle.centre: required"));
+      if (Status s = ReadPoint((*c)["centre"], "pedestrians.circle.centre", &cc.centre); !s.ok()) return fail(s);
+      if (Status s = ju::ReadNumber(*c, "radius", "pedestrians.circle", 0.5, 50.0, &cc.radius, true); !s.ok()) return fail(s);
+      if (Status s = ju::ReadNumber(*c, "noise", "pedestrians.circle", 0.0, 5.0, &cc.noise, false); !s.ok()) return fail(s);
+      if (Status s = ju::ReadNumber(*c, "discomfort", "pedestrians.circle", 0.0, 2.0, &cc.discomfort, false); !s.ok()) {
+        return fail(s);
+      }
+      if (layout->pedestrians_paired) return fail(Status::Error("pedestrians.circle: not with pedestrians.paired"));
+      const double reach = cc.radius + cc.noise + 0.3;
+      if (cc.centre.x() - reach < layout->world_min.x() || cc.centre.y() - reach < layout->world_min.y() ||
+          cc.centre.x() + reach > layout->world_max.x() || cc.centre.y() + reach > layout->world_max.y()) {
+        return fail(Status::Error("pedestrians.circle: the circle, its noise and a pedestrian's radius leave the world"));
+      }
+      cc.enabled = true;
     }
   }
 

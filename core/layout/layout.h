@@ -48,6 +48,19 @@ struct Grid {
   double ClearanceAt(const Vec2& p) const;
 };
 
+// CrowdNav's circle crossing (its crowd_sim.generate_circle_crossing_human): each pedestrian starts at a
+// uniformly random angle on the circle, displaced by uniform noise in [-noise, noise] m on each axis, at
+// least radius_i + radius_j + discomfort from every agent placed before it and from their goals (the
+// robot's start and goal included); its goal is the point reflection of its start through the centre; it
+// walks straight to it, slowing over its last metre, and stays there (no new goal).
+struct CircleCrossing {
+  bool enabled = false;
+  Vec2 centre = Vec2::Zero();
+  double radius = 4.0;       // m (CrowdNav's circle_radius)
+  double noise = 0.5;        // m (CrowdNav: (rand - 0.5) * v_pref with v_pref = 1 m/s)
+  double discomfort = 0.2;   // m (CrowdNav's discomfort_dist)
+};
+
 struct Layout {
   std::string name;         // e.g. "WALLS-H"
   std::string description;
@@ -66,6 +79,9 @@ struct Layout {
   // "pedestrians": {"paired": true}: a pedestrian spawned in starts[i] walks to ends[i] and back, for good
   // (CrowdNav's circle crossing); otherwise each goal is a random end area.
   bool pedestrians_paired = false;
+  // "pedestrians": {"circle": {...}}: CrowdNav's circle crossing decides starts and goals (the start and end
+  // areas then only draw the circle and bound the count).
+  CircleCrossing pedestrian_circle;
   int default_pedestrians = 0;
   int max_pedestrians = 0;
   Grid grid;

@@ -233,6 +233,26 @@ TEST_F(LayoutFileErrors, UnknownKeyAtTopLevel) {
   EXPECT_MESSAGE_HAS(m, "colour: unknown key");
 }
 
+TEST_F(LayoutFileErrors, CircleCrossingMistakesNameTheField) {
+  doc_["pedestrians"]["circle"] = Json::parse(R"({"centre": [10, 5], "radius": 6})");
+  EXPECT_MESSAGE_HAS(Error(), "pedestrians.circle: the circle, its noise and a pedestrian's radius leave the world");
+  doc_["pedestrians"]["circle"] = Json::parse(R"({"centre": [10, 5], "radius": 1, "spread": 2})");
+  EXPECT_MESSAGE_HAS(Error(), "pedestrians.circle.spread: unknown key");
+  doc_["pedestrians"]["circle"] = Json::parse(R"({"radius": 1})");
+  EXPECT_MESSAGE_HAS(Error(), "pedestrians.circle.centre: required");
+  doc_["pedestrians"]["circle"] = Json::parse(R"({"centre": [10, 5], "radius": 1, "noise": -1})");
+  EXPECT_MESSAGE_HAS(Error(), "pedestrians.circle.noise");
+  doc_["pedestrians"]["circle"] = Json::parse(R"({"centre": [10, 5], "radius": 1})");
+  doc_["pedestrians"]["paired"] = true;
+  doc_["pedestrians"]["ends"].push_back(doc_["pedestrians"]["ends"][0]);
+  EXPECT_MESSAGE_HAS(Error(), "pedestrians.circle: not with pedestrians.paired");
+  doc_["pedestrians"].erase("paired");
+  auto l = LoadLayoutFile(Write(doc_.dump()));
+  ASSERT_TRUE(l.ok()) << l.status().message();
+  EXPECT_TRUE((*l)->pedestrian_circle.enabled);
+  EXPECT_DOUBLE_EQ((*l)->pedestrian_circle.noise, 0.5);
+}
+
 TEST_F(LayoutFileErrors, UnknownKeyInANestedArea) {
   doc_["robot"]["routes"][0]["start"]["size"] = 1;
   const std::string m = Error();

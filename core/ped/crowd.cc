@@ -31,6 +31,15 @@ Crowd::Crowd(const layout::Layout& layout, const PedestrianRouter& router, const
 }
 
 void Crowd::NewGoal(int i, Rng& rng) {
+  if (layout_.pedestrian_circle.enabled) {
+    // CrowdNav's goal: the start reflected through the centre (a pedestrian given up on crosses again).
+    goal_[i] = 2.0 * layout_.pedestrian_circle.centre - pos_[i];
+    carrot_[i] = goal_[i];
+    stalled_[i] = 0;
+    held_for_[i] = 0;
+    arrived_[i] = 0;
+    return;
+  }
   const auto& ends = layout_.pedestrian_ends;
   int end = 0;
   if (layout_.pedestrians_paired) {
@@ -67,11 +76,42 @@ void Crowd::ResetState(size_t m) {
   held_steps_total_ = 0;
   home_.assign(m, 0);
   leg_.assign(m, 0);
+  arrived_.assign(m, 0);
 }
 
-Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng) {
+Status Crowd::SpawnOnCircle(int n, const Vec2& robot_start, double gap, const Vec2* robot_goal, Rng& rng) {
+  const layout::CircleCrossing& c = layout_.pedestrian_circle;
+  const double r = params_.radius;
+  const double apart = 2 * r + c.discomfort;  // CrowdNav: radius + other radius + discomfort_dist
+  for (int i = 0; i < n; ++i) {
+    bool placed = false;
+    for (int k = 0; k < 10 * kSpawnAttempts && !placed; ++k) {
+      const double angle = rng.Uniform(0.0, 2.0 * M_PI);
+      const double nx = rng.Uniform(-c.noise, c.noise), ny = rng.Uniform(-c.noise, c.noise);
+      const Vec2 p = c.centre + c.radius * Vec2(std::cos(angle), std::sin(angle)) + Vec2(nx, ny);
+      const Vec2 g = 2.0 * c.centre - p;
+      bool free = (p - robot_start).norm() >= gap && (g - robot_start).norm() >= gap;
+      if (robot_goal) free = free && (p - *robot_goal).norm() >= gap && (g - *robot_goal).norm() >= gap;
+      for (size_t j = 0; j < pos_.size() && free; ++j) {
+        free = (p - pos_[j]).norm() >= apart && (p - goal_[j]).norm() >= apart;
+      }
+      if (!free || layout_.Clearance(p) < r || layout_.Clearance(g) < r) continue;
+      pos_.push_back(p);
+      NewGoal(i, rng);
+      placed = true;
+    }
+    if (!placed) {
+      return Status::Error("pedestrians: " + std::to_string(n) + " pedestrians do not fit on " + layout_.name +
+                           "'s crossing circle (placed " + std::to_string(i) + ")");
+    }
+  }
+  return Status::Ok();
+}
+
+Status Crowd::Spawn(int n, const Vec2& keep_clear, double gap, Rng& rng, const Vec2* robot_goal) {
   pos_.clear();
   ResetState(static_cast<size_t>(n));
+  if (layout_.pedestrian_circle.enabled) return SpawnOnCircle(n, keep_clear, gap, robot_goal, rng);
   if (n > 0 && (layout_.pedestrian_starts.empty() || layout_.pedestrian_ends.empty())) {
     return Status::Error(layout_.name + ": has no pedestrian start or end areas");
   }
@@ -118,7 +158,28 @@ void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng, Vec2*
   const int n = size();
   const int patience_steps = static_cast<int>(std::ceil(params_.patience / dt));
   agents_.resize(n + (robot ? 1 : 0));
+  const bool circle = layout_.pedestrian_circle.enabled;
   for (int i = 0; i < n; ++i) {
+    if (circle) {
+      // CrowdNav's humans: straight at the goal, at pref_speed until its last metre, then at the distance
+      // (m/s), so they come to rest on it; no new goal, no patience.
+      const Vec2 to = goal_[i] - pos_[i];
+      const double d = to.norm();
+      if (d < params_.goal_tolerance && !arrived_[i]) {
+        arrived_[i] = 1;
+        ++goals_reached_;
+        ++arrivals_[i];
+      }
+      const double speed = std::min(params_.pref_speed, d / 1.0);
+      OrcaAgent& a = agents_[i];
+      a.position = pos_[i];
+      a.velocity = vel_[i];
+      a.pref_velocity = d > 1e-9 ? Vec2(to * (speed / d)) : Vec2::Zero();
+      a.radius = params_.radius;
+      a.max_speed = params_.max_speed;
+      a.steered = true;
+      continue;
+    }
     if ((pos_[i] - goal_[i]).norm() < params_.goal_tolerance) {
       ++goals_reached_;
       ++arrivals_[i];

@@ -2,8 +2,10 @@
 // area, ORCA doing the local avoidance among pedestrians, walls and (optionally) the robot; on arrival it takes
 // a new goal from the end areas, so traffic never dies out. A pedestrian that makes no progress for
 // `patience` seconds (a jam it cannot clear) also takes a new goal, as people turn back.
-// With layout.pedestrians_paired (CrowdNav's circle crossing), a pedestrian spawned in starts[k] walks to
-// ends[k], then back to the end area nearest starts[k], and so on, instead of drawing random end areas.
+// With layout.pedestrians_paired, a pedestrian spawned in starts[k] walks to ends[k], then back to the end
+// area nearest starts[k], and so on, instead of drawing random end areas. With layout.pedestrian_circle
+// (CrowdNav's circle crossing, layout.h) starts and goals are CrowdNav's: a random point of the circle with
+// noise, its antipode, and a pedestrian that arrives stays there.
 #pragma once
 
 #include <cmath>
@@ -40,8 +42,10 @@ class Crowd {
         const CrowdParams& params);
 
   // Places `n` pedestrians without overlap in random start areas, at least `gap` m from `keep_clear` (the
-  // robot's start), each with a goal. Fails, naming the layout, when they do not fit.
-  Status Spawn(int n, const geom::Vec2& keep_clear, double gap, Rng& rng);
+  // robot's start), each with a goal. Fails, naming the layout, when they do not fit. On a circle-crossing
+  // layout `robot_goal` (when given) is kept clear like every agent's goal, `gap` from the robot's start and
+  // goal replaces CrowdNav's radius sum plus discomfort for the robot.
+  Status Spawn(int n, const geom::Vec2& keep_clear, double gap, Rng& rng, const geom::Vec2* robot_goal = nullptr);
 
   // Computes every pedestrian's velocity for a step of dt seconds from the current state of all (goals are
   // renewed first), and which pedestrians are held this step. `robot`, if not null, is an ORCA agent among
@@ -70,6 +74,7 @@ class Crowd {
 
  private:
   void NewGoal(int i, Rng& rng);
+  Status SpawnOnCircle(int n, const geom::Vec2& robot_start, double gap, const geom::Vec2* robot_goal, Rng& rng);
   void ResetState(size_t m);  // per-pedestrian state for m pedestrians, all fresh (positions aside)
 
   const layout::Layout& layout_;
@@ -78,6 +83,7 @@ class Crowd {
   CrowdParams params_;
   std::vector<geom::Vec2> pos_, vel_, goal_, carrot_;
   std::vector<int> end_, carrot_age_, stalled_, arrivals_;
+  std::vector<int> arrived_;  // circle crossing: the pedestrian has reached its goal (and stays)
   std::vector<int> held_, held_for_;  // held this step; consecutive steps held
   std::vector<int> home_, leg_;  // paired layouts: start area of each pedestrian; 0 outbound, 1 on the way back
   std::vector<int> back_end_;    // paired layouts: per start area, the end area nearest its centre
