@@ -34,6 +34,7 @@
 #include "core/env/vector_env.h"
 #include "core/eval/episode_seeds.h"
 #include "core/eval/policy.h"
+#include "core/eval/stats.h"
 #include "core/layout/layout.h"
 #include "core/layout/procedural.h"
 
@@ -54,25 +55,7 @@ double RssMiB() {
   return -1;
 }
 
-// Linear-interpolated quantile of sorted values.
-double Quantile(const std::vector<double>& sorted, double q) {
-  if (sorted.empty()) return NAN;
-  const double pos = q * (sorted.size() - 1);
-  const size_t i = static_cast<size_t>(std::floor(pos));
-  const size_t j = std::min(sorted.size() - 1, i + 1);
-  return sorted[i] + (pos - i) * (sorted[j] - sorted[i]);
-}
-
-Json Distribution(std::vector<double> s) {
-  std::sort(s.begin(), s.end());
-  const size_t worst = std::max<size_t>(1, s.size() / 10);
-  double worst_mean = 0, mean = 0;
-  for (size_t i = 0; i < worst; ++i) worst_mean += s[i] / worst;
-  for (double v : s) mean += v / s.size();
-  return {{"layouts", s.size()}, {"mean", mean},  {"median", Quantile(s, 0.5)}, {"q25", Quantile(s, 0.25)},
-          {"q75", Quantile(s, 0.75)}, {"p10", Quantile(s, 0.1)}, {"worst_decile_mean", worst_mean},
-          {"min", s.empty() ? NAN : s.front()}};
-}
+Json Distribution(std::vector<double> s) { return eval::LayoutDistribution(std::move(s)); }
 
 std::string DoorBin(const layout::ProcFeatures& f) {
   if (f.door_widths.empty()) return "no door";

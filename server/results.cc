@@ -4,8 +4,10 @@
 #include <cstdio>
 #include <map>
 #include <sstream>
+#include <tuple>
 
 #include "core/eval/stats.h"
+#include "core/layout/procedural.h"
 
 namespace socnav::server {
 
@@ -35,6 +37,43 @@ std::string ProfileOf(const Json& env) {
     if (p.contains("profile") && p["profile"].is_string()) return p["profile"].get<std::string>();
   }
   return "paper";
+}
+
+// The family of a procedural layout (rows name them PROC-<seed>; PROC-TEST-N and PROC-VAL-N are resolved to
+// seeds at submit): "PROC-TEST" for the test seeds, "PROC-VAL" for the validation seeds, "PROC" for the
+// rest; "" for any other layout.
+std::string LayoutFamily(const std::string& layout) {
+  uint64_t seed = 0;
+  if (!layout::ParseProcName(layout, &seed)) return "";
+  if (seed >= layout::kProcTestFirst) return "PROC-TEST";
+  if (seed >= layout::kProcValidationFirst) return "PROC-VAL";
+  return "PROC";
+}
+
+// Per policy, procedural family and pedestrian count with at least two evaluated layouts: the distribution
+// of S over those layouts (each layout's S pooled over its runs and seeds, as in its row).
+Json LayoutFamilies(const Json& rows) {
+  std::map<std::tuple<std::string, std::string, int64_t>, std::vector<double>> s_by_family;
+  std::map<std::tuple<std::string, std::string, int64_t>, int> cells;
+  std::vector<std::tuple<std::string, std::string, int64_t>> order;
+  for (const Json& r : rows) {
+    const std::string family = LayoutFamily(r["layout"].get<std::string>());
+    if (family.empty()) continue;
+    const auto key = std::make_tuple(r["policy"].get<std::string>(), family, r["pedestrians"].get<int64_t>());
+    if (cells[key]++ == 0) order.push_back(key);
+    if (r["S"].is_number()) s_by_family[key].push_back(r["S"].get<double>());
+  }
+  Json out = Json::array();
+  for (const auto& key : order) {
+    if (cells[key] < 2) continue;
+    const auto& [policy, family, pedestrians] = key;
+    out.push_back({{"policy", policy},
+                   {"family", family},
+                   {"pedestrians", pedestrians},
+                   {"cells", cells[key]},
+                   {"S", eval::LayoutDistribution(s_by_family[key])}});
+  }
+  return out;
 }
 
 }  // namespace
@@ -114,7 +153,10 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
       rows.push_back(std::move(row));
     }
   }
-  return {{"experiment", ExperimentName(experiment.id)}, {"profile", eval_profile}, {"rows", rows}};
+  return {{"experiment", ExperimentName(experiment.id)},
+          {"profile", eval_profile},
+          {"rows", rows},
+          {"families", LayoutFamilies(rows)}};
 }
 
 std::string ResultsCsv(const Json& table) {

@@ -1,5 +1,6 @@
 // Integration tests of socnavd: the real daemon on a loopback port, real worker processes running short real
 // train and eval jobs, a real SQLite file in a temporary folder.
+#include <algorithm>
 #include <signal.h>
 #include <sys/wait.h>
 
@@ -101,6 +102,41 @@ TEST(ServerIntegration, SubmitPollResultsEndToEnd) {
   EXPECT_EQ(del->status, 204);
   EXPECT_EQ(d.Get("/v1/experiments/" + exp)->status, 404);
   EXPECT_FALSE(std::filesystem::exists(d.data_dir() + "/data/artifacts/" + train["id"].get<std::string>()));
+}
+
+// Procedural test layouts evaluated as a family: the results sum up S over the family's layouts.
+TEST(ServerIntegration, ProceduralLayoutsAreSummedUpAsAFamily) {
+  Daemon d;
+  d.Start();
+  const Json spec = {
+      {"name", "proc family"},
+      {"policies", {{{"name", "ROS-NAV"}, {"baseline", "ros-nav"}}}},
+      {"evaluate",
+       {{"layouts", {{"PROC-TEST-1", {1}}, {"PROC-TEST-2", {1}}, {"PROC-TEST-3", {1}}, {"WALLS-A", {1}}}},
+        {"runs", 1},
+        {"episodes", 4}}}};
+  const std::string exp = Submit(d, spec);
+  ASSERT_FALSE(exp.empty());
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 300s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+  const Json results = d.GetJson("/v1/experiments/" + exp + "/results");
+  std::vector<double> s;  // PROC-TEST-1..3 are PROC-1000000..1000002
+  for (const Json& r : results["rows"]) {
+    if (r["layout"].get<std::string>().rfind("PROC-100000", 0) == 0) s.push_back(r["S"].get<double>());
+  }
+  ASSERT_EQ(s.size(), 3u) << results.dump(2);
+  std::sort(s.begin(), s.end());
+  ASSERT_EQ(results["families"].size(), 1u) << "WALLS-A is in no family: " << results["families"].dump(2);
+  const Json& f = results["families"][0];
+  EXPECT_EQ(f["policy"], "ROS-NAV");
+  EXPECT_EQ(f["family"], "PROC-TEST");
+  EXPECT_EQ(f["pedestrians"], 1);
+  EXPECT_EQ(f["cells"], 3);
+  EXPECT_EQ(f["S"]["layouts"], 3);
+  EXPECT_DOUBLE_EQ(f["S"]["median"].get<double>(), s[1]);
+  EXPECT_DOUBLE_EQ(f["S"]["min"].get<double>(), s[0]);
+  EXPECT_DOUBLE_EQ(f["S"]["worst_decile_mean"].get<double>(), s[0]);
+  EXPECT_NEAR(f["S"]["mean"].get<double>(), (s[0] + s[1] + s[2]) / 3, 1e-9);
 }
 
 // An exported policy in the models folder is evaluated by name, beside a baseline, without training.

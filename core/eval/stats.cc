@@ -184,4 +184,34 @@ Result<CellSummary> SummarizeJson(const nlohmann::json& runs_array, const std::s
   return Summarize(runs);
 }
 
+namespace {
+double Quantile(const std::vector<double>& sorted, double q) {
+  const double pos = q * static_cast<double>(sorted.size() - 1);
+  const size_t i = static_cast<size_t>(std::floor(pos));
+  const size_t j = std::min(sorted.size() - 1, i + 1);
+  return sorted[i] + (pos - static_cast<double>(i)) * (sorted[j] - sorted[i]);
+}
+}  // namespace
+
+nlohmann::json LayoutDistribution(std::vector<double> values) {
+  nlohmann::json out = {{"layouts", values.size()}};
+  if (values.empty()) {
+    for (const char* k : {"mean", "median", "q25", "q75", "p10", "worst_decile_mean", "min"}) out[k] = nullptr;
+    return out;
+  }
+  std::sort(values.begin(), values.end());
+  const size_t worst = std::max<size_t>(1, values.size() / 10);
+  double worst_mean = 0, mean = 0;
+  for (size_t i = 0; i < worst; ++i) worst_mean += values[i] / static_cast<double>(worst);
+  for (double v : values) mean += v / static_cast<double>(values.size());
+  out["mean"] = mean;
+  out["median"] = Quantile(values, 0.5);
+  out["q25"] = Quantile(values, 0.25);
+  out["q75"] = Quantile(values, 0.75);
+  out["p10"] = Quantile(values, 0.1);
+  out["worst_decile_mean"] = worst_mean;
+  out["min"] = values.front();
+  return out;
+}
+
 }  // namespace socnav::eval

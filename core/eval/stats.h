@@ -73,4 +73,10 @@ CellSummary Summarize(const std::vector<RunCounts>& runs);
 // Reads the "runs" array of a result row (docs/jobs.md) and summarises it. Errors name the field.
 Result<CellSummary> SummarizeJson(const nlohmann::json& runs_array, const std::string& path = "runs");
 
+// A metric's distribution over many layouts (one value per layout, e.g. S of each procedural test layout):
+// {"layouts", "mean", "median", "q25", "q75", "p10" (linear-interpolated quantiles), "worst_decile_mean" (the
+// mean of the lowest tenth of the values, at least one), "min"}; the statistics are null when `values` is
+// empty.
+nlohmann::json LayoutDistribution(std::vector<double> values);
+
 }  // namespace socnav::eval

@@ -112,3 +112,26 @@ TEST(RunCounts, RejectsBadInput) {
 
 }  // namespace
 }  // namespace socnav::eval
+
+namespace socnav::eval {
+namespace {
+
+TEST(LayoutDistribution, QuantilesAndTheWorstDecileOfLayouts) {
+  std::vector<double> s;
+  for (int i = 10; i >= 0; --i) s.push_back(10.0 * i);  // 100, 90, ..., 0 (unsorted on purpose)
+  const nlohmann::json d = LayoutDistribution(s);
+  EXPECT_EQ(d["layouts"], 11);
+  EXPECT_DOUBLE_EQ(d["median"].get<double>(), 50.0);
+  EXPECT_DOUBLE_EQ(d["q25"].get<double>(), 25.0);
+  EXPECT_DOUBLE_EQ(d["q75"].get<double>(), 75.0);
+  EXPECT_DOUBLE_EQ(d["p10"].get<double>(), 10.0);
+  EXPECT_DOUBLE_EQ(d["worst_decile_mean"].get<double>(), 0.0);  // the lowest tenth of 11 layouts: one
+  EXPECT_DOUBLE_EQ(d["mean"].get<double>(), 50.0);
+  EXPECT_DOUBLE_EQ(d["min"].get<double>(), 0.0);
+  s.insert(s.end(), {5.0, 15.0, 25.0, 35.0, 45.0, 55.0, 65.0, 75.0, 85.0});  // 20 layouts: the lowest two
+  EXPECT_DOUBLE_EQ(LayoutDistribution(s)["worst_decile_mean"].get<double>(), 2.5);
+  EXPECT_TRUE(LayoutDistribution({})["median"].is_null());
+}
+
+}  // namespace
+}  // namespace socnav::eval
