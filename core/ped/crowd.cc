@@ -160,48 +160,42 @@ void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng, Vec2*
   agents_.resize(n + (robot ? 1 : 0));
   const bool circle = layout_.pedestrian_circle.enabled;
   for (int i = 0; i < n; ++i) {
+    Vec2 to;
+    double speed;
     if (circle) {
       // CrowdNav's humans: straight at the goal, at pref_speed until its last metre, then at the distance
       // (m/s), so they come to rest on it; no new goal, no patience.
-      const Vec2 to = goal_[i] - pos_[i];
-      const double d = to.norm();
-      if (d < params_.goal_tolerance && !arrived_[i]) {
+      to = goal_[i] - pos_[i];
+      if (to.norm() < params_.goal_tolerance && !arrived_[i]) {
         arrived_[i] = 1;
         ++goals_reached_;
         ++arrivals_[i];
       }
-      const double speed = std::min(params_.pref_speed, d / 1.0);
-      OrcaAgent& a = agents_[i];
-      a.position = pos_[i];
-      a.velocity = vel_[i];
-      a.pref_velocity = d > 1e-9 ? Vec2(to * (speed / d)) : Vec2::Zero();
-      a.radius = params_.radius;
-      a.max_speed = params_.max_speed;
-      a.steered = true;
-      continue;
-    }
-    if ((pos_[i] - goal_[i]).norm() < params_.goal_tolerance) {
-      ++goals_reached_;
-      ++arrivals_[i];
-      NewGoal(i, rng);
+      speed = std::min(params_.pref_speed, to.norm() / 1.0);
     } else {
-      const double d = router_.Distance(pos_[i], end_[i]);
-      if (d < best_[i] - kProgress) {
-        best_[i] = d;
-        stalled_[i] = 0;
-      } else if (++stalled_[i] > patience_steps) {
-        ++goals_abandoned_;
+      if ((pos_[i] - goal_[i]).norm() < params_.goal_tolerance) {
+        ++goals_reached_;
+        ++arrivals_[i];
         NewGoal(i, rng);
+      } else {
+        const double d = router_.Distance(pos_[i], end_[i]);
+        if (d < best_[i] - kProgress) {
+          best_[i] = d;
+          stalled_[i] = 0;
+        } else if (++stalled_[i] > patience_steps) {
+          ++goals_abandoned_;
+          NewGoal(i, rng);
+        }
       }
+      if (++carrot_age_[i] >= kCarrotRefresh || (carrot_[i] - pos_[i]).norm() < 0.6) {
+        carrot_[i] = router_.Carrot(pos_[i], end_[i], goal_[i]);
+        carrot_age_[i] = 0;
+      }
+      to = carrot_[i] - pos_[i];
+      // Slow down on the last stretch so as not to overshoot the goal within a step.
+      speed = carrot_[i] == goal_[i] ? std::min(params_.pref_speed, to.norm() / dt) : params_.pref_speed;
     }
-    if (++carrot_age_[i] >= kCarrotRefresh || (carrot_[i] - pos_[i]).norm() < 0.6) {
-      carrot_[i] = router_.Carrot(pos_[i], end_[i], goal_[i]);
-      carrot_age_[i] = 0;
-    }
-    const Vec2 to = carrot_[i] - pos_[i];
     const double d = to.norm();
-    // Slow down on the last stretch so as not to overshoot the goal within a step.
-    const double speed = carrot_[i] == goal_[i] ? std::min(params_.pref_speed, d / dt) : params_.pref_speed;
     OrcaAgent& a = agents_[i];
     a.position = pos_[i];
     a.velocity = vel_[i];
