@@ -1,5 +1,6 @@
 // Eigen (through layout.h) must come before httplib.h: <resolv.h> defines a macro `_res` that breaks Eigen.
 #include "core/layout/layout.h"
+#include "core/layout/procedural.h"
 #include "server/api.h"
 
 #include <unistd.h>
@@ -934,12 +935,23 @@ void Routes::Register(httplib::Server& http) {
     SendJson(res, 200, {{"items", items}});
   });
   Get(http, "/v1/layouts/([A-Za-z0-9_.-]+)", [this](const Request& q, Response& res) {
-    auto it = s_.layouts.find(q.matches[1]);
-    if (it == s_.layouts.end()) {
-      Problem(res, 404, "no layout " + std::string(q.matches[1]));
+    const std::string name = q.matches[1];
+    auto it = s_.layouts.find(name);
+    if (it != s_.layouts.end()) {
+      SendJson(res, 200, it->second.drawing);
       return;
     }
-    SendJson(res, 200, it->second.drawing);
+    // A procedural layout (episodes name them PROC-<seed>): generated for the answer (10-50 ms), not kept.
+    if (uint64_t seed = 0; layout::ParseProcName(name, &seed)) {
+      auto generated = layout::GenerateNamed(name);
+      if (generated.ok()) {
+        SendJson(res, 200, layout::ToDrawingJson(*generated->layout));
+        return;
+      }
+      Problem(res, 404, "no layout " + name + ": " + generated.status().message());
+      return;
+    }
+    Problem(res, 404, "no layout " + name);
   });
   Get(http, "/v1/episodes/" + id, [this](const Request& q, Response& res) {
     auto eid = ParseId(q.matches[1], "ep");

@@ -137,6 +137,15 @@ TEST(ServerIntegration, ProceduralLayoutsAreSummedUpAsAFamily) {
   EXPECT_DOUBLE_EQ(f["S"]["min"].get<double>(), s[0]);
   EXPECT_DOUBLE_EQ(f["S"]["worst_decile_mean"].get<double>(), s[0]);
   EXPECT_NEAR(f["S"]["mean"].get<double>(), (s[0] + s[1] + s[2]) / 3, 1e-9);
+  // Their drawings are served by the names the rows (and recorded episodes) carry, as for shipped layouts.
+  for (const Json& r : results["rows"]) {
+    const std::string name = r["layout"];
+    auto drawing = d.Get("/v1/layouts/" + name);
+    ASSERT_TRUE(drawing);
+    ASSERT_EQ(drawing->status, 200) << name << ": " << drawing->body;
+    EXPECT_FALSE(Json::parse(drawing->body)["obstacles"].empty()) << name;
+  }
+  EXPECT_EQ(d.Get("/v1/layouts/PROC-99999999999")->status, 404);
 }
 
 // An exported policy in the models folder is evaluated by name, beside a baseline, without training.

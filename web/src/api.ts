@@ -75,11 +75,23 @@ export interface ResultRow {
   [key: string]: unknown;
 }
 
+/** S (%) over the procedural layouts of one family (docs/api.md, "families"). */
+export interface LayoutFamily {
+  policy: string;
+  family: string;
+  pedestrians: number;
+  cells: number;
+  S: { layouts: number; mean: number | null; median: number | null; q25: number | null; q75: number | null;
+       p10: number | null; worst_decile_mean: number | null; min: number | null };
+}
+
 export interface Results {
   experiment: string;
   /** The pedestrian profile the experiment was evaluated under. */
   profile?: string;
   rows: ResultRow[];
+  /** Procedural layouts evaluated as a family (absent from daemons that predate it). */
+  families?: LayoutFamily[];
 }
 
 /** One point: [env_step, value, wall_time]. */

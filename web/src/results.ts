@@ -1,7 +1,7 @@
 // The paper-style result table (rows: test layout x pedestrians; column groups: policies; S C PC OC TO PSO),
 // the paper's number beside ours where a cell matches, and the pedestrian sweep chart.
 import uPlot from "uplot";
-import type { ResultRow } from "./api";
+import type { LayoutFamily, ResultRow } from "./api";
 import { PolicyColours } from "./curves";
 import { kMetrics, layoutKey, paperMatches, PaperRow, paperRows } from "./paper";
 import { probe } from "./probe";
@@ -93,6 +93,26 @@ export function resultTable(rows: ResultRow[], experiment: string): HTMLElement 
     h("span", { class: "low-key" }, "orange"), ": S below 90 %, as in the paper. ",
     anyPaper ? h("span", null, h("span", { class: "paper-key" }, "grey"), ": the paper's number for the same policy, layout and pedestrian count.") : "No cell matches a row of the paper's tables.");
   return h("div", null, h("div", { class: "scroll-x" }, table), note, episodesList(rows, experiment));
+}
+
+const kFamilyStats: [keyof LayoutFamily["S"], string][] = [
+  ["median", "median"], ["q25", "q25"], ["q75", "q75"], ["p10", "p10"], ["worst_decile_mean", "worst 10 % mean"],
+  ["min", "min"], ["mean", "mean"],
+];
+
+/** S over the layouts of each procedural family (one row per policy, family and pedestrian count). */
+export function familiesTable(families: LayoutFamily[]): HTMLElement {
+  const head = h("tr", null, h("th", null, "Policy"), h("th", null, "Family"), h("th", null, "# ped."),
+    h("th", null, "layouts"), ...kFamilyStats.map(([, label]) => h("th", { class: "metric" }, `S ${label}`)));
+  const body = h("tbody", null, ...families.map((f) => h("tr",
+    { "data-policy": f.policy, "data-family": f.family, "data-pedestrians": f.pedestrians },
+    h("th", { class: "rowhead" }, f.policy), h("td", null, f.family), h("td", { class: "peds" }, f.pedestrians),
+    h("td", { class: "num", "data-stat": "layouts" }, `${f.S.layouts} of ${f.cells}`),
+    ...kFamilyStats.map(([k]) => h("td", { class: "num", "data-stat": k, "data-value": f.S[k] ?? "" }, fmt("S", f.S[k]))))));
+  return h("div", { id: "families" },
+    h("h3", null, "Procedural layout families"),
+    h("div", { class: "scroll-x" }, h("table", { class: "results", id: "families-table" }, h("thead", null, head), body)),
+    h("p", { class: "hint" }, "S in % over the family's layouts that have results (each layout's S pooled over runs and seeds)."));
 }
 
 function episodesList(rows: ResultRow[], experiment: string): HTMLElement {

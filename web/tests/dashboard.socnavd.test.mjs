@@ -162,8 +162,11 @@ describe("dashboard against the real socnavd", { skip }, () => {
   });
 
   test("result table holds the stored numbers", async () => {
-    const { rows } = await checkResults(page, base, exp.id, "socnavd");
+    const { rows, families } = await checkResults(page, base, exp.id, "socnavd");
     console.log(`# ${rows.length} result rows checked`);
+    // The spec evaluates two procedural test layouts: one family per policy (T1 pooled over its seeds).
+    assert.deepEqual(families.map((f) => [f.policy, f.family, f.cells]).sort(),
+      [["ROS-NAV", "PROC-TEST", 2], ["T1", "PROC-TEST", 2]]);
   });
 
   test("jobs show state and log", async () => {

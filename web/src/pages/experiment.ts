@@ -2,7 +2,7 @@
 import { api, ApiError, Curves, Experiment, Job, JobDetail, Results } from "../api";
 import { CurveChart, CurveOptions, PolicyColours } from "../curves";
 import { probe } from "../probe";
-import { resultTable, resultsCsv, sweepChart, sweepLayouts } from "../results";
+import { familiesTable, resultTable, resultsCsv, sweepChart, sweepLayouts } from "../results";
 import type { BandMode, XAxis } from "../series";
 import {
   PageContext, clear, download, errorBox, fmtDate, fmtDuration, h, pollInterval, progressBar, statusBadge,
@@ -137,10 +137,11 @@ export async function renderExperiment(root: HTMLElement, ctx: PageContext, id: 
   let resultsKey = "";
   const drawResults = () => {
     if (!results) return;
-    const k = JSON.stringify(results.rows);
+    const k = JSON.stringify([results.rows, results.families ?? []]);
     if (k === resultsKey) return;
     resultsKey = k;
     resultsBody.replaceChildren(resultTable(results.rows, exp.id));
+    if (results.families?.length) resultsBody.append(familiesTable(results.families));
     const sweeps = sweepLayouts(results.rows);
     sweepEl.hidden = !sweeps.length;
     sweepEl.replaceChildren(h("h2", null, "Pedestrian sweep"), ...sweeps.map((l) => sweepChart(results!.rows, l, colours)));

@@ -114,7 +114,7 @@ export async function checkCurves(page, base, expId, tag, metrics = ["train/retu
 
 /** The result table shows each stored number in its cell, highlights S < 90 and downloads CSV. */
 export async function checkResults(page, base, expId, tag) {
-  const { rows } = await api(base, `/v1/experiments/${expId}/results`);
+  const { rows, families = [] } = await api(base, `/v1/experiments/${expId}/results`);
   if (!page.url().includes(`/experiments/${expId}`)) {
     await page.goto(`${base}/#/experiments/${expId}`);
     await page.waitForSelector("body[data-ready=experiment]");
@@ -140,6 +140,16 @@ export async function checkResults(page, base, expId, tag) {
       if (m === "S") assert.equal(c.low, r.S < 90, `S ${r.S} highlighted iff below 90`);
     }
   }
+  // Procedural families: each one's S distribution as the daemon computed it.
+  for (const f of families) {
+    const shown = await page.$$eval(
+      `#families-table tr[data-policy="${f.policy}"][data-family="${f.family}"][data-pedestrians="${f.pedestrians}"] td[data-stat]`,
+      (tds) => Object.fromEntries(tds.map((td) => [td.dataset.stat, td.textContent])));
+    assert.equal(shown.layouts, `${f.S.layouts} of ${f.cells}`, `${f.policy} ${f.family} layouts`);
+    for (const k of ["median", "q25", "q75", "p10", "worst_decile_mean", "min", "mean"]) {
+      assert.equal(shown[k], f.S[k] === null ? "—" : f.S[k].toFixed(1), `${f.policy} ${f.family} ${k}`);
+    }
+  }
   // The pedestrian profile that produced the figures is on the page (mock rows without one are the paper's).
   const profiles = [...new Set(rows.map((r) => r.profile ?? "paper"))];
   const shown = await page.locator("#results-profile").innerText();
@@ -151,7 +161,7 @@ export async function checkResults(page, base, expId, tag) {
   assert.match(text.split("\n")[0], /^policy,layout,pedestrians/);
   assert.ok(text.trim().split("\n").length >= rows.length + 1, "CSV has a line per row");
   await shotOf(page.locator("#results"), `${tag}-results`);
-  return { rows, cells };
+  return { rows, cells, families };
 }
 
 /** Clicking a job shows its state, attempts and log. */
