@@ -55,8 +55,6 @@ double RssMiB() {
   return -1;
 }
 
-Json Distribution(std::vector<double> s) { return eval::LayoutDistribution(std::move(s)); }
-
 std::string DoorBin(const layout::ProcFeatures& f) {
   if (f.door_widths.empty()) return "no door";
   const double d = *std::min_element(f.door_widths.begin(), f.door_widths.end());
@@ -139,8 +137,8 @@ int Eval(bool json, const std::vector<std::pair<std::string, std::string>>& poli
     }
     const double secs = Since(t0);
     Json features = Json::object();
-    for (auto& [k, v] : by_feature) features[k] = Distribution(v);
-    out["policies"].push_back({{"policy", pname}, {"spec", pspec}, {"S", Distribution(s_all)},
+    for (auto& [k, v] : by_feature) features[k] = eval::LayoutDistribution(v);
+    out["policies"].push_back({{"policy", pname}, {"spec", pspec}, {"S", eval::LayoutDistribution(s_all)},
                                {"by_feature", features}, {"outcomes", outcomes}, {"episodes_per_s", layouts.size() * episodes / secs},
                                {"per_layout", per_layout}});
   }

@@ -470,7 +470,7 @@ class HttpServer::Connections {
     DeadlineStream strm(c->sock, limits_, std::move(c->buf));
     while (true) {
       t_request = RequestState{};
-      strm.BeginRequest(c->receiving ? c->deadline : After(limits_.header_timeout_s));
+      strm.BeginRequest(c->deadline);  // dispatched only with a request begun: its head's deadline
       const bool last = c->served + 1 >= limits_.keep_alive_requests;
       bool closed = false;
       const bool ok = server_.process_request(strm, last, closed, [&](httplib::Request& req) {

@@ -53,25 +53,29 @@ std::string LayoutFamily(const std::string& layout) {
 // Per policy, procedural family and pedestrian count with at least two evaluated layouts: the distribution
 // of S over those layouts (each layout's S pooled over its runs and seeds, as in its row).
 Json LayoutFamilies(const Json& rows) {
-  std::map<std::tuple<std::string, std::string, int64_t>, std::vector<double>> s_by_family;
-  std::map<std::tuple<std::string, std::string, int64_t>, int> cells;
-  std::vector<std::tuple<std::string, std::string, int64_t>> order;
+  struct Group {
+    Json head;               // policy, family, pedestrians
+    int cells = 0;
+    std::vector<double> s;   // the S of each cell with results
+  };
+  std::vector<Group> groups;  // in the order of the rows
+  std::map<std::tuple<std::string, std::string, int64_t>, size_t> index;
   for (const Json& r : rows) {
     const std::string family = LayoutFamily(r["layout"].get<std::string>());
     if (family.empty()) continue;
     const auto key = std::make_tuple(r["policy"].get<std::string>(), family, r["pedestrians"].get<int64_t>());
-    if (cells[key]++ == 0) order.push_back(key);
-    if (r["S"].is_number()) s_by_family[key].push_back(r["S"].get<double>());
+    auto [it, fresh] = index.try_emplace(key, groups.size());
+    if (fresh) groups.push_back({{{"policy", r["policy"]}, {"family", family}, {"pedestrians", r["pedestrians"]}}});
+    Group& g = groups[it->second];
+    ++g.cells;
+    if (r["S"].is_number()) g.s.push_back(r["S"].get<double>());
   }
   Json out = Json::array();
-  for (const auto& key : order) {
-    if (cells[key] < 2) continue;
-    const auto& [policy, family, pedestrians] = key;
-    out.push_back({{"policy", policy},
-                   {"family", family},
-                   {"pedestrians", pedestrians},
-                   {"cells", cells[key]},
-                   {"S", eval::LayoutDistribution(s_by_family[key])}});
+  for (Group& g : groups) {
+    if (g.cells < 2) continue;
+    g.head["cells"] = g.cells;
+    g.head["S"] = eval::LayoutDistribution(std::move(g.s));
+    out.push_back(std::move(g.head));
   }
   return out;
 }

@@ -19,10 +19,9 @@ namespace socnav::server {
 // every succeeded eval job of that policy (all its seeds). Cells with nothing finished yet have "runs": 0 and
 // null metrics; "jobs_done" / "jobs_total" say how far the cell is. "per_run" lists every run's counts with
 // the training seed it came from (null for a baseline), which the reproduction report needs. "families":
-// for procedural layouts (rows name them PROC-<seed>; the family is the seed range: test, validation or
-// training and the rest) evaluated on two or more layouts of one family,
-// per policy and pedestrian count, the distribution of S (%) over those layouts (eval::LayoutDistribution;
-// "layouts" counts the cells with results, "cells" all of them).
+// per policy, pedestrian count and procedural family (rows name procedural layouts PROC-<seed>; the family
+// is the seed range: test, validation, or training and the rest) with two or more cells, the distribution
+// of S (%) over them (eval::LayoutDistribution; "layouts" counts the cells with results, "cells" all).
 Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vector<JobRow>& jobs);
 // The same table as CSV (header policy,layout,pedestrians,runs,episodes,S,C,PC,OC,TO,PSO,S_lo,S_hi,...).
 std::string ResultsCsv(const Json& table);

@@ -143,16 +143,15 @@ bool DaemonClient::Download(const std::string& path, const std::string& file, st
                        if (status == 200) out.write(data, static_cast<std::streamsize>(len));
                        return true;
                      });
-    const bool written = static_cast<bool>(out);
     out.close();
-    if (status_out) *status_out = r ? status : 0;
-    if (r && status == 200 && !written) {
+    if (r && status == 200 && !out) {
       // This side's disk (full, or the folder unusable): not the daemon's answer, so not a 4xx either.
       *error = "cannot write " + tmp;
       if (status_out) *status_out = 0;
       return false;
     }
-    if (r && status == 200 && out) {
+    if (status_out) *status_out = r ? status : 0;
+    if (r && status == 200) {
       fs::rename(tmp, file, ec);
       if (!ec) return true;
       *error = "rename: " + ec.message();

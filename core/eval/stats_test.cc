@@ -110,11 +110,6 @@ TEST(RunCounts, RejectsBadInput) {
   EXPECT_FALSE(RunCounts::FromJson(bad).ok());
 }
 
-}  // namespace
-}  // namespace socnav::eval
-
-namespace socnav::eval {
-namespace {
 
 TEST(LayoutDistribution, QuantilesAndTheWorstDecileOfLayouts) {
   std::vector<double> s;

@@ -34,8 +34,6 @@ void Crowd::NewGoal(int i, Rng& rng) {
   if (layout_.pedestrian_circle.enabled) {
     // CrowdNav's goal: the start reflected through the centre (a pedestrian given up on crosses again).
     goal_[i] = 2.0 * layout_.pedestrian_circle.centre - pos_[i];
-    carrot_[i] = goal_[i];
-    stalled_[i] = 0;
     held_for_[i] = 0;
     arrived_[i] = 0;
     return;
@@ -161,17 +159,18 @@ void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng, Vec2*
   const bool circle = layout_.pedestrian_circle.enabled;
   for (int i = 0; i < n; ++i) {
     Vec2 to;
-    double speed;
+    double d, speed;
     if (circle) {
-      // CrowdNav's humans: straight at the goal, at pref_speed until its last metre, then at the distance
-      // (m/s), so they come to rest on it; no new goal, no patience.
+      // CrowdNav's humans: straight at the goal, at pref_speed until its last metre, then at the remaining
+      // distance per second, so they come to rest on it; no new goal, no patience.
       to = goal_[i] - pos_[i];
-      if (to.norm() < params_.goal_tolerance && !arrived_[i]) {
+      d = to.norm();
+      if (d < params_.goal_tolerance && !arrived_[i]) {
         arrived_[i] = 1;
         ++goals_reached_;
         ++arrivals_[i];
       }
-      speed = std::min(params_.pref_speed, to.norm() / 1.0);
+      speed = std::min(params_.pref_speed, d);
     } else {
       if ((pos_[i] - goal_[i]).norm() < params_.goal_tolerance) {
         ++goals_reached_;
@@ -192,10 +191,10 @@ void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng, Vec2*
         carrot_age_[i] = 0;
       }
       to = carrot_[i] - pos_[i];
+      d = to.norm();
       // Slow down on the last stretch so as not to overshoot the goal within a step.
-      speed = carrot_[i] == goal_[i] ? std::min(params_.pref_speed, to.norm() / dt) : params_.pref_speed;
+      speed = carrot_[i] == goal_[i] ? std::min(params_.pref_speed, d / dt) : params_.pref_speed;
     }
-    const double d = to.norm();
     OrcaAgent& a = agents_[i];
     a.position = pos_[i];
     a.velocity = vel_[i];

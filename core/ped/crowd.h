@@ -43,8 +43,7 @@ class Crowd {
 
   // Places `n` pedestrians without overlap in random start areas, at least `gap` m from `keep_clear` (the
   // robot's start), each with a goal. Fails, naming the layout, when they do not fit. On a circle-crossing
-  // layout `robot_goal` (when given) is kept clear like every agent's goal, `gap` from the robot's start and
-  // goal replaces CrowdNav's radius sum plus discomfort for the robot.
+  // layout, starts and goals also keep `gap` from `robot_goal` (when given).
   Status Spawn(int n, const geom::Vec2& keep_clear, double gap, Rng& rng, const geom::Vec2* robot_goal = nullptr);
 
   // Computes every pedestrian's velocity for a step of dt seconds from the current state of all (goals are
