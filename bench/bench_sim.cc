@@ -3,11 +3,12 @@
 //   build/bench/bench_sim [--json] [--steps N] [--layout NAME] [--search scan|index|both]
 //
 // Random actions (seeded), auto-reset at episode end (resets are counted in the wall-clock but not in the
-// phase split). Workloads: WALLS-A, WALLS-H and WALLS-I with 6 and 16 pedestrians. Each workload runs twice,
-// the same episodes, alternating in rounds so that load changes hit both: the reference path ("scan": ORCA
-// obstacle edges found by a scan of every edge, every pedestrian carrot walked down its field, NavEnv's
-// reset through OMPL's stock set-up) and today's ("index": OrcaObstacles' grid index, the router's
-// remembered carrot walks, the reset's faster planner). The two produce the same trajectories
+// phase split). Workloads: WALLS-A, WALLS-H and WALLS-I with 6 and 16 pedestrians, the two real buildings
+// with 6. Each workload runs twice, the same episodes, alternating in rounds so that load changes hit both:
+// the reference path ("scan": ORCA obstacle edges found by a scan of every edge, every pedestrian carrot
+// walked down its field, NavEnv's reset through OMPL's stock set-up) and today's ("index": OrcaObstacles'
+// grid index, the router's remembered carrot walks, the reset's faster planner, which skips RRT-Connect
+// where start and goal are apart on the clearance grid). The two produce the same trajectories
 // (orca_index_test, router_memo_test, plan_test), so only the time differs.
 #include <chrono>
 #include <cstdio>
@@ -56,7 +57,7 @@ int main(int argc, char** argv) {
   }
   struct Workload { const char* layout; int pedestrians; };
   const Workload workloads[] = {{"WALLS-A", 6}, {"WALLS-A", 16}, {"WALLS-H", 6}, {"WALLS-H", 16},
-                                {"WALLS-I", 6}, {"WALLS-I", 16}};
+                                {"WALLS-I", 6}, {"WALLS-I", 16}, {"REAL-HOME", 6}, {"REAL-MARKET", 6}};
   nlohmann::json results = nlohmann::json::array();
   std::set<std::pair<std::string, int>> done;
   for (const Workload& w : workloads) {

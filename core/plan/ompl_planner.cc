@@ -215,6 +215,38 @@ class ClearanceMotionValidator : public ob::MotionValidator {
   mutable std::vector<std::pair<int, int>> stack_;
 };
 
+// Labels of the 8-connected components of the cells whose clearance is at least `clearance` (-1 elsewhere).
+// Every state RRT-Connect keeps, and every state its motion checks test, lies in such a cell, and the states
+// of one motion are at most half a cell apart, so consecutive ones sit in the same or 8-adjacent cells: a path
+// it can find never leaves the component of its start.
+std::vector<int> ClearComponents(const layout::Grid& g, double clearance) {
+  std::vector<int> label(static_cast<size_t>(g.width) * g.height, -1);
+  std::vector<int> stack;
+  int next = 0;
+  for (int seed = 0; seed < static_cast<int>(label.size()); ++seed) {
+    if (label[seed] >= 0 || !(g.clearance[seed] >= clearance)) continue;
+    label[seed] = next;
+    stack.assign(1, seed);
+    while (!stack.empty()) {
+      const int c = stack.back();
+      stack.pop_back();
+      const int cx = c % g.width, cy = c / g.width;
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int x = cx + dx, y = cy + dy;
+          if (!g.InBounds(x, y)) continue;
+          const int k = g.Index(x, y);
+          if (label[k] >= 0 || !(g.clearance[k] >= clearance)) continue;
+          label[k] = next;
+          stack.push_back(k);
+        }
+      }
+    }
+    ++next;
+  }
+  return label;
+}
+
 class OmplPlanner : public GlobalPlanner {
  public:
   // `iterations`: termination-condition checks allowed, about one per RRT-Connect iteration.
@@ -254,7 +286,10 @@ class OmplPlanner : public GlobalPlanner {
     auto rrt = std::make_shared<og::RRTConnect>(setup_->getSpaceInformation());
     setup_->setPlanner(rrt);
     setup_->setup();
-    if (!reference_) rrt->setNearestNeighbors<FlatNearest>();
+    if (!reference_) {
+      rrt->setNearestNeighbors<FlatNearest>();
+      components_ = ClearComponents(*grid, c);
+    }
   }
 
   PlanResult Plan(const Vec2& start, const Vec2& goal, uint64_t seed) override {
@@ -266,6 +301,13 @@ class OmplPlanner : public GlobalPlanner {
     }
     if (g.ClearanceAt(goal) < clearance_) {
       result.error = PlanError::kGoalOccupied;
+      return result;
+    }
+    // Start and goal in different components: RRT-Connect would spend its whole budget and fail, so the
+    // answer is the same without it (the reference path runs it).
+    if (!components_.empty() && components_[g.Index(g.CellX(start.x()), g.CellY(start.y()))] !=
+                                    components_[g.Index(g.CellX(goal.x()), g.CellY(goal.y()))]) {
+      result.error = PlanError::kNoPath;
       return result;
     }
     rng_.Seed(seed);
@@ -301,6 +343,7 @@ class OmplPlanner : public GlobalPlanner {
   bool reference_;
   Rng rng_;
   std::unique_ptr<og::SimpleSetup> setup_;
+  std::vector<int> components_;  // ClearComponents at clearance_; empty on the reference path
 };
 
 }  // namespace

@@ -49,9 +49,12 @@ TEST(Planner, NamesEachFailure) {
   // A clearance that the 2 m gap cannot give (radius 1.2 m): no path.
   auto grid = MakeGridPlanner(l, 1.2);
   EXPECT_EQ(grid->Plan({2, 2}, {2, 8.6}, 1).error, PlanError::kNoPath);
+  // RRT-Connect is not run between the two sides: they are apart on the clearance grid (the reference set-up
+  // spends its budget and times out).
   auto ompl = MakeOmplPlanner(l, 1.2);
-  PlanError e = ompl->Plan({2, 2}, {2, 8.6}, 1).error;
-  EXPECT_TRUE(e == PlanError::kNoPath || e == PlanError::kTimeout);
+  EXPECT_EQ(ompl->Plan({2, 2}, {2, 8.6}, 1).error, PlanError::kNoPath);
+  auto ref = MakeOmplPlanner(l, 1.2, 20000, /*reference=*/true);
+  EXPECT_EQ(ref->Plan({2, 2}, {2, 8.6}, 1).error, PlanError::kTimeout);
 }
 
 TEST(Planner, OmplIsDeterministicPerSeed) {
@@ -86,7 +89,11 @@ TEST(Planner, FastOmplSetUpGivesTheReferencePaths) {
         const Vec2 a = free_point(), b = free_point();
         const uint64_t seed = rng.Next();
         const PlanResult r = ref->Plan(a, b, seed), f = fast->Plan(a, b, seed);
-        ASSERT_EQ(r.error, f.error) << name << " trial " << trial;
+        // Where the two points are apart on the grid the reference set-up times out and the default says
+        // no_path at once; every other outcome is the same.
+        if (!(r.error == PlanError::kTimeout && f.error == PlanError::kNoPath)) {
+          ASSERT_EQ(r.error, f.error) << name << " trial " << trial;
+        }
         ASSERT_EQ(r.path, f.path) << name << " trial " << trial;
         planned += r.ok();
       }
