@@ -16,6 +16,7 @@
 #include <limits>
 #include <regex>
 #include <sstream>
+#include <thread>
 
 #include "server/results.h"
 
@@ -331,6 +332,14 @@ class Routes {
     if (!j) Problem(res, 404, "no job " + std::string(req.matches[1]));
     return j;
   }
+  // Cores one worker may use now (its training's second lane; docs/server.md): on Slurm what each job asks
+  // for; here the machine's cores shared among the workers running on it, so a job alone gets them all.
+  int WorkerCpus() const {
+    if (s_.options.executor == "slurm") return s_.options.slurm.cpus_per_job;
+    const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+    const int running = s_.scheduler ? std::max(1, s_.scheduler->running()) : 1;
+    return std::max(1, cores / running);
+  }
   static std::string Lease(const Request& req) { return req.get_header_value(kLeaseHeader); }
   static void StaleLease(Response& res, const JobRow& job) {
     Problem(res, 409, JobName(job.id) + " is " + job.state + " and not leased to this worker (attempt superseded)");
@@ -517,7 +526,8 @@ void Routes::Claim(const Request& req, Response& res) {
             {"inputs", inputs},
             {"restore", restore},
             {"lease_timeout_s", s_.options.lease_timeout_s},
-            {"heartbeat_interval_s", std::max(0.2, s_.options.lease_timeout_s / 5.0)}});
+            {"heartbeat_interval_s", std::max(0.2, s_.options.lease_timeout_s / 5.0)},
+            {"cpus", WorkerCpus()}});
 }
 
 void Routes::UploadArtifact(const Request& req, Response& res, const httplib::ContentReader& reader) {
@@ -865,7 +875,9 @@ void Routes::Register(httplib::Server& http) {
       StaleLease(res, *j);
       return;
     }
-    SendJson(res, 200, {{"cancel", after->cancel_requested}, {"lease_timeout_s", s_.options.lease_timeout_s}});
+    SendJson(res, 200, {{"cancel", after->cancel_requested},
+                        {"lease_timeout_s", s_.options.lease_timeout_s},
+                        {"cpus", WorkerCpus()}});
   });
   Post(http, "/v1/jobs/" + id + "/metrics", [this](const Request& q, Response& res) {
     auto j = FindJob(q, res);

@@ -419,6 +419,38 @@ TEST(ServerIntegration, DaemonKilledMidRunRestartsAndCompletesKeepingMetrics) {
   EXPECT_EQ(d.GetJson("/v1/experiments/" + exp + "/results")["rows"][0]["episodes"], 3);
 }
 
+// A training alone on the machine is granted its cores and runs its SAC update on two lanes (the critics side
+// by side; sac_test checks the weights are bit-identical); once a second job runs, a heartbeat answer takes
+// the second core back. The job's log says which.
+TEST(ServerIntegration, ATrainingAloneGetsTheCoresAndGivesOneBackWhenAnotherStarts) {
+  const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  if (cores < 2) GTEST_SKIP() << "one core: nothing to share";
+  Daemon d({"--lease-timeout", "5", "--max-parallel", "2", "--kill-grace", "3"});
+  d.Start();
+  auto log_of = [&](const std::string& job) {
+    auto r = d.Get("/v1/jobs/" + job + "/log");
+    return r && r->status == 200 ? r->body : std::string();
+  };
+  const std::string a = Submit(d, TinyExperiment("alone", 50000000, false, 0));
+  const std::string job_a = d.GetJson("/v1/experiments/" + a)["jobs"][0]["id"];
+  const std::string granted = "SAC update on 2 lanes (cores granted: " + std::to_string(cores) + ")";
+  ASSERT_TRUE(WaitFor([&] { return log_of(job_a).find(granted) != std::string::npos; }, 90s))
+      << log_of(job_a) << d.LogTail();
+  const std::string b = Submit(d, TinyExperiment("second", 50000000, false, 0));
+  const std::string job_b = d.GetJson("/v1/experiments/" + b)["jobs"][0]["id"];
+  ASSERT_TRUE(WaitFor([&] { return Job(d, job_b)["state"] == "running"; }, 60s)) << d.LogTail();
+  if (cores / 2 < 2) {
+    EXPECT_TRUE(WaitFor([&] { return log_of(job_a).find("SAC update on 1 lane (cores granted: 1)") != std::string::npos; },
+                        60s))
+        << log_of(job_a);
+    EXPECT_TRUE(WaitFor([&] { return log_of(job_b).find("SAC update on") == std::string::npos &&
+                                     Job(d, job_b)["progress"].get<double>() > 0; }, 60s))
+        << "the second job, never alone, stays on one lane: " << log_of(job_b);
+  }
+  for (const std::string& e : {a, b}) EXPECT_EQ(d.Post("/v1/experiments/" + e + "/cancel", "")->status, 202);
+  for (const std::string& e : {a, b}) d.WaitExperiment(e, {"cancelled", "succeeded", "failed"}, 60s);
+}
+
 TEST(ServerIntegration, CancelLeavesNoProcessOfTheJob) {
   Daemon d({"--kill-grace", "3"});
   d.Start();

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -67,6 +68,8 @@ Status FileSink::Artifact(const std::string& name, const std::string& local_path
   if (fs::exists(dst) && fs::equivalent(local_path, dst, ec)) return Status::Ok();
   return CopyDurably(local_path, dst);
 }
+
+int FileSink::Cpus() { return std::max(1, static_cast<int>(std::thread::hardware_concurrency())); }
 
 void FileSink::Log(const std::string& line) {
   {
@@ -165,8 +168,9 @@ bool DaemonClient::Download(const std::string& path, const std::string& file, st
   return false;
 }
 
-HttpSink::HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s)
-    : client_(client), job_(std::move(job)), work_dir_(std::move(work_dir)), interval_s_(heartbeat_interval_s) {
+HttpSink::HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s, int cpus)
+    : client_(client), job_(std::move(job)), work_dir_(std::move(work_dir)), interval_s_(heartbeat_interval_s),
+      cpus_(std::max(1, cpus)) {
   heartbeat_ = std::thread([this] { HeartbeatLoop(); });
 }
 
@@ -190,7 +194,10 @@ void HttpSink::HeartbeatLoop() {
       lost_ = true;
     } else if (r.status == 200) {
       try {
-        if (nlohmann::json::parse(r.body).value("cancel", false)) cancel_ = true;
+        const nlohmann::json reply = nlohmann::json::parse(r.body);
+        if (reply.value("cancel", false)) cancel_ = true;
+        const nlohmann::json cpus = reply.value("cpus", nlohmann::json());
+        if (cpus.is_number_integer()) cpus_ = std::max(1, cpus.get<int>());
       } catch (...) {
       }
     }

@@ -31,6 +31,8 @@ class FileSink : public JobSink {
   void Log(const std::string& line) override;
   bool StopRequested() override { return g_stop_signal.load(); }
   std::string WorkDir() override { return work_dir_; }
+  // A standalone run is taken to have the machine: its cores (at least 1).
+  int Cpus() override;
 
  private:
   std::string out_dir_, work_dir_;
@@ -72,7 +74,8 @@ class DaemonClient {
 // superseded) makes StopRequested() true and every later call fail.
 class HttpSink : public JobSink {
  public:
-  HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s);
+  // `cpus`: the claim's share of the daemon's cores; every heartbeat answer updates it.
+  HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s, int cpus = 1);
   ~HttpSink() override;
 
   void Progress(double fraction, const std::string& message) override;
@@ -81,6 +84,7 @@ class HttpSink : public JobSink {
   void Log(const std::string& line) override;
   bool StopRequested() override { return g_stop_signal || cancel_ || lost_; }
   std::string WorkDir() override { return work_dir_; }
+  int Cpus() override { return cpus_.load(); }
 
   void StopHeartbeat();
   void FlushLog();
@@ -105,6 +109,7 @@ class HttpSink : public JobSink {
   std::mutex checkpoint_mutex_;
   std::string checkpoint_uploaded_;  // "mtime size" of the last uploaded checkpoint
   std::atomic<bool> cancel_{false}, lost_{false}, stop_heartbeat_{false};
+  std::atomic<int> cpus_{1};
   std::condition_variable cv_;
   std::thread heartbeat_;
 };

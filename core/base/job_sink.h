@@ -40,6 +40,10 @@ class JobSink {
   // A folder private to this job where it keeps checkpoints between attempts; a retried job finds there what
   // its previous attempt wrote.
   virtual std::string WorkDir() = 0;
+
+  // Cores the job may use now (>= 1; it may change while the job runs). A training with more than one runs
+  // the two critics of its SAC update side by side, with bit-identical results.
+  virtual int Cpus() { return 1; }
 };
 
 }  // namespace socnav

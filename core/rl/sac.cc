@@ -389,6 +389,12 @@ UpdateStats SacAgent::Update(const Batch& b, Rng& rng) {
   return st;
 }
 
+int SacAgent::SetLanes(int lanes) {
+  if (!impl_->engine) return 1;
+  impl_->engine->set_lanes(lanes >= 2 ? 2 : 1);
+  return impl_->engine->lanes();
+}
+
 long SacAgent::updates() const { return impl_->updates; }
 double SacAgent::alpha() const { return impl_->log_alpha.exp().item<double>(); }
 

@@ -82,6 +82,10 @@ class SacAgent {
   long updates() const;
   double alpha() const;
 
+  // Threads an update may use beside torch's intra-op ones: 2 runs the fused engine's two critics side by
+  // side (bit-identical to 1); the torch engine ignores it. Returns the lanes in effect.
+  int SetLanes(int lanes);
+
   // The three losses at the current parameters for given eps (batch x 2 each, row-major): eps_next for a',
   // eps_pi for a~. For tests of the loss math.
   Losses ComputeLosses(const Batch& batch, const std::vector<float>& eps_next, const std::vector<float>& eps_pi);

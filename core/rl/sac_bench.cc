@@ -1,6 +1,8 @@
 // bench_sac: SAC update time of both engines (sac.engine "torch": libtorch autograd and optimisers; "fused":
 // core/rl/sac_fused.h) beside the floor, and the batch-1 actor forward (torch module vs the Eigen actor of
-// policy.json). Prints one JSON object with --json, a table otherwise.
+// policy.json). Prints one JSON object with --json, a table otherwise. With one thread the fused engine is
+// also timed on two lanes (SacAgent::SetLanes: its two critics side by side), checked to end with the same
+// weights as on one.
 //   bench_sac [--json] [--updates N] [--threads 1,2] [--cases t1|all] [--only fused]
 // (--only fused: the fused engine alone, for a profiler.)
 //
@@ -186,6 +188,10 @@ int main(int argc, char** argv) {
       rl::SacAgent old_agent(config, spec, 1);
       config.engine = "fused";
       rl::SacAgent new_agent(config, spec, 1);
+      // With one torch thread, the fused engine also on two lanes (its critics side by side): what a training
+      // job alone on the machine runs.
+      rl::SacAgent lanes_agent(config, spec, 1);
+      const bool two_lanes = t == 1 && !conv && lanes_agent.SetLanes(2) == 2;
       if (only_fused) {
         if (conv) continue;
         Rng rng(2);
@@ -204,15 +210,19 @@ int main(int argc, char** argv) {
       const int feat = spec.obs_dim + (c.lidar_near > 0 ? spec.lidar_beams : 0);
       const auto floor_gemms = UpdateGemms(c.batch, c.hidden, config.hidden_layers, feat, true);
       const auto fused_gemms = UpdateGemms(c.batch, c.hidden, config.hidden_layers, feat, false);
-      Rng rng_old(2), rng_new(2);
+      Rng rng_old(2), rng_new(2), rng_lanes(2);
       rl::Batch b;
-      std::vector<double> old_ms, new_ms, floor_ms, fused_floor_ms;
+      std::vector<double> old_ms, new_ms, lanes_ms, floor_ms, fused_floor_ms;
       // Warm-up, then rounds of 10 of each, alternating.
       for (int i = 0; i < 5; ++i) {
         buf.Sample(c.batch, rng_old, &b);
         old_agent.Update(b, rng_old);
         buf.Sample(c.batch, rng_new, &b);
         new_agent.Update(b, rng_new);
+        if (two_lanes) {
+          buf.Sample(c.batch, rng_lanes, &b);
+          lanes_agent.Update(b, rng_lanes);
+        }
         TimeGemms(floor_gemms, ga, gb, gc);
       }
       for (int round = 0; round < (updates + 9) / 10; ++round) {
@@ -228,6 +238,14 @@ int main(int argc, char** argv) {
             auto t0 = Clock::now();
             new_agent.Update(b, rng_new);
             new_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+          }
+        }
+        if (two_lanes) {
+          for (int i = 0; i < 10; ++i) {
+            buf.Sample(c.batch, rng_lanes, &b);
+            auto t0 = Clock::now();
+            lanes_agent.Update(b, rng_lanes);
+            lanes_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
           }
         }
         for (int i = 0; i < 10; ++i) floor_ms.push_back(TimeGemms(floor_gemms, ga, gb, gc));
@@ -268,6 +286,11 @@ int main(int argc, char** argv) {
         r["fused_over_floor"] = new_med / floor;
         r["fused_over_torch"] = new_med / old_med;
       }
+      if (two_lanes) {
+        r["fused_2lanes_update_ms_median"] = Median(lanes_ms);
+        r["fused_2lanes_over_fused"] = Median(lanes_ms) / new_med;
+        r["fused_2lanes_same_weights"] = lanes_agent.Parameters("actor") == new_agent.Parameters("actor");
+      }
       results.push_back(r);
       if (!json) {
         std::printf("threads %d  %-4s h%-3d batch %-3d near %.1f | floor %6.2f ms (%2zu GEMMs, %5.1f GFLOP/s; fused's %6.2f) | "
@@ -275,6 +298,10 @@ int main(int argc, char** argv) {
                     t, c.head, c.hidden, c.batch, c.lidar_near, floor, floor_gemms.size(),
                     Flops(floor_gemms) / floor * 1e-6, fused_floor, old_med, old_med / floor);
         if (!conv) std::printf(" | fused %6.2f ms = %4.2fx floor, %4.2fx torch", new_med, new_med / floor, new_med / old_med);
+        if (two_lanes) {
+          std::printf(" | 2 lanes %6.2f ms = %4.2fx fused%s", Median(lanes_ms), Median(lanes_ms) / new_med,
+                      lanes_agent.Parameters("actor") == new_agent.Parameters("actor") ? "" : " (WEIGHTS DIFFER)");
+        }
         std::printf(" | actor torch %5.1f us eigen %5.1f us%s\n", torch_us, eigen_us, checksum == 12345.0 ? " " : "");
         std::fflush(stdout);
       }

@@ -3,6 +3,11 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
+
+#include <omp.h>
 
 #include "core/rl/sac.h"
 
@@ -160,37 +165,99 @@ void FusedSac::CriticForward(const float* p, const float* feat, const float* act
 }
 
 void FusedSac::CriticBackward(const float* p, float* g, const float* feat, const float* act, int n,
-                              const std::vector<std::vector<float>>& hs, const float* dq, float* da) {
+                              const std::vector<std::vector<float>>& hs, const float* dq, float* da,
+                              std::vector<float>& dh, std::vector<float>& dh2) const {
   const int h = config_.hidden, f = feat_dim_;
   const Dense& out = critic_net_.heads[0];
   const size_t nh = static_cast<size_t>(n) * h;
-  dh_.resize(nh);
-  dh2_.resize(nh);
+  dh.resize(nh);
+  dh2.resize(nh);
   if (g) {
     Gemm(true, false, 1, h, n, 1.0f, dq, 1, hs.back().data(), h, 0.0f, g + out.w, h);
     ColSum(dq, n, 1, g + out.b);
   }
-  Gemm(false, false, n, h, 1, 1.0f, dq, 1, p + out.w, h, 0.0f, dh_.data(), h);
-  ReluMask(dh_.data(), hs.back().data(), nh);
+  Gemm(false, false, n, h, 1, 1.0f, dq, 1, p + out.w, h, 0.0f, dh.data(), h);
+  ReluMask(dh.data(), hs.back().data(), nh);
   for (size_t l = critic_net_.trunk.size(); l-- > 0;) {
     const Dense& d = critic_net_.trunk[l];
     if (l > 0) {
       if (g) {
-        Gemm(true, false, h, h, n, 1.0f, dh_.data(), h, hs[l - 1].data(), h, 0.0f, g + d.w, h);
-        ColSum(dh_.data(), n, h, g + d.b);
+        Gemm(true, false, h, h, n, 1.0f, dh.data(), h, hs[l - 1].data(), h, 0.0f, g + d.w, h);
+        ColSum(dh.data(), n, h, g + d.b);
       }
-      Gemm(false, false, n, h, h, 1.0f, dh_.data(), h, p + d.w, h, 0.0f, dh2_.data(), h);
-      ReluMask(dh2_.data(), hs[l - 1].data(), nh);
-      dh_.swap(dh2_);
+      Gemm(false, false, n, h, h, 1.0f, dh.data(), h, p + d.w, h, 0.0f, dh2.data(), h);
+      ReluMask(dh2.data(), hs[l - 1].data(), nh);
+      dh.swap(dh2);
     } else {
       if (g) {
-        Gemm(true, false, h, f, n, 1.0f, dh_.data(), h, feat, f, 0.0f, g + d.w, d.in);
-        Gemm(true, false, h, kActDim, n, 1.0f, dh_.data(), h, act, kActDim, 0.0f, g + d.w + f, d.in);
-        ColSum(dh_.data(), n, h, g + d.b);
+        Gemm(true, false, h, f, n, 1.0f, dh.data(), h, feat, f, 0.0f, g + d.w, d.in);
+        Gemm(true, false, h, kActDim, n, 1.0f, dh.data(), h, act, kActDim, 0.0f, g + d.w + f, d.in);
+        ColSum(dh.data(), n, h, g + d.b);
       }
-      if (da) Gemm(false, false, n, kActDim, h, 1.0f, dh_.data(), h, p + d.w + f, d.in, 0.0f, da, kActDim);
+      if (da) Gemm(false, false, n, kActDim, h, 1.0f, dh.data(), h, p + d.w + f, d.in, 0.0f, da, kActDim);
     }
   }
+}
+
+struct Lane::State {
+  std::mutex mu;
+  std::condition_variable cv;
+  const std::function<void()>* task = nullptr;  // set: the lane runs it
+  bool done = false, quit = false;
+  std::thread thread;
+};
+
+Lane::Lane() : s_(std::make_unique<State>()) {
+  // The lane's BLAS calls use the caller's OpenMP thread count (the ICV is per thread).
+  const int threads = omp_get_max_threads();
+  s_->thread = std::thread([s = s_.get(), threads] {
+    omp_set_num_threads(threads);
+    std::unique_lock<std::mutex> lock(s->mu);
+    for (;;) {
+      s->cv.wait(lock, [s] { return s->task != nullptr || s->quit; });
+      if (s->quit) return;
+      const std::function<void()>* task = s->task;
+      lock.unlock();
+      (*task)();
+      lock.lock();
+      s->task = nullptr;
+      s->done = true;
+      s->cv.notify_all();
+    }
+  });
+}
+
+Lane::~Lane() {
+  {
+    std::lock_guard<std::mutex> lock(s_->mu);
+    s_->quit = true;
+  }
+  s_->cv.notify_all();
+  s_->thread.join();
+}
+
+void Lane::Both(const std::function<void()>& a, const std::function<void()>& b) {
+  {
+    std::lock_guard<std::mutex> lock(s_->mu);
+    s_->task = &b;
+    s_->done = false;
+  }
+  s_->cv.notify_all();
+  a();
+  std::unique_lock<std::mutex> lock(s_->mu);
+  s_->cv.wait(lock, [this] { return s_->done; });
+}
+
+FusedSac::~FusedSac() = default;
+
+void FusedSac::Both(const std::function<void()>& a, const std::function<void()>& b) {
+  if (lanes_ < 2) {
+    a();
+    b();
+    return;
+  }
+  if (!lane_) lane_ = std::make_unique<Lane>();
+  lane_->Both(a, b);
 }
 
 UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float* eps_pi) {
@@ -241,16 +308,16 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
 
   // 1. Target y from the target critics at (o', a' ~ pi(.|o')); nothing here needs a gradient.
   actor_sample(feat_n_.data(), eps_next);
-  CriticForward(targets_, feat_n_.data(), a_.data(), n, hs_1_, q1_.data());
-  CriticForward(targets_ + critic_size_, feat_n_.data(), a_.data(), n, hs_2_, q2_.data());
+  Both([&] { CriticForward(targets_, feat_n_.data(), a_.data(), n, hs_1_, q1_.data()); },
+       [&] { CriticForward(targets_ + critic_size_, feat_n_.data(), a_.data(), n, hs_2_, q2_.data()); });
   const float gamma = static_cast<float>(config_.gamma);
   for (int r = 0; r < n; ++r) {
     y_[r] = b.reward[r] + gamma * (1.0f - b.terminated[r]) * (std::min(q1_[r], q2_[r]) - alpha * logp_[r]);
   }
 
   // 2. Critic loss and its gradient; Adam step on both critics.
-  CriticForward(critics_, feat_o_.data(), b.action.data(), n, hs_1_, q1_.data());
-  CriticForward(critics_ + critic_size_, feat_o_.data(), b.action.data(), n, hs_2_, q2_.data());
+  Both([&] { CriticForward(critics_, feat_o_.data(), b.action.data(), n, hs_1_, q1_.data()); },
+       [&] { CriticForward(critics_ + critic_size_, feat_o_.data(), b.action.data(), n, hs_2_, q2_.data()); });
   double l1 = 0, l2 = 0, qsum = 0;
   const float inv_n = 1.0f / static_cast<float>(n);
   for (int r = 0; r < n; ++r) {
@@ -263,15 +330,21 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
   }
   st.critic_loss = (l1 + l2) / n;
   st.q_mean = qsum / n;
-  CriticBackward(critics_, critic_grad_.data(), feat_o_.data(), b.action.data(), n, hs_1_, dq1_.data(), nullptr);
-  CriticBackward(critics_ + critic_size_, critic_grad_.data() + critic_size_, feat_o_.data(), b.action.data(), n,
-                 hs_2_, dq2_.data(), nullptr);
+  Both(
+      [&] {
+        CriticBackward(critics_, critic_grad_.data(), feat_o_.data(), b.action.data(), n, hs_1_, dq1_.data(), nullptr,
+                       dh_, dh2_);
+      },
+      [&] {
+        CriticBackward(critics_ + critic_size_, critic_grad_.data() + critic_size_, feat_o_.data(), b.action.data(), n,
+                       hs_2_, dq2_.data(), nullptr, dh_b_, dh2_b_);
+      });
   critic_opt.Step(critics_, critic_grad_.data());
 
   // 3. Actor loss through the updated critics (dQ/da only); Adam step on the actor.
   actor_sample(feat_o_.data(), eps_pi);
-  CriticForward(critics_, feat_o_.data(), a_.data(), n, hs_1_, q1_.data());
-  CriticForward(critics_ + critic_size_, feat_o_.data(), a_.data(), n, hs_2_, q2_.data());
+  Both([&] { CriticForward(critics_, feat_o_.data(), a_.data(), n, hs_1_, q1_.data()); },
+       [&] { CriticForward(critics_ + critic_size_, feat_o_.data(), a_.data(), n, hs_2_, q2_.data()); });
   double la = 0, lpsum = 0;
   for (int r = 0; r < n; ++r) {
     const float q = std::min(q1_[r], q2_[r]);
@@ -284,8 +357,11 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
   }
   st.actor_loss = la / n;
   st.entropy = -lpsum / n;
-  CriticBackward(critics_, nullptr, feat_o_.data(), a_.data(), n, hs_1_, dq1_.data(), da_.data());
-  CriticBackward(critics_ + critic_size_, nullptr, feat_o_.data(), a_.data(), n, hs_2_, dq2_.data(), da2_.data());
+  Both([&] { CriticBackward(critics_, nullptr, feat_o_.data(), a_.data(), n, hs_1_, dq1_.data(), da_.data(), dh_, dh2_); },
+       [&] {
+         CriticBackward(critics_ + critic_size_, nullptr, feat_o_.data(), a_.data(), n, hs_2_, dq2_.data(), da2_.data(),
+                        dh_b_, dh2_b_);
+       });
   const float dlogp = alpha * inv_n;
   for (size_t i = 0; i < n2; ++i) {
     const float a = a_[i], u = u_[i];

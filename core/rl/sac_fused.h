@@ -20,6 +20,8 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <vector>
 
 #include "core/rl/replay_buffer.h"
@@ -52,9 +54,29 @@ struct Adam {
   void Step(float* params, const float* grads);
 };
 
+// A second thread that runs one task at a time beside the caller's (FusedSac's two critics).
+class Lane {
+ public:
+  Lane();
+  ~Lane();
+  // Runs a() here and b() on the lane at the same time; returns when both are done.
+  void Both(const std::function<void()>& a, const std::function<void()>& b);
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
 class FusedSac {
  public:
   FusedSac(const SacConfig& config, const NetSpec& spec);
+  ~FusedSac();
+
+  // 1: every part of an update on the calling thread. 2: the two critics' forward and backward passes run
+  // side by side, the second on a helper thread (started on first use). Each critic's arithmetic is the same
+  // either way, so the update is bit-identical; only its wall-clock differs. May change between updates.
+  void set_lanes(int lanes) { lanes_ = lanes; }
+  int lanes() const { return lanes_; }
 
   size_t actor_size() const { return actor_size_; }
   size_t critic_size() const { return critic_size_; }  // one critic; the critics buffer holds two
@@ -80,8 +102,12 @@ class FusedSac {
                      float* q) const;
   // Back from dq (n) through a critic whose activations are hs; accumulates dW into g when g != nullptr and
   // writes dq/da into da (n x 2) when da != nullptr.
+  // dh, dh2: that critic's own scratch (n x hidden).
   void CriticBackward(const float* p, float* g, const float* feat, const float* act, int n,
-                      const std::vector<std::vector<float>>& hs, const float* dq, float* da);
+                      const std::vector<std::vector<float>>& hs, const float* dq, float* da, std::vector<float>& dh,
+                      std::vector<float>& dh2) const;
+  // a() and b(), side by side when lanes_ is 2.
+  void Both(const std::function<void()>& a, const std::function<void()>& b);
 
   SacConfig config_;
   int obs_dim_, lidar_offset_, lidar_beams_, feat_dim_;
@@ -93,8 +119,10 @@ class FusedSac {
   // Scratch, sized for the last batch size.
   int batch_ = 0;
   std::vector<float> feat_o_, feat_n_, mean_, raw_, a_, logp_, u_, y_, q1_, q2_, dq1_, dq2_, da_, da2_, gmean_,
-      graw_, dh_, dh2_;
+      graw_, dh_, dh2_, dh_b_, dh2_b_;
   std::vector<std::vector<float>> hs_a_, hs_1_, hs_2_;
+  int lanes_ = 1;
+  std::unique_ptr<Lane> lane_;
 };
 
 }  // namespace fused

@@ -320,6 +320,52 @@ TEST(SacAgent, FusedEngineMatchesTorchEngine) {
   }
 }
 
+// The fused engine's second lane (the two critics side by side) changes the wall-clock, not one bit: two
+// agents on the same batches and noise, one switching lanes every few updates, end with the same parameters
+// of every network. The networks are wide enough (batch 256, 2 x 256) for the BLAS to take its blocked paths.
+TEST(SacAgent, SecondLaneIsBitIdentical) {
+  SacConfig c;
+  c.hidden = 256;
+  c.batch_size = 256;
+  c.buffer_size = 1024;
+  c.engine = "fused";
+  NetSpec s;
+  s.obs_dim = 143;
+  s.lidar_offset = 15;
+  s.lidar_beams = 128;
+  ReplayBuffer buf(1024, s.obs_dim, 2);
+  Rng data(21);
+  for (int k = 0; k < 600; ++k) {
+    std::vector<float> o(s.obs_dim), o2(s.obs_dim);
+    for (auto& x : o) x = static_cast<float>(data.Uniform());
+    for (auto& x : o2) x = static_cast<float>(data.Uniform());
+    float a[2] = {static_cast<float>(data.Uniform(-1, 1)), static_cast<float>(data.Uniform(-1, 1))};
+    buf.Add(o.data(), a, static_cast<float>(data.Uniform(-1, 1)), o2.data(), k % 11 == 0);
+  }
+  SacAgent one(c, s, 4), two(c, s, 4);
+  EXPECT_EQ(one.SetLanes(1), 1);
+  EXPECT_EQ(two.SetLanes(2), 2);
+  Rng r1(8), r2(8);
+  Batch b;
+  for (int i = 0; i < 12; ++i) {
+    if (i == 8) two.SetLanes(1);   // lanes may change between updates
+    if (i == 10) two.SetLanes(2);
+    buf.Sample(256, r1, &b);
+    const UpdateStats s1 = one.Update(b, r1);
+    buf.Sample(256, r2, &b);
+    const UpdateStats s2 = two.Update(b, r2);
+    EXPECT_EQ(s1.critic_loss, s2.critic_loss) << i;
+    EXPECT_EQ(s1.actor_loss, s2.actor_loss) << i;
+  }
+  for (const char* net : {"actor", "q1", "q2", "q1_target", "q2_target", "log_alpha"}) {
+    EXPECT_EQ(one.Parameters(net), two.Parameters(net)) << net;
+  }
+  // The torch engine has no second lane.
+  c.engine = "torch";
+  SacAgent t(c, s, 4);
+  EXPECT_EQ(t.SetLanes(2), 1);
+}
+
 // A checkpoint written by either engine resumes on the other with Adam's moments and step count: the next
 // updates agree as above (a lost moment would make the resumed step a fresh Adam step of size lr).
 TEST(SacAgent, CheckpointsCrossEngines) {

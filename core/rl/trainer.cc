@@ -49,6 +49,7 @@ struct Trainer::Impl {
   std::unique_ptr<SacAgent> agent;
   std::unique_ptr<ReplayBuffer> buffer;
   Rng act_rng, learn_rng;
+  int lanes = 1;  // the SAC update's, as last set from the sink's cores
   long steps = 0;
   long episodes = 0;
   double wall_offset = 0;  // seconds of earlier attempts (from the checkpoint)
@@ -260,6 +261,16 @@ Status Trainer::Run(long stop_at_steps) {
       const double dt = Since(t0);
       m.window.collect_s += dt;
       m.total_collect_s += dt;
+      if (m.sink) {
+        // Two lanes (the critics side by side) while the sink grants two cores and torch keeps to one thread;
+        // the weights are the same either way.
+        const int want = m.sink->Cpus() >= 2 && m.config.sac.threads == 1 ? 2 : 1;
+        if (want != m.lanes) {
+          m.lanes = m.agent->SetLanes(want);
+          m.Log("SAC update on " + std::to_string(m.lanes) + (m.lanes == 1 ? " lane" : " lanes") + " (cores granted: " +
+                std::to_string(m.sink->Cpus()) + ")");
+        }
+      }
       m.Learn();
       auto crossed = [&](long every) { return every > 0 && before / every != m.steps / every; };
       if (crossed(m.config.log_every)) m.Flush();
