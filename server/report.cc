@@ -597,6 +597,7 @@ Json PolicyInfo(const Json& spec, const Json& p) {
     info["seeds"] = t.value("seeds", Json::array({1}));
     info["train_pedestrians"] = t.value("pedestrians", Json());
     if (t.contains("env")) info["train_env"] = t["env"];
+    if (t.contains("sac")) info["sac"] = t["sac"];  // the learner's settings beyond the defaults
   } else if (p.contains("model")) {
     info["model"] = p["model"];
   } else {
@@ -822,6 +823,7 @@ std::string RenderMarkdown(const Json& report) {
         pols += p["name"].get<std::string>() + " (" + ProfileText(p);
         if (p.contains("seeds")) pols += ", seeds " + SeedsText(p["seeds"]);
         if (p.contains("env_steps") && !p["env_steps"].is_null()) pols += ", " + Cell(p["env_steps"]) + " steps";
+        if (p.contains("sac") && p["sac"].is_object() && !p["sac"].empty()) pols += ", sac " + p["sac"].dump();
         if (p.contains("baseline")) pols += ", baseline";
         if (p.contains("model")) pols += ", exported model " + Cell(p["model"]);
         pols += ")";

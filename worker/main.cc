@@ -36,7 +36,7 @@ namespace {
 constexpr int kExitOk = 0, kExitFailed = 1, kExitUsage = 2, kExitStopped = 3, kExitLost = 4;
 
 const char* kUsage = R"(usage:
-  socnav-worker train SPEC.json --out DIR
+  socnav-worker train SPEC.json --out DIR [--cpus N]   (N: cores the job may use, default the machine's)
   socnav-worker eval SPEC.json --out DIR
   socnav-worker serve --server URL --job ID [--token T] [--work DIR]   (token also $SOCNAV_TOKEN, lease $SOCNAV_LEASE)
   socnav-worker validate
@@ -54,10 +54,20 @@ void InstallSignals() {
 
 int Standalone(const std::string& kind, int argc, char** argv) {
   std::string spec_path, out;
+  int cpus = 0;  // 0: the machine's cores
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--out" && i + 1 < argc) {
       out = argv[++i];
+    } else if (a == "--cpus" && i + 1 < argc) {
+      const std::string v = argv[++i];
+      char* end = nullptr;
+      const long n = std::strtol(v.c_str(), &end, 10);
+      if (v.empty() || *end != '\0' || n < 1 || n > 1024) {
+        std::cerr << "socnav-worker: --cpus must be a whole number in [1, 1024], got '" << v << "'\n";
+        return kExitUsage;
+      }
+      cpus = static_cast<int>(n);
     } else if (spec_path.empty() && a.rfind("--", 0) != 0) {
       spec_path = a;
     } else {
@@ -92,7 +102,7 @@ int Standalone(const std::string& kind, int argc, char** argv) {
     return kExitUsage;
   }
   ProgressDisplay display(stderr, isatty(2) != 0);
-  FileSink sink(out, display);
+  FileSink sink(out, display, cpus);
   InstallSignals();
   const JobOutcome o = RunJob(spec, sink);
   display.Finish();

@@ -36,8 +36,8 @@ Status CopyDurably(const std::string& src, const std::string& dst) {
 
 }  // namespace
 
-FileSink::FileSink(const std::string& out_dir, ProgressDisplay& display)
-    : out_dir_(fs::absolute(out_dir).lexically_normal().string()), display_(display) {
+FileSink::FileSink(const std::string& out_dir, ProgressDisplay& display, int cpus)
+    : out_dir_(fs::absolute(out_dir).lexically_normal().string()), cpus_(cpus), display_(display) {
   work_dir_ = out_dir_ + "/work";
   fs::create_directories(work_dir_);
   log_.open(out_dir_ + "/log.txt", std::ios::app);
@@ -69,7 +69,7 @@ Status FileSink::Artifact(const std::string& name, const std::string& local_path
   return CopyDurably(local_path, dst);
 }
 
-int FileSink::Cpus() { return std::max(1, static_cast<int>(std::thread::hardware_concurrency())); }
+int FileSink::Cpus() { return cpus_ > 0 ? cpus_ : std::max(1, static_cast<int>(std::thread::hardware_concurrency())); }
 
 void FileSink::Log(const std::string& line) {
   {

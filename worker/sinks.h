@@ -24,18 +24,20 @@ extern std::atomic<bool> g_stop_signal;
 // OUT/NAME, checkpoints in OUT/work (running the same command again resumes from there).
 class FileSink : public JobSink {
  public:
-  FileSink(const std::string& out_dir, ProgressDisplay& display);
+  // `cpus`: cores the job may use; 0: the machine's.
+  FileSink(const std::string& out_dir, ProgressDisplay& display, int cpus = 0);
   void Progress(double fraction, const std::string& message) override;
   Status Metrics(const nlohmann::json& batch) override;
   Status Artifact(const std::string& name, const std::string& local_path) override;
   void Log(const std::string& line) override;
   bool StopRequested() override { return g_stop_signal.load(); }
   std::string WorkDir() override { return work_dir_; }
-  // A standalone run is taken to have the machine: its cores (at least 1).
+  // A standalone run is taken to have the machine (its cores, at least 1) unless told otherwise.
   int Cpus() override;
 
  private:
   std::string out_dir_, work_dir_;
+  int cpus_ = 0;
   ProgressDisplay& display_;
   std::mutex mutex_;
   std::ofstream log_;
