@@ -67,7 +67,13 @@ Result<std::shared_ptr<const Scene>> BuildScene(std::shared_ptr<const layout::La
   if (!layout) return Status::Error("BuildScene: no layout");
   if (Status s = config.Validate(); !s.ok()) return s;
   if (layout->robot_routes.empty()) return Status::Error(layout->name + ": no robot routes");
-  return std::shared_ptr<const Scene>(std::make_shared<Scene>(layout, config.pedestrians.radius + 0.05));
+  auto scene = std::make_shared<Scene>(layout, config.pedestrians.radius + 0.05);
+  // The obstacle range ORCA asks for: a pedestrian's, or the robot's as a participant agent (its radius as the
+  // pedestrians see it).
+  const auto& pc = config.pedestrians;
+  scene->obstacles.PrepareRange(pc.time_horizon_obst * pc.max_speed +
+                                std::max(pc.radius, config.robot.radius + pc.robot_margin));
+  return std::shared_ptr<const Scene>(std::move(scene));
 }
 
 const layout::Layout& SceneLayout(const Scene& scene) { return *scene.layout; }

@@ -103,11 +103,73 @@ void OrcaObstacles::BuildIndex() {
   }
 }
 
+void OrcaObstacles::PrepareRange(double range) {
+  list_range_ = -1.0;
+  list_start_.clear();
+  list_edges_.clear();
+  if (vertices_.empty() || !(range > 0.0) || !std::isfinite(range)) return;
+  Eigen::AlignedBox2d box;
+  for (const Vertex& v : vertices_) box.extend(v.point);
+  // Agents farther than `range` from every edge need no edges; the grid covers the rest.
+  list_origin_ = box.min() - Vec2(range, range);
+  const Vec2 extent = box.max() - box.min() + Vec2(2 * range, 2 * range);
+  list_cell_ = 0.5;
+  list_nx_ = static_cast<int>(std::floor(extent.x() / list_cell_)) + 1;
+  list_ny_ = static_cast<int>(std::floor(extent.y() / list_cell_)) + 1;
+  constexpr size_t kMaxEntries = size_t{1} << 22;
+  if (static_cast<double>(list_nx_) * list_ny_ > double(kMaxEntries)) return;
+  // An edge belongs to a cell when its distance to the cell's square is within range (+ a hair for rounding):
+  // zero when the edge crosses the square, else the least of its ends' distances to the square and the
+  // square's corners' distances to the edge.
+  const double reach = range + 1e-6;
+  std::vector<int> start(static_cast<size_t>(list_nx_) * list_ny_ + 1, 0);
+  std::vector<int> edges, candidates;
+  for (int y = 0; y < list_ny_; ++y) {
+    for (int x = 0; x < list_nx_; ++x) {
+      const Vec2 lo = list_origin_ + Vec2(x * list_cell_, y * list_cell_);
+      const Vec2 hi = lo + Vec2(list_cell_, list_cell_);
+      const Vec2 corners[4] = {lo, Vec2(hi.x(), lo.y()), hi, Vec2(lo.x(), hi.y())};
+      // The bit sets' superset for the disc round the cell's centre that holds the whole square's reach.
+      EdgesNear(0.5 * (lo + hi), reach + 0.5 * std::sqrt(2.0) * list_cell_, &candidates);
+      for (const int i : candidates) {
+        const Vec2& p = vertices_[i].point;
+        const Vec2& q = vertices_[vertices_[i].next].point;
+        auto to_box = [&](const Vec2& v) {
+          const Vec2 d = (lo - v).cwiseMax(v - hi).cwiseMax(Vec2::Zero());
+          return d.norm();
+        };
+        double d = std::min(to_box(p), to_box(q));
+        for (int k = 0; k < 4 && d > 0.0; ++k) {
+          d = std::min(d, geom::DistanceToSegment(corners[k], p, q));
+          if (geom::SegmentsIntersect(p, q, corners[k], corners[(k + 1) % 4])) d = 0.0;
+        }
+        if (d <= reach) edges.push_back(i);
+      }
+      start[static_cast<size_t>(y) * list_nx_ + x + 1] = static_cast<int>(edges.size());
+      if (edges.size() > kMaxEntries) return;
+    }
+  }
+  list_start_ = std::move(start);
+  list_edges_ = std::move(edges);
+  list_range_ = range;
+}
+
 void OrcaObstacles::EdgesNear(const Vec2& pos, double range, std::vector<int>* out) const {
   out->clear();
   const int n = static_cast<int>(vertices_.size());
   if (!indexed_ || nx_ == 0 || !pos.allFinite() || !std::isfinite(range)) {
     for (int i = 0; i < n; ++i) out->push_back(i);
+    return;
+  }
+  if (range <= list_range_) {
+    const int cx = static_cast<int>(std::floor((pos.x() - list_origin_.x()) / list_cell_));
+    const int cy = static_cast<int>(std::floor((pos.y() - list_origin_.y()) / list_cell_));
+    if (cx >= 0 && cy >= 0 && cx < list_nx_ && cy < list_ny_) {
+      const size_t c = static_cast<size_t>(cy) * list_nx_ + cx;
+      out->assign(list_edges_.begin() + list_start_[c], list_edges_.begin() + list_start_[c + 1]);
+      return;
+    }
+    // Outside the lists' grid: farther than list_range_ from every edge.
     return;
   }
   // The cells the square pos +- range overlaps (with a hair's margin against rounding); nothing when it

@@ -86,7 +86,13 @@ class OrcaObstacles {
   // index off, every edge. ComputeOrcaVelocities tests these with the same arithmetic as a scan
   // of every edge and orders the neighbours by (distance, index), so its result is bitwise the same either
   // way (orca_index_test checks it on every shipped layout).
+  // With PrepareRange(r) done and range <= r, the set comes from pos's cell of a finer grid that lists, per
+  // cell, the edges within r of some point of the cell: a few edges beyond range instead of a few dozen.
   void EdgesNear(const geom::Vec2& pos, double range, std::vector<int>* out) const;
+  // Builds the per-cell edge lists for queries of range <= `range` (the agents' obstacle range). Not
+  // thread-safe: call before the obstacles are shared. Skipped (the bit sets serve) when the lists would
+  // exceed 2^22 entries.
+  void PrepareRange(double range);
   // On by default; off for comparisons against the full scan (tests, benchmarks). Not thread-safe.
   void set_indexed(bool on) { indexed_ = on; }
   bool indexed() const { return indexed_; }
@@ -102,6 +108,13 @@ class OrcaObstacles {
   int nx_ = 0, ny_ = 0;                          // cells per axis
   int words_ = 0;                                 // 64-bit words per cell's edge set
   std::vector<uint64_t> cell_bits_;              // nx * ny sets of words_ words, cells row-major in y
+  // PrepareRange's lists: cells of list_cell_ m from list_origin_, row-major in y; cell c's edges are
+  // list_edges_[list_start_[c] .. list_start_[c + 1]), ascending.
+  double list_range_ = -1.0;  // < 0: no lists
+  double list_cell_ = 0.5;
+  geom::Vec2 list_origin_ = geom::Vec2::Zero();
+  int list_nx_ = 0, list_ny_ = 0;
+  std::vector<int> list_start_, list_edges_;
 };
 
 // Computes every steered agent's new velocity for a step of dt seconds (> 0: overlapping agents are pushed

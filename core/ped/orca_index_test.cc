@@ -1,5 +1,6 @@
-// OrcaObstacles' edge index: on every shipped layout it finds every edge the full scan finds, and the
-// velocities ORCA computes with it are bitwise those of the full scan.
+// OrcaObstacles' edge index (bit sets per 2 m cell, and PrepareRange's per-cell lists): on every shipped layout
+// it finds every edge the full scan finds, and the velocities ORCA computes with it are bitwise those of the
+// full scan.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -44,38 +45,50 @@ std::vector<World> Worlds() {
   return out;
 }
 
+// Every edge within range of random points is among EdgesNear's; bit sets alone, or with the per-cell lists
+// of PrepareRange(4.3) (queries up to 4.3 read the lists).
+void ExpectSuperset(const World& w, bool lists) {
+  OrcaObstacles obstacles(w.layout->outlines, /*as_given=*/true);
+  if (lists) obstacles.PrepareRange(4.3);
+  ASSERT_GT(obstacles.num_edges(), 0u) << w.name;
+  Rng rng(17);
+  std::vector<int> near;
+  size_t listed = 0, total = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Vec2 pos(rng.Uniform(w.box.min().x(), w.box.max().x()), rng.Uniform(w.box.min().y(), w.box.max().y()));
+    // With lists, half the queries at the range they were built for (what ORCA asks), the rest below and above.
+    const double range = lists && k % 2 == 0 ? 4.3 : rng.Uniform(0.1, 8.0);
+    obstacles.EdgesNear(pos, range, &near);
+    std::sort(near.begin(), near.end());
+    ASSERT_TRUE(std::adjacent_find(near.begin(), near.end()) == near.end()) << w.name;
+    for (int i = 0; i < static_cast<int>(obstacles.num_edges()); ++i) {
+      if (DistToEdge(obstacles.vertices()[i], pos) < range) {
+        ASSERT_TRUE(std::binary_search(near.begin(), near.end(), i))
+            << w.name << (lists ? " (lists)" : "") << ": edge " << i << " missing at (" << pos.transpose()
+            << ") range " << range;
+      }
+    }
+    listed += near.size();
+    total += obstacles.num_edges();
+  }
+  // The point of the index: far fewer candidates than edges on the larger maps.
+  if (obstacles.num_edges() > 100) EXPECT_LT(listed, total / 2) << w.name;
+}
+
 TEST(OrcaIndex, FindsEveryEdgeTheFullScanFindsOnEveryLayout) {
   const auto worlds = Worlds();
   ASSERT_GE(worlds.size(), 5u);
   for (const World& w : worlds) {
-    OrcaObstacles obstacles(w.layout->outlines, /*as_given=*/true);
-    ASSERT_GT(obstacles.num_edges(), 0u) << w.name;
-    Rng rng(17);
-    std::vector<int> near;
-    size_t listed = 0, total = 0;
-    for (int k = 0; k < 2000; ++k) {
-      const Vec2 pos(rng.Uniform(w.box.min().x(), w.box.max().x()), rng.Uniform(w.box.min().y(), w.box.max().y()));
-      const double range = rng.Uniform(0.1, 8.0);
-      obstacles.EdgesNear(pos, range, &near);
-      std::sort(near.begin(), near.end());
-      ASSERT_TRUE(std::adjacent_find(near.begin(), near.end()) == near.end()) << w.name;
-      for (int i = 0; i < static_cast<int>(obstacles.num_edges()); ++i) {
-        if (DistToEdge(obstacles.vertices()[i], pos) < range) {
-          ASSERT_TRUE(std::binary_search(near.begin(), near.end(), i))
-              << w.name << ": edge " << i << " missing at (" << pos.transpose() << ") range " << range;
-        }
-      }
-      listed += near.size();
-      total += obstacles.num_edges();
-    }
-    // The point of the index: far fewer candidates than edges on the larger maps.
-    if (obstacles.num_edges() > 100) EXPECT_LT(listed, total / 2) << w.name;
+    ExpectSuperset(w, false);
+    ExpectSuperset(w, true);
   }
 }
 
 TEST(OrcaIndex, VelocitiesAreBitwiseThoseOfTheFullScanOnEveryLayout) {
   for (const World& w : Worlds()) {
     OrcaObstacles indexed(w.layout->outlines, /*as_given=*/true);
+    OrcaObstacles listed(w.layout->outlines, /*as_given=*/true);
+    listed.PrepareRange(2.0 * 2.0 + 0.3);  // time_horizon_obst * max_speed + radius, as BuildScene does
     OrcaObstacles scan(w.layout->outlines, /*as_given=*/true);
     scan.set_indexed(false);
     OrcaParams params;
@@ -94,12 +107,14 @@ TEST(OrcaIndex, VelocitiesAreBitwiseThoseOfTheFullScanOnEveryLayout) {
         a.max_speed = 2.0;
         a.steered = i != 0;
       }
-      ComputeOrcaVelocities(agents, indexed, params, 0.25, &va);
       ComputeOrcaVelocities(agents, scan, params, 0.25, &vb);
-      ASSERT_EQ(va.size(), vb.size());
-      for (size_t i = 0; i < va.size(); ++i) {
-        ASSERT_EQ(va[i].x(), vb[i].x()) << w.name << " trial " << trial << " agent " << i;
-        ASSERT_EQ(va[i].y(), vb[i].y()) << w.name << " trial " << trial << " agent " << i;
+      for (const OrcaObstacles* o : {&indexed, &listed}) {
+        ComputeOrcaVelocities(agents, *o, params, 0.25, &va);
+        ASSERT_EQ(va.size(), vb.size());
+        for (size_t i = 0; i < va.size(); ++i) {
+          ASSERT_EQ(va[i].x(), vb[i].x()) << w.name << " trial " << trial << " agent " << i << (o == &listed ? " (lists)" : "");
+          ASSERT_EQ(va[i].y(), vb[i].y()) << w.name << " trial " << trial << " agent " << i << (o == &listed ? " (lists)" : "");
+        }
       }
     }
   }
