@@ -182,6 +182,19 @@ TEST_F(SacLossTest, UpdateMovesEveryPartAndPolyakAveragesTargets) {
   EXPECT_EQ(st.alpha < alpha_before, st.entropy > -2.0);
 }
 
+// n random transitions (observations uniform in [0, 1], actions in [-1, 1], rewards in [reward_lo, 1]); every
+// terminal_every-th one ends its episode.
+void FillRandom(ReplayBuffer& buf, int n, int obs_dim, uint64_t seed, double reward_lo, int terminal_every) {
+  Rng data(seed);
+  std::vector<float> o(obs_dim), o2(obs_dim);
+  for (int k = 0; k < n; ++k) {
+    for (auto& x : o) x = static_cast<float>(data.Uniform());
+    for (auto& x : o2) x = static_cast<float>(data.Uniform());
+    float a[2] = {static_cast<float>(data.Uniform(-1, 1)), static_cast<float>(data.Uniform(-1, 1))};
+    buf.Add(o.data(), a, static_cast<float>(data.Uniform(reward_lo, 1)), o2.data(), k % terminal_every == 0);
+  }
+}
+
 TEST(SacAgent, SameSeedSameUpdatesSameWeightsAndSaveLoadIsExact) {
   SacConfig c;
   c.hidden = 16;
@@ -196,14 +209,7 @@ TEST(SacAgent, SameSeedSameUpdatesSameWeightsAndSaveLoadIsExact) {
     s.lidar_offset = 3;
     s.lidar_beams = 16;
     ReplayBuffer buf(64, s.obs_dim, 2);
-    Rng data(5);
-    for (int k = 0; k < 40; ++k) {
-      std::vector<float> o(24), o2(24);
-      for (auto& x : o) x = static_cast<float>(data.Uniform());
-      for (auto& x : o2) x = static_cast<float>(data.Uniform());
-      float a[2] = {static_cast<float>(data.Uniform(-1, 1)), static_cast<float>(data.Uniform(-1, 1))};
-      buf.Add(o.data(), a, static_cast<float>(data.Uniform()), o2.data(), k % 7 == 0);
-    }
+    FillRandom(buf, 40, s.obs_dim, 5, 0.0, 7);
     SacAgent x(c, s, 11), y(c, s, 11);
     Rng rx(1), ry(1);
     Batch b;
@@ -266,14 +272,7 @@ struct EnginePair {
     torch_agent = std::make_unique<SacAgent>(c, s, 7);
     c.engine = "fused";
     fused_agent = std::make_unique<SacAgent>(c, s, 7);
-    Rng data(9);
-    for (int k = 0; k < 200; ++k) {
-      std::vector<float> o(24), o2(24);
-      for (auto& x : o) x = static_cast<float>(data.Uniform());
-      for (auto& x : o2) x = static_cast<float>(data.Uniform());
-      float a[2] = {static_cast<float>(data.Uniform(-1, 1)), static_cast<float>(data.Uniform(-1, 1))};
-      buf.Add(o.data(), a, static_cast<float>(data.Uniform(-1, 1)), o2.data(), k % 9 == 0);
-    }
+    FillRandom(buf, 200, s.obs_dim, 9, -1.0, 9);
   }
   // Largest |difference| over every parameter of every network, relative to the parameter's scale.
   double MaxDiff() const {
@@ -334,14 +333,7 @@ TEST(SacAgent, SecondLaneIsBitIdentical) {
   s.lidar_offset = 15;
   s.lidar_beams = 128;
   ReplayBuffer buf(1024, s.obs_dim, 2);
-  Rng data(21);
-  for (int k = 0; k < 600; ++k) {
-    std::vector<float> o(s.obs_dim), o2(s.obs_dim);
-    for (auto& x : o) x = static_cast<float>(data.Uniform());
-    for (auto& x : o2) x = static_cast<float>(data.Uniform());
-    float a[2] = {static_cast<float>(data.Uniform(-1, 1)), static_cast<float>(data.Uniform(-1, 1))};
-    buf.Add(o.data(), a, static_cast<float>(data.Uniform(-1, 1)), o2.data(), k % 11 == 0);
-  }
+  FillRandom(buf, 600, s.obs_dim, 21, -1.0, 11);
   SacAgent one(c, s, 4), two(c, s, 4);
   EXPECT_EQ(one.SetLanes(1), 1);
   EXPECT_EQ(two.SetLanes(2), 2);
