@@ -329,24 +329,92 @@ TEST(VectorEnv, SlotEpisodesDoNotDependOnTheNumberOfEnvs) {
   EXPECT_GT(finished, 2);  // auto-reset happened along the way
 }
 
-TEST(VectorEnv, SavedStateResumesTheSameEpisodes) {
+TEST(LayoutSampler, UniformIsTheIndexDrawAndFailuresFollowTheRates) {
+  LayoutSampler uniform(3, LayoutSampling::kUniform);
+  Rng a(4), b(4);
+  for (int i = 0; i < 100; ++i) {
+    uniform.Record(i % 3, false);  // kept nothing
+    ASSERT_EQ(uniform.Draw(a), static_cast<int>(b.Index(3)));
+  }
+  EXPECT_EQ(uniform.failure_rates(), std::vector<double>(3, 1.0));
+  // Layout 0 always succeeds, 1 always fails, 2 half the time: the rates approach 0, 1 and 0.5, and the draws
+  // the weights 0.1 + rate.
+  LayoutSampler failures(3, LayoutSampling::kFailures);
+  for (int i = 0; i < 2000; ++i) {
+    failures.Record(0, true);
+    failures.Record(1, false);
+    failures.Record(2, i % 2 == 0);
+  }
+  EXPECT_NEAR(failures.failure_rates()[0], 0.0, 1e-6);
+  EXPECT_NEAR(failures.failure_rates()[1], 1.0, 1e-6);
+  EXPECT_NEAR(failures.failure_rates()[2], 0.5, 0.02);
+  int counts[3] = {0, 0, 0};
+  Rng r(9);
+  for (int i = 0; i < 20000; ++i) ++counts[failures.Draw(r)];
+  const double total = 0.1 + 1.1 + 0.6;
+  EXPECT_NEAR(counts[0] / 20000.0, 0.1 / total, 0.01);
+  EXPECT_NEAR(counts[1] / 20000.0, 1.1 / total, 0.015);
+  EXPECT_NEAR(counts[2] / 20000.0, 0.6 / total, 0.015);
+  LayoutSampling m;
+  EXPECT_TRUE(ParseLayoutSampling("failures", &m) && m == LayoutSampling::kFailures);
+  EXPECT_FALSE(ParseLayoutSampling("failure", &m));
+}
+
+// A policy that crashes in WALLS-F (full speed ahead into the first wall) and follows its path in WALLS-A:
+// counted once the rates have settled, "failures" gives WALLS-F clearly more of the episodes than "uniform"
+// (which draws the two alike).
+TEST(VectorEnv, FailureSamplingDrawsTheFailingLayoutMore) {
   std::vector<std::shared_ptr<const Scene>> set = {SceneOf("WALLS-A"), SceneOf("WALLS-F")};
-  VectorEnv a(set, 3, EnvConfig(), 11);
-  ASSERT_TRUE(a.Reset().ok());
-  auto drive = [](VectorEnv& v) {
-    std::vector<Action> acts;
-    for (int i = 0; i < v.size(); ++i) acts.push_back(FollowPath(v.Env(i)));
-    return acts;
-  };
-  for (int t = 0; t < 70; ++t) ASSERT_TRUE(a.Step(drive(a)).ok());
-  const nlohmann::json state = nlohmann::json::parse(a.SaveState().dump());
-  VectorEnv b(set, 3, EnvConfig(), 11);
-  ASSERT_TRUE(b.LoadState(state).ok());
-  for (int t = 0; t < 300; ++t) {
-    const auto acts = drive(a);
-    ASSERT_TRUE(a.Step(acts).ok());
-    ASSERT_TRUE(b.Step(acts).ok());
-    for (int i = 0; i < 3; ++i) ASSERT_EQ(0, std::memcmp(a.Observation(i), b.Observation(i), sizeof(float) * kObsDim));
+  double share[2] = {0, 0};
+  for (const LayoutSampling mode : {LayoutSampling::kUniform, LayoutSampling::kFailures}) {
+    VectorEnv v(set, 4, EnvConfig(), 5, mode);
+    ASSERT_TRUE(v.Reset().ok());
+    int episodes[2] = {0, 0};  // WALLS-A, WALLS-F
+    for (int t = 0; t < 8000; ++t) {
+      std::vector<Action> acts;
+      for (int i = 0; i < v.size(); ++i) {
+        acts.push_back(v.Env(i).Layout().name == "WALLS-F" ? Action{1.0, 0.0} : FollowPath(v.Env(i)));
+      }
+      std::vector<bool> in_f;
+      for (int i = 0; i < v.size(); ++i) in_f.push_back(v.Env(i).Layout().name == "WALLS-F");
+      ASSERT_TRUE(v.Step(acts).ok());
+      for (int i = 0; i < v.size(); ++i) {
+        if (t >= 3000 && v.Finished(i)) ++episodes[in_f[i] ? 1 : 0];
+      }
+    }
+    share[mode == LayoutSampling::kFailures] = static_cast<double>(episodes[1]) / (episodes[0] + episodes[1]);
+    if (mode == LayoutSampling::kFailures) {
+      EXPECT_GT(v.sampler().failure_rates()[1], 0.95);
+      EXPECT_LT(v.sampler().failure_rates()[0], 0.6);
+    }
+  }
+  EXPECT_NEAR(share[0], 0.5, 0.1);
+  EXPECT_GT(share[1], share[0] + 0.15) << "uniform " << share[0] << ", failures " << share[1];
+}
+
+TEST(VectorEnv, SavedStateResumesTheSameEpisodes) {
+  for (const LayoutSampling mode : {LayoutSampling::kUniform, LayoutSampling::kFailures}) {
+    std::vector<std::shared_ptr<const Scene>> set = {SceneOf("WALLS-A"), SceneOf("WALLS-F")};
+    VectorEnv a(set, 3, EnvConfig(), 11, mode);
+    ASSERT_TRUE(a.Reset().ok());
+    auto drive = [](VectorEnv& v) {
+      std::vector<Action> acts;
+      for (int i = 0; i < v.size(); ++i) acts.push_back(FollowPath(v.Env(i)));
+      return acts;
+    };
+    for (int t = 0; t < 70; ++t) ASSERT_TRUE(a.Step(drive(a)).ok());
+    const nlohmann::json state = nlohmann::json::parse(a.SaveState().dump());
+    VectorEnv b(set, 3, EnvConfig(), 11, mode);
+    ASSERT_TRUE(b.LoadState(state).ok());
+    for (int t = 0; t < 300; ++t) {
+      const auto acts = drive(a);
+      ASSERT_TRUE(a.Step(acts).ok());
+      ASSERT_TRUE(b.Step(acts).ok());
+      for (int i = 0; i < 3; ++i) {
+        ASSERT_EQ(0, std::memcmp(a.Observation(i), b.Observation(i), sizeof(float) * kObsDim));
+      }
+    }
+    EXPECT_EQ(a.sampler().failure_rates(), b.sampler().failure_rates());
   }
 }
 

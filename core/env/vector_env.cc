@@ -4,6 +4,33 @@
 
 namespace socnav::env {
 
+bool ParseLayoutSampling(const std::string& name, LayoutSampling* out) {
+  if (name == "uniform") *out = LayoutSampling::kUniform;
+  else if (name == "failures") *out = LayoutSampling::kFailures;
+  else return false;
+  return true;
+}
+
+LayoutSampler::LayoutSampler(int layouts, LayoutSampling mode) : mode_(mode), rates_(layouts, 1.0) {}
+
+int LayoutSampler::Draw(Rng& rng) const {
+  const int n = static_cast<int>(rates_.size());
+  if (mode_ == LayoutSampling::kUniform) return static_cast<int>(rng.Index(n));
+  double total = 0.0;
+  for (double r : rates_) total += kFloor + r;
+  double u = rng.Uniform() * total;
+  for (int k = 0; k < n - 1; ++k) {
+    u -= kFloor + rates_[k];
+    if (u < 0.0) return k;
+  }
+  return n - 1;
+}
+
+void LayoutSampler::Record(int layout, bool success) {
+  if (mode_ == LayoutSampling::kUniform) return;
+  rates_[layout] += kAverage * ((success ? 0.0 : 1.0) - rates_[layout]);
+}
+
 struct VectorEnv::Impl {
   struct Slot {
     Rng rng;
@@ -18,9 +45,10 @@ struct VectorEnv::Impl {
   };
   std::vector<Slot> slots;
   uint64_t seed = 0;
+  LayoutSampler sampler{1, LayoutSampling::kUniform};
 
   Status Begin(Slot& s) {
-    s.current = static_cast<int>(s.rng.Index(s.envs.size()));
+    s.current = sampler.Draw(s.rng);
     s.episode_seed = s.rng.Next();
     s.actions.clear();
     return s.envs[s.current]->Reset(s.episode_seed);
@@ -28,10 +56,11 @@ struct VectorEnv::Impl {
 };
 
 VectorEnv::VectorEnv(std::vector<std::shared_ptr<const Scene>> scenes, int num_envs, const EnvConfig& config,
-                     uint64_t seed)
+                     uint64_t seed, LayoutSampling sampling)
     : impl_(std::make_unique<Impl>()) {
   assert(!scenes.empty() && num_envs > 0);
   impl_->seed = seed;
+  impl_->sampler = LayoutSampler(static_cast<int>(scenes.size()), sampling);
   impl_->slots.resize(num_envs);
   for (int i = 0; i < num_envs; ++i) {
     auto& slot = impl_->slots[i];
@@ -64,6 +93,7 @@ Status VectorEnv::Step(const std::vector<Action>& actions) {
     s.has_finished = env.Done();
     if (s.has_finished) {
       s.finished = env.Metrics();
+      impl_->sampler.Record(s.current, s.finished.outcome == Outcome::kSuccess);
       if (Status st = impl_->Begin(s); !st.ok()) return st;
     }
   }
@@ -98,8 +128,12 @@ nlohmann::json VectorEnv::SaveState() const {
                      {"episode_seed", s.episode_seed},
                      {"actions", std::move(actions)}});
   }
-  return {{"seed", impl_->seed}, {"slots", std::move(slots)}};
+  nlohmann::json state = {{"seed", impl_->seed}, {"slots", std::move(slots)}};
+  if (impl_->sampler.mode() == LayoutSampling::kFailures) state["failure_rates"] = impl_->sampler.failure_rates();
+  return state;
 }
+
+const LayoutSampler& VectorEnv::sampler() const { return impl_->sampler; }
 
 Status VectorEnv::LoadState(const nlohmann::json& state) {
   try {
@@ -109,6 +143,14 @@ Status VectorEnv::LoadState(const nlohmann::json& state) {
                            std::to_string(size()));
     }
     impl_->seed = state.at("seed").get<uint64_t>();
+    if (impl_->sampler.mode() == LayoutSampling::kFailures) {
+      const auto rates = state.at("failure_rates").get<std::vector<double>>();
+      if (rates.size() != impl_->sampler.failure_rates().size()) {
+        return Status::Error("vector env state: " + std::to_string(rates.size()) + " failure rates, expected " +
+                             std::to_string(impl_->sampler.failure_rates().size()));
+      }
+      impl_->sampler.set_failure_rates(rates);
+    }
     for (int i = 0; i < size(); ++i) {
       auto& s = impl_->slots[i];
       const auto& j = slots[i];

@@ -1,22 +1,53 @@
 // VectorEnv: N environments stepped together with auto-reset, for the trainer.
 //
 // Slot i draws its episodes from its own generator seeded DeriveSeed(seed, i): each episode picks a layout of
-// the set, a pedestrian count, and an episode seed. So slot i's episodes do not depend on N or on threads.
+// the set, a pedestrian count, and an episode seed. So slot i's episodes do not depend on N or on threads
+// (with uniform layout sampling; with "failures" the layout weights are shared by the slots).
 #pragma once
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "core/env/nav_env.h"
 
 namespace socnav::env {
 
+// How an episode picks its layout from the training set.
+//   uniform: each layout alike (the paper's multi-layout training: "randomly located in one of the layouts").
+//   failures: in proportion to 0.1 + the layout's recent failure rate (an exponential average over its
+//     episodes, weight 0.02 per episode, starting at 1), so that layouts the policy has mastered give their
+//     share to those it has not; a mastered layout keeps at least 0.1 / (0.1 n + sum of rates) of the draws.
+enum class LayoutSampling { kUniform, kFailures };
+// "uniform" / "failures"; false for other names.
+bool ParseLayoutSampling(const std::string& name, LayoutSampling* out);
+
+// The draw of a layout index, and the failure rates "failures" keeps.
+class LayoutSampler {
+ public:
+  LayoutSampler(int layouts, LayoutSampling mode);
+  LayoutSampling mode() const { return mode_; }
+  // uniform: rng.Index(layouts), exactly; failures: one rng.Uniform() against the weights.
+  int Draw(Rng& rng) const;
+  // An episode of `layout` ended; only "failures" keeps anything.
+  void Record(int layout, bool success);
+  const std::vector<double>& failure_rates() const { return rates_; }
+  void set_failure_rates(const std::vector<double>& rates) { rates_ = rates; }
+
+  static constexpr double kFloor = 0.1;     // weight every layout keeps
+  static constexpr double kAverage = 0.02;  // weight of the latest episode in a layout's rate
+
+ private:
+  LayoutSampling mode_;
+  std::vector<double> rates_;
+};
+
 class VectorEnv {
  public:
-  // `scenes`: the training set (one episode's layout is drawn uniformly from it). Not thread-safe: the trainer
-  // overlaps stepping with learning on its own threads.
+  // `scenes`: the training set (an episode's layout is drawn from it by `sampling`). Not thread-safe: the
+  // trainer overlaps stepping with learning on its own threads.
   VectorEnv(std::vector<std::shared_ptr<const Scene>> scenes, int num_envs, const EnvConfig& config,
-            uint64_t seed);
+            uint64_t seed, LayoutSampling sampling = LayoutSampling::kUniform);
   ~VectorEnv();
 
   // Resets every slot. Fails when a layout cannot host an episode.
@@ -32,6 +63,7 @@ class VectorEnv {
   // Metrics of the episode slot i finished in the last Step, or nullptr.
   const EpisodeMetrics* Finished(int i) const;
   const NavEnv& Env(int i) const;  // the slot's current environment
+  const LayoutSampler& sampler() const;
 
   // Counters and generator states, for checkpoints.
   nlohmann::json SaveState() const;

@@ -80,9 +80,9 @@ Status SacConfig::Validate() const {
 Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
   TrainConfig c;
   if (Status s = CheckKeys(spec, "",
-                           {"kind", "name", "seed", "layouts", "pedestrians", "env_steps", "num_envs", "env_threads",
-                            "eval_every", "eval_episodes", "eval_pedestrians", "checkpoint_every", "log_every",
-                            "sac", "env"});
+                           {"kind", "name", "seed", "layouts", "layout_sampling", "pedestrians", "env_steps",
+                            "num_envs", "env_threads", "eval_every", "eval_episodes", "eval_pedestrians",
+                            "checkpoint_every", "log_every", "sac", "env"});
       !s.ok())
     return s;
   Status s;
@@ -103,6 +103,10 @@ Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
   for (size_t i = 0; i < layouts.size(); ++i) {
     if (!layouts[i].is_string()) return Status::Error(Join("layouts", i) + ": expected a string");
     c.layouts.push_back(layouts[i].get<std::string>());
+  }
+  if (!(s = ReadString(spec, "layout_sampling", "", &c.layout_sampling, false)).ok()) return s;
+  if (c.layout_sampling != "uniform" && c.layout_sampling != "failures") {
+    return Status::Error("layout_sampling: expected \"uniform\" or \"failures\", got \"" + c.layout_sampling + "\"");
   }
   if (spec.contains("pedestrians")) {
     const auto& p = spec["pedestrians"];
@@ -169,6 +173,7 @@ nlohmann::json TrainConfig::ToJson() const {
           {"name", name},
           {"seed", seed},
           {"layouts", layouts},
+          {"layout_sampling", layout_sampling},
           {"pedestrians", peds},
           {"env_steps", env_steps},
           {"num_envs", num_envs},

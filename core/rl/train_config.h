@@ -61,7 +61,9 @@ struct SacConfig {
 struct TrainConfig {
   std::string name = "train";
   uint64_t seed = 1;
-  std::vector<std::string> layouts;     // layout names; an episode draws one uniformly
+  std::vector<std::string> layouts;     // layout names; an episode draws one by layout_sampling
+  // "uniform" (the paper's) or "failures": layouts drawn by their recent failure rate (env::LayoutSampling).
+  std::string layout_sampling = "uniform";
   int pedestrians_min = -1;             // per training episode; -1 = each layout's default count
   int pedestrians_max = -1;
   long env_steps = 200000;              // environment steps in total (summed over environments)

@@ -34,6 +34,8 @@ nlohmann::json Identity(const TrainConfig& c) {
   j["sac"].erase("engine");  // both engines write and read the same checkpoint
   // Checkpoints from before the key existed carry no lidar_history: 0 is what they ran with.
   if (j["sac"].value("lidar_history", 0) == 0) j["sac"].erase("lidar_history");
+  // Nor layout_sampling: "uniform" is what they ran with.
+  if (j.value("layout_sampling", "uniform") == "uniform") j.erase("layout_sampling");
   return j;
 }
 
@@ -105,6 +107,13 @@ struct Trainer::Impl {
     if (dt > 0 && w.steps > 0) {
       point("perf/env_steps_per_s", w.steps / dt);
       point("perf/updates_per_s", w.updates / dt);
+    }
+    if (vec->sampler().mode() == env::LayoutSampling::kFailures) {
+      // What the layout draws follow: each layout's recent failure rate.
+      const auto& rates = vec->sampler().failure_rates();
+      for (size_t k = 0; k < rates.size() && k < config.layouts.size(); ++k) {
+        point(("train/failure_rate/" + config.layouts[k]).c_str(), rates[k]);
+      }
     }
     if (!batch.empty()) {
       if (Status s = sink->Metrics(batch); !s.ok()) Log("metrics not delivered: " + s.message());
@@ -207,7 +216,9 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
     m.scenes.push_back(*scene);
     m.eval_envs.push_back(std::make_unique<env::NavEnv>(*scene, m.env_config));
   }
-  m.vec = std::make_unique<env::VectorEnv>(m.scenes, config.num_envs, m.env_config, config.seed);
+  env::LayoutSampling sampling = env::LayoutSampling::kUniform;
+  env::ParseLayoutSampling(config.layout_sampling, &sampling);  // validated by TrainConfig::FromJson
+  m.vec = std::make_unique<env::VectorEnv>(m.scenes, config.num_envs, m.env_config, config.seed, sampling);
   if (Status s = m.vec->Reset(); !s.ok()) return s;
 
   m.obs_dim = env::LidarHistory::Dim(config.sac.lidar_history);

@@ -68,7 +68,7 @@ void ExpectExactResume(const nlohmann::json& spec) {
   const int history = spec["sac"].value("lidar_history", 0);
   auto config = TrainConfig::FromJson(spec);
   ASSERT_TRUE(config.ok()) << config.status().message();
-  const std::string tag = std::to_string(history);
+  const std::string tag = std::to_string(history) + spec.value("layout_sampling", "uniform");
 
   TestSink sink_a(TempDir("a" + tag));
   auto a = Trainer::Create(*config, &sink_a);
@@ -113,6 +113,13 @@ void ExpectExactResume(const nlohmann::json& spec) {
     EXPECT_FALSE(refused.ok()) << key;
     EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
   }
+  {
+    nlohmann::json other = spec;
+    other["layout_sampling"] = spec.value("layout_sampling", "uniform") == "uniform" ? "failures" : "uniform";
+    auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
+    ASSERT_TRUE(c.ok());
+    EXPECT_FALSE((*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint").ok()) << "layout_sampling";
+  }
 
   // The exported policy is evaluated with the history it was trained with: the evaluator's observation
   // has the trained width, and an episode runs to its end.
@@ -151,6 +158,28 @@ TEST(Trainer, ResumeIsExactWithALidarHistory) {
   ExpectExactResume(spec);
 }
 
+// Layouts drawn by their failure rates: the rates are part of the checkpoint, the run resumes exactly, and the
+// rates are reported per layout.
+TEST(Trainer, ResumeIsExactWithFailureSampling) {
+  nlohmann::json spec = SmallSpec();
+  spec["layouts"] = {"WALLS-A", "WALLS-F"};
+  spec["layout_sampling"] = "failures";
+  ExpectExactResume(spec);
+  TestSink sink(TempDir("rates"));
+  auto t = Trainer::Create(*TrainConfig::FromJson(spec), &sink);
+  ASSERT_TRUE(t.ok());
+  ASSERT_TRUE((*t)->Run().ok());
+  int rate_points = 0;
+  for (const auto& p : sink.metrics) {
+    if (p["series"] == "train/failure_rate/WALLS-F") {
+      ++rate_points;
+      EXPECT_GE(p["value"].get<double>(), 0.0);
+      EXPECT_LE(p["value"].get<double>(), 1.0);
+    }
+  }
+  EXPECT_GT(rate_points, 0);
+}
+
 TEST(Trainer, BadSpecsGetErrorsNamingTheField) {
   nlohmann::json spec = SmallSpec();
   spec["sac"]["batch_sise"] = 3;
@@ -176,6 +205,11 @@ TEST(Trainer, BadSpecsGetErrorsNamingTheField) {
   s = ValidateTrainJob(spec);
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.message().find("lidar_near"), std::string::npos) << s.message();
+  spec = SmallSpec();
+  spec["layout_sampling"] = "hardest";
+  s = ValidateTrainJob(spec);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("layout_sampling"), std::string::npos) << s.message();
   EXPECT_TRUE(ValidateTrainJob(SmallSpec()).ok());
 }
 
