@@ -1,8 +1,8 @@
-#include <mutex>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <mutex>
 
 #include <ompl/base/DiscreteMotionValidator.h>
 #include <ompl/base/PlannerTerminationCondition.h>
@@ -215,17 +215,19 @@ class ClearanceMotionValidator : public ob::MotionValidator {
   mutable std::vector<std::pair<int, int>> stack_;
 };
 
-// Labels of the 8-connected components of the cells whose clearance is at least `clearance` (-1 elsewhere).
-// Every state RRT-Connect keeps, and every state its motion checks test, lies in such a cell, and the states
-// of one motion are at most half a cell apart, so consecutive ones sit in the same or 8-adjacent cells: a path
-// it can find never leaves the component of its start.
-std::vector<int> ClearComponents(const layout::Grid& g, double clearance) {
-  std::vector<int> label(static_cast<size_t>(g.width) * g.height, -1);
+// Labels of the 8-connected components of the cells whose clearance is at least `clearance` (0 elsewhere,
+// components from 1). Every state RRT-Connect keeps, and every state its motion checks test, lies in such a
+// cell, and the states of one motion are at most half a cell apart, so consecutive ones sit in the same or
+// 8-adjacent cells: a path it can find never leaves the component of its start. Empty when there are more
+// components than 16-bit labels hold (the check is then skipped).
+std::vector<uint16_t> ClearComponents(const layout::Grid& g, double clearance) {
+  std::vector<uint16_t> label(static_cast<size_t>(g.width) * g.height, 0);
   std::vector<int> stack;
-  int next = 0;
+  int next = 1;
   for (int seed = 0; seed < static_cast<int>(label.size()); ++seed) {
-    if (label[seed] >= 0 || !(g.clearance[seed] >= clearance)) continue;
-    label[seed] = next;
+    if (label[seed] != 0 || !(g.clearance[seed] >= clearance)) continue;
+    if (next > 65535) return {};
+    label[seed] = static_cast<uint16_t>(next);
     stack.assign(1, seed);
     while (!stack.empty()) {
       const int c = stack.back();
@@ -236,8 +238,8 @@ std::vector<int> ClearComponents(const layout::Grid& g, double clearance) {
           const int x = cx + dx, y = cy + dy;
           if (!g.InBounds(x, y)) continue;
           const int k = g.Index(x, y);
-          if (label[k] >= 0 || !(g.clearance[k] >= clearance)) continue;
-          label[k] = next;
+          if (label[k] != 0 || !(g.clearance[k] >= clearance)) continue;
+          label[k] = static_cast<uint16_t>(next);
           stack.push_back(k);
         }
       }
@@ -245,6 +247,27 @@ std::vector<int> ClearComponents(const layout::Grid& g, double clearance) {
     ++next;
   }
   return label;
+}
+
+// ClearComponents shared by every planner of one layout and clearance (a training set builds a planner pair
+// per environment slot and layout).
+std::shared_ptr<const std::vector<uint16_t>> SharedComponents(const std::shared_ptr<const layout::Layout>& layout,
+                                                              double clearance) {
+  static std::mutex mu;
+  static std::map<std::pair<const layout::Layout*, double>, std::weak_ptr<const std::vector<uint16_t>>> cache;
+  std::lock_guard<std::mutex> lock(mu);
+  auto& slot = cache[{layout.get(), clearance}];
+  if (auto labels = slot.lock()) return labels;
+  // The labels keep their layout alive, so that its address is not reused while this entry can be found.
+  struct Held {
+    std::shared_ptr<const layout::Layout> layout;
+    std::vector<uint16_t> labels;
+  };
+  auto held = std::make_shared<Held>(Held{layout, ClearComponents(layout->grid, clearance)});
+  std::shared_ptr<const std::vector<uint16_t>> labels(held, &held->labels);
+  slot = labels;
+  for (auto it = cache.begin(); it != cache.end();) it = it->second.expired() ? cache.erase(it) : std::next(it);
+  return labels;
 }
 
 class OmplPlanner : public GlobalPlanner {
@@ -288,7 +311,7 @@ class OmplPlanner : public GlobalPlanner {
     setup_->setup();
     if (!reference_) {
       rrt->setNearestNeighbors<FlatNearest>();
-      components_ = ClearComponents(*grid, c);
+      components_ = SharedComponents(layout_, c);
     }
   }
 
@@ -305,8 +328,9 @@ class OmplPlanner : public GlobalPlanner {
     }
     // Start and goal in different components: RRT-Connect would spend its whole budget and fail, so the
     // answer is the same without it (the reference path runs it).
-    if (!components_.empty() && components_[g.Index(g.CellX(start.x()), g.CellY(start.y()))] !=
-                                    components_[g.Index(g.CellX(goal.x()), g.CellY(goal.y()))]) {
+    if (components_ && !components_->empty() &&
+        (*components_)[g.Index(g.CellX(start.x()), g.CellY(start.y()))] !=
+            (*components_)[g.Index(g.CellX(goal.x()), g.CellY(goal.y()))]) {
       result.error = PlanError::kNoPath;
       return result;
     }
@@ -343,7 +367,7 @@ class OmplPlanner : public GlobalPlanner {
   bool reference_;
   Rng rng_;
   std::unique_ptr<og::SimpleSetup> setup_;
-  std::vector<int> components_;  // ClearComponents at clearance_; empty on the reference path
+  std::shared_ptr<const std::vector<uint16_t>> components_;  // at clearance_; null on the reference path
 };
 
 }  // namespace
