@@ -4,6 +4,7 @@
 #include <cassert>
 #include <cmath>
 #include <condition_variable>
+#include <exception>
 #include <mutex>
 #include <thread>
 
@@ -204,6 +205,7 @@ struct Lane::State {
   std::condition_variable cv;
   const std::function<void()>* task = nullptr;  // set: the lane runs it
   bool done = false, quit = false;
+  std::exception_ptr error;  // what the task threw, rethrown by Both on the caller's thread
   std::thread thread;
 };
 
@@ -218,8 +220,14 @@ Lane::Lane() : s_(std::make_unique<State>()) {
       if (s->quit) return;
       const std::function<void()>* task = s->task;
       lock.unlock();
-      (*task)();
+      std::exception_ptr error;
+      try {
+        (*task)();
+      } catch (...) {
+        error = std::current_exception();
+      }
       lock.lock();
+      s->error = error;
       s->task = nullptr;
       s->done = true;
       s->cv.notify_all();
@@ -243,9 +251,16 @@ void Lane::Both(const std::function<void()>& a, const std::function<void()>& b) 
     s_->done = false;
   }
   s_->cv.notify_all();
-  a();
+  std::exception_ptr error;
+  try {
+    a();
+  } catch (...) {
+    error = std::current_exception();
+  }
   std::unique_lock<std::mutex> lock(s_->mu);
   s_->cv.wait(lock, [this] { return s_->done; });
+  if (!error) error = s_->error;
+  if (error) std::rethrow_exception(error);
 }
 
 FusedSac::~FusedSac() = default;

@@ -59,7 +59,8 @@ class Lane {
  public:
   Lane();
   ~Lane();
-  // Runs a() here and b() on the lane at the same time; returns when both are done.
+  // Runs a() here and b() on the lane at the same time; returns when both are done, rethrowing what either
+  // threw (a's first).
   void Both(const std::function<void()>& a, const std::function<void()>& b);
 
  private:

@@ -5,6 +5,9 @@
 #include <cmath>
 #include <cstdio>
 #include <sstream>
+#include <stdexcept>
+
+#include "core/rl/sac_fused.h"
 
 namespace socnav::rl {
 namespace {
@@ -356,6 +359,16 @@ TEST(SacAgent, SecondLaneIsBitIdentical) {
   c.engine = "torch";
   SacAgent t(c, s, 4);
   EXPECT_EQ(t.SetLanes(2), 1);
+}
+
+// A task that throws on either side of a lane reaches the caller as the exception, and the lane runs on.
+TEST(Lane, RethrowsWhatEitherSideThrowsAndKeepsRunning) {
+  fused::Lane lane;
+  int ran = 0;
+  EXPECT_THROW(lane.Both([&] { ++ran; }, [] { throw std::runtime_error("lane"); }), std::runtime_error);
+  EXPECT_THROW(lane.Both([] { throw std::logic_error("caller"); }, [&] { ++ran; }), std::logic_error);
+  lane.Both([&] { ++ran; }, [&] { ++ran; });
+  EXPECT_EQ(ran, 4);
 }
 
 // A checkpoint written by either engine resumes on the other with Adam's moments and step count: the next
