@@ -51,7 +51,7 @@ struct Trainer::Impl {
   std::unique_ptr<SacAgent> agent;
   std::unique_ptr<ReplayBuffer> buffer;
   Rng act_rng, learn_rng;
-  int lanes = 1;  // the SAC update's, as last set from the sink's cores
+  int lanes = 1, lanes_asked = 1;  // the SAC update's lanes in effect, and as last asked from the sink's cores
   long steps = 0;
   long episodes = 0;
   double wall_offset = 0;  // seconds of earlier attempts (from the checkpoint)
@@ -275,11 +275,17 @@ Status Trainer::Run(long stop_at_steps) {
       if (m.sink) {
         // Two lanes (the critics side by side) while the sink grants two cores and torch keeps to one thread;
         // the weights are the same either way.
-        const int want = m.sink->Cpus() >= 2 && m.config.sac.threads == 1 ? 2 : 1;
-        if (want != m.lanes) {
-          m.lanes = m.agent->SetLanes(want);
-          m.Log("SAC update on " + std::to_string(m.lanes) + (m.lanes == 1 ? " lane" : " lanes") + " (cores granted: " +
-                std::to_string(m.sink->Cpus()) + ")");
+        // (The torch engine has one lane whatever is asked: then nothing changes and nothing is logged.)
+        const int cpus = m.sink->Cpus();
+        const int want = cpus >= 2 && m.config.sac.threads == 1 ? 2 : 1;
+        if (want != m.lanes_asked) {
+          m.lanes_asked = want;
+          const int got = m.agent->SetLanes(want);
+          if (got != m.lanes) {
+            m.lanes = got;
+            m.Log("SAC update on " + std::to_string(m.lanes) + (m.lanes == 1 ? " lane" : " lanes") +
+                  " (cores granted: " + std::to_string(cpus) + ")");
+          }
         }
       }
       m.Learn();
