@@ -16,8 +16,8 @@
 #include <limits>
 #include <regex>
 #include <sstream>
-#include <thread>
 
+#include "core/base/job_sink.h"
 #include "server/results.h"
 
 namespace socnav::server {
@@ -336,9 +336,8 @@ class Routes {
   // for; here the machine's cores shared among the workers running on it, so a job alone gets them all.
   int WorkerCpus() const {
     if (s_.options.executor == "slurm") return s_.options.slurm.cpus_per_job;
-    const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
     const int running = s_.scheduler ? std::max(1, s_.scheduler->running()) : 1;
-    return std::max(1, cores / running);
+    return std::max(1, MachineCores() / running);
   }
   static std::string Lease(const Request& req) { return req.get_header_value(kLeaseHeader); }
   static void StaleLease(Response& res, const JobRow& job) {

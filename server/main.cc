@@ -18,6 +18,7 @@
 #include <memory>
 #include <thread>
 
+#include "core/base/job_sink.h"
 #include "server/api.h"
 #include "server/http_server.h"
 #include "server/job_validator.h"
@@ -74,8 +75,7 @@ int main(int argc, char** argv) {
   if (options.models_dir.empty()) options.models_dir = std::string(SOCNAV_SOURCE_DIR) + "/models";
   if (options.max_parallel == 0) {
     // Slurm decides where and when its jobs run: submit many, let it queue them.
-    options.max_parallel = options.executor == "slurm" ? 64
-                                                       : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    options.max_parallel = options.executor == "slurm" ? 64 : socnav::MachineCores();
   }
   if (!std::getenv("SOCNAV_ROOT")) setenv("SOCNAV_ROOT", SOCNAV_SOURCE_DIR, 0);
 

@@ -189,9 +189,7 @@ int Serve(int argc, char** argv) {
     SetPointer(spec, in["pointer"], file);
   }
 
-  const json cpus = claim.value("cpus", json());
-  HttpSink sink(client, job, work, claim.value("heartbeat_interval_s", lease_timeout / 5.0),
-                cpus.is_number_integer() ? cpus.get<int>() : 1);
+  HttpSink sink(client, job, work, claim.value("heartbeat_interval_s", lease_timeout / 5.0), GrantedCpus(claim, 1));
   JobOutcome o;
   if (socnav::Status s = ValidateJob(spec); !s.ok()) {
     o = {JobOutcome::kFailed, "invalid job spec: " + s.message(), nullptr};

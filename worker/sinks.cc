@@ -69,7 +69,7 @@ Status FileSink::Artifact(const std::string& name, const std::string& local_path
   return CopyDurably(local_path, dst);
 }
 
-int FileSink::Cpus() { return cpus_ > 0 ? cpus_ : std::max(1, static_cast<int>(std::thread::hardware_concurrency())); }
+int FileSink::Cpus() { return cpus_ > 0 ? cpus_ : MachineCores(); }
 
 void FileSink::Log(const std::string& line) {
   {
@@ -168,6 +168,12 @@ bool DaemonClient::Download(const std::string& path, const std::string& file, st
   return false;
 }
 
+int GrantedCpus(const nlohmann::json& reply, int otherwise) {
+  const auto it = reply.find("cpus");
+  if (it == reply.end() || !it->is_number_integer()) return otherwise;
+  return std::max(1, it->get<int>());
+}
+
 HttpSink::HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s, int cpus)
     : client_(client), job_(std::move(job)), work_dir_(std::move(work_dir)), interval_s_(heartbeat_interval_s),
       cpus_(std::max(1, cpus)) {
@@ -196,8 +202,7 @@ void HttpSink::HeartbeatLoop() {
       try {
         const nlohmann::json reply = nlohmann::json::parse(r.body);
         if (reply.value("cancel", false)) cancel_ = true;
-        const nlohmann::json cpus = reply.value("cpus", nlohmann::json());
-        if (cpus.is_number_integer()) cpus_ = std::max(1, cpus.get<int>());
+        cpus_ = GrantedCpus(reply, cpus_.load());
       } catch (...) {
       }
     }

@@ -71,6 +71,9 @@ class DaemonClient {
   std::atomic<bool> unreachable_{false};
 };
 
+// The cores a claim or heartbeat answer grants ("cpus", at least 1), or `otherwise` when it names none.
+int GrantedCpus(const nlohmann::json& reply, int otherwise);
+
 // Serve mode: reports to the daemon. Metrics and artifacts return OK only once the daemon stored them. A
 // heartbeat thread renews the lease, sends progress and learns of a cancel; a 409 (the attempt was
 // superseded) makes StopRequested() true and every later call fail.

@@ -5,13 +5,18 @@
 // must be callable from the job's thread; they may block briefly (e.g. an HTTP round trip).
 #pragma once
 
+#include <algorithm>
 #include <string>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
 #include "core/base/status.h"
 
 namespace socnav {
+
+// The machine's cores (at least 1): what a job alone may use, and the daemon's default parallelism.
+inline int MachineCores() { return std::max(1, static_cast<int>(std::thread::hardware_concurrency())); }
 
 class JobSink {
  public:

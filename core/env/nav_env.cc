@@ -71,8 +71,8 @@ Result<std::shared_ptr<const Scene>> BuildScene(std::shared_ptr<const layout::La
   // The obstacle range ORCA asks for: a pedestrian's, or the robot's as a participant agent (its radius as the
   // pedestrians see it).
   const auto& pc = config.pedestrians;
-  scene->obstacles.PrepareRange(pc.time_horizon_obst * pc.max_speed +
-                                std::max(pc.radius, config.robot.radius + pc.robot_margin));
+  scene->obstacles.PrepareRange(
+      ped::ObstacleRange(pc.time_horizon_obst, pc.max_speed, std::max(pc.radius, config.robot.radius + pc.robot_margin)));
   return std::shared_ptr<const Scene>(std::move(scene));
 }
 

@@ -612,7 +612,7 @@ void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObsta
       continue;
     }
     scratch.lines.clear();
-    const double obstacle_range = params.time_horizon_obst * a.max_speed + a.radius;
+    const double obstacle_range = ObstacleRange(params.time_horizon_obst, a.max_speed, a.radius);
     FindEdgeNeighbors(obstacles, a.position, obstacle_range, &scratch.candidates, &scratch.edges);
     AddObstacleLines(a, obstacles, scratch.edges, params.time_horizon_obst, &scratch.lines);
     const size_t num_obstacle_lines = scratch.lines.size();

@@ -117,12 +117,19 @@ class OrcaObstacles {
   std::vector<int> list_start_, list_edges_;
 };
 
+// The distance within which an agent considers obstacle edges: how far it can go within time_horizon_obst,
+// plus its radius. (OrcaObstacles::PrepareRange takes the largest an environment's agents ask for.)
+inline double ObstacleRange(double time_horizon_obst, double max_speed, double radius) {
+  return time_horizon_obst * max_speed + radius;
+}
+
 // Computes every steered agent's new velocity for a step of dt seconds (> 0: overlapping agents are pushed
 // apart within it) from the current state of all agents: all velocities are computed before any is applied,
 // and the result does not depend on the order of `agents` (permuting it permutes the output bitwise).
 // (*new_velocities)[i] == agents[i].velocity for agents with steered == false; the vector is resized to
-// agents.size(). An agent considers the obstacle edges within time_horizon_obst * max_speed + radius of its
-// centre, and the max_neighbors closest other agents within neighbor_dist. `params` must be valid.
+// agents.size(). An agent considers the obstacle edges within ObstacleRange(time_horizon_obst, max_speed,
+// radius) of its centre, and the max_neighbors closest other agents within neighbor_dist. `params` must be
+// valid.
 // Deterministic; thread-safe for distinct outputs (scratch space is thread-local, so calls allocate nothing
 // once a thread has seen its largest problem).
 void ComputeOrcaVelocities(const std::vector<OrcaAgent>& agents, const OrcaObstacles& obstacles,

@@ -88,7 +88,7 @@ TEST(OrcaIndex, VelocitiesAreBitwiseThoseOfTheFullScanOnEveryLayout) {
   for (const World& w : Worlds()) {
     OrcaObstacles indexed(w.layout->outlines, /*as_given=*/true);
     OrcaObstacles listed(w.layout->outlines, /*as_given=*/true);
-    listed.PrepareRange(2.0 * 2.0 + 0.3);  // time_horizon_obst * max_speed + radius, as BuildScene does
+    listed.PrepareRange(ObstacleRange(2.0, 2.0, 0.3));  // the agents below, as BuildScene does
     OrcaObstacles scan(w.layout->outlines, /*as_given=*/true);
     scan.set_indexed(false);
     OrcaParams params;

@@ -250,7 +250,8 @@ std::vector<uint16_t> ClearComponents(const layout::Grid& g, double clearance) {
 }
 
 // ClearComponents shared by every planner of one layout and clearance (a training set builds a planner pair
-// per environment slot and layout).
+// per environment slot and layout). An entry is live only while a planner holds its labels, and that planner
+// holds the layout, so a live entry's address is never that of another layout.
 std::shared_ptr<const std::vector<uint16_t>> SharedComponents(const std::shared_ptr<const layout::Layout>& layout,
                                                               double clearance) {
   static std::mutex mu;
@@ -258,13 +259,7 @@ std::shared_ptr<const std::vector<uint16_t>> SharedComponents(const std::shared_
   std::lock_guard<std::mutex> lock(mu);
   auto& slot = cache[{layout.get(), clearance}];
   if (auto labels = slot.lock()) return labels;
-  // The labels keep their layout alive, so that its address is not reused while this entry can be found.
-  struct Held {
-    std::shared_ptr<const layout::Layout> layout;
-    std::vector<uint16_t> labels;
-  };
-  auto held = std::make_shared<Held>(Held{layout, ClearComponents(layout->grid, clearance)});
-  std::shared_ptr<const std::vector<uint16_t>> labels(held, &held->labels);
+  auto labels = std::make_shared<const std::vector<uint16_t>>(ClearComponents(layout->grid, clearance));
   slot = labels;
   for (auto it = cache.begin(); it != cache.end();) it = it->second.expired() ? cache.erase(it) : std::next(it);
   return labels;

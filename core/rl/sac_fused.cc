@@ -203,7 +203,7 @@ void FusedSac::CriticBackward(const float* p, float* g, const float* feat, const
 struct Lane::State {
   std::mutex mu;
   std::condition_variable cv;
-  const std::function<void()>* task = nullptr;  // set: the lane runs it
+  const TaskRef* task = nullptr;  // set: the lane runs it
   bool done = false, quit = false;
   std::exception_ptr error;  // what the task threw, rethrown by Both on the caller's thread
   std::thread thread;
@@ -218,7 +218,7 @@ Lane::Lane() : s_(std::make_unique<State>()) {
     for (;;) {
       s->cv.wait(lock, [s] { return s->task != nullptr || s->quit; });
       if (s->quit) return;
-      const std::function<void()>* task = s->task;
+      const TaskRef* task = s->task;
       lock.unlock();
       std::exception_ptr error;
       try {
@@ -244,7 +244,7 @@ Lane::~Lane() {
   s_->thread.join();
 }
 
-void Lane::Both(const std::function<void()>& a, const std::function<void()>& b) {
+void Lane::Both(TaskRef a, TaskRef b) {
   {
     std::lock_guard<std::mutex> lock(s_->mu);
     s_->task = &b;
@@ -265,7 +265,7 @@ void Lane::Both(const std::function<void()>& a, const std::function<void()>& b) 
 
 FusedSac::~FusedSac() = default;
 
-void FusedSac::Both(const std::function<void()>& a, const std::function<void()>& b) {
+void FusedSac::Both(TaskRef a, TaskRef b) {
   if (lanes_ < 2) {
     a();
     b();

@@ -20,8 +20,8 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <functional>
 #include <memory>
+#include <type_traits>
 #include <vector>
 
 #include "core/rl/replay_buffer.h"
@@ -54,6 +54,21 @@ struct Adam {
   void Step(float* params, const float* grads);
 };
 
+// A callable taken by reference: no copy, no allocation (an update hands over four pairs of tasks). Valid
+// while the callable lives, e.g. a lambda passed straight to Lane::Both.
+class TaskRef {
+ public:
+  template <typename F, typename = std::enable_if_t<!std::is_same_v<std::decay_t<F>, TaskRef>>>
+  TaskRef(F&& f)  // NOLINT: implicit, so that lambdas pass as they are
+      : obj_(const_cast<void*>(static_cast<const void*>(&f))),
+        call_([](void* o) { (*static_cast<std::remove_reference_t<F>*>(o))(); }) {}
+  void operator()() const { call_(obj_); }
+
+ private:
+  void* obj_;
+  void (*call_)(void*);
+};
+
 // A second thread that runs one task at a time beside the caller's (FusedSac's two critics).
 class Lane {
  public:
@@ -61,7 +76,7 @@ class Lane {
   ~Lane();
   // Runs a() here and b() on the lane at the same time; returns when both are done, rethrowing what either
   // threw (a's first).
-  void Both(const std::function<void()>& a, const std::function<void()>& b);
+  void Both(TaskRef a, TaskRef b);
 
  private:
   struct State;
@@ -108,7 +123,7 @@ class FusedSac {
                       const std::vector<std::vector<float>>& hs, const float* dq, float* da, std::vector<float>& dh,
                       std::vector<float>& dh2) const;
   // a() and b(), side by side when lanes_ is 2.
-  void Both(const std::function<void()>& a, const std::function<void()>& b);
+  void Both(TaskRef a, TaskRef b);
 
   SacConfig config_;
   int obs_dim_, lidar_offset_, lidar_beams_, feat_dim_;
