@@ -178,6 +178,15 @@ HttpSink::HttpSink(DaemonClient& client, std::string job, std::string work_dir, 
     : client_(client), job_(std::move(job)), work_dir_(std::move(work_dir)), interval_s_(heartbeat_interval_s),
       cpus_(std::max(1, cpus)) {
   heartbeat_ = std::thread([this] { HeartbeatLoop(); });
+  // Checkpoint uploads on a thread of their own: one can take minutes (a replay buffer of 600,000 transitions
+  // is about 700 MB) and must not hold back the heartbeats that keep the lease.
+  uploader_ = std::thread([this] {
+    while (!stop_heartbeat_) {
+      SyncCheckpoint();
+      std::unique_lock lock(mutex_);
+      cv_.wait_for(lock, std::chrono::duration<double>(interval_s_), [this] { return stop_heartbeat_.load(); });
+    }
+  });
 }
 
 HttpSink::~HttpSink() { StopHeartbeat(); }
@@ -186,6 +195,7 @@ void HttpSink::StopHeartbeat() {
   stop_heartbeat_ = true;
   cv_.notify_all();
   if (heartbeat_.joinable()) heartbeat_.join();
+  if (uploader_.joinable()) uploader_.join();
 }
 
 void HttpSink::HeartbeatLoop() {
@@ -207,7 +217,6 @@ void HttpSink::HeartbeatLoop() {
       }
     }
     FlushLog();
-    SyncCheckpoint();
     std::unique_lock lock(mutex_);
     cv_.wait_for(lock, std::chrono::duration<double>(interval_s_), [this] { return stop_heartbeat_.load(); });
   }

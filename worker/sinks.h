@@ -95,7 +95,8 @@ class HttpSink : public JobSink {
   void FlushLog();
   // Uploads WorkDir()/checkpoint when it changed since the last upload, so that a retried attempt (on any
   // host) resumes from it. The trainer replaces the file atomically (write + rename), so reading it is safe.
-  // Called from the heartbeat thread and once more after the job returned.
+  // Called from the upload thread (never the heartbeat thread: a long upload must not cost the lease) and
+  // once more after the job returned.
   void SyncCheckpoint();
   bool lost() const { return lost_; }
   bool cancelled() const { return cancel_; }
@@ -117,6 +118,7 @@ class HttpSink : public JobSink {
   std::atomic<int> cpus_{1};
   std::condition_variable cv_;
   std::thread heartbeat_;
+  std::thread uploader_;  // SyncCheckpoint every heartbeat interval, apart from the heartbeats
 };
 
 }  // namespace socnav::worker
