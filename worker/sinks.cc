@@ -1,11 +1,13 @@
 #include "worker/sinks.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 
@@ -168,6 +170,67 @@ bool DaemonClient::Download(const std::string& path, const std::string& file, st
   return false;
 }
 
+DaemonClient::Reply DaemonClient::PutFile(const std::string& path, const std::string& file,
+                                          const std::string& content_type) {
+  Reply reply;
+  const int fd = open(file.c_str(), O_RDONLY);
+  if (fd < 0) {
+    reply.error = "cannot read " + file + ": " + std::strerror(errno);
+    return reply;
+  }
+  struct stat st {};
+  if (fstat(fd, &st) != 0) {
+    reply.error = "cannot stat " + file + ": " + std::strerror(errno);
+    close(fd);
+    return reply;
+  }
+  const size_t size = static_cast<size_t>(st.st_size);
+  const double window = unreachable_ ? 0.0 : g_stop_signal ? std::min(retry_window_s_, 3.0) : retry_window_s_;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(window);
+  double backoff = 0.1;
+  std::vector<char> chunk(1 << 20);
+  bool read_failed = false;
+  while (true) {
+    httplib::Client cli(url_);
+    cli.set_connection_timeout(5);
+    cli.set_read_timeout(60);
+    cli.set_write_timeout(60);
+    // The provider is asked for successive ranges; each is read from the file at its offset, so a retried
+    // request starts over from the file, not from a copy.
+    httplib::Result r = cli.Put(
+        path, Headers(), size,
+        [&](size_t offset, size_t length, httplib::DataSink& sink) {
+          const size_t n = std::min(length, chunk.size());
+          const ssize_t got = pread(fd, chunk.data(), n, static_cast<off_t>(offset));
+          if (got <= 0) {
+            read_failed = true;
+            return false;
+          }
+          return sink.write(chunk.data(), static_cast<size_t>(got));
+        },
+        content_type);
+    if (read_failed) {
+      reply.error = "cannot read " + file + " (changed size while sent?)";
+      break;
+    }
+    if (r && r->status < 500) {
+      close(fd);
+      unreachable_ = false;
+      reply.status = r->status;
+      reply.body = r->body;
+      return reply;
+    }
+    reply.error = r ? "HTTP " + std::to_string(r->status) + ": " + r->body : "no answer (" + httplib::to_string(r.error()) + ")";
+    if (std::chrono::steady_clock::now() + std::chrono::duration<double>(backoff) > deadline) break;
+    std::this_thread::sleep_for(std::chrono::duration<double>(backoff));
+    backoff = std::min(backoff * 2, 2.0);
+  }
+  close(fd);
+  if (!read_failed && !r_answered(reply)) unreachable_ = true;
+  reply.status = 0;
+  return reply;
+}
+
 int GrantedCpus(const nlohmann::json& reply, int otherwise) {
   const auto it = reply.find("cpus");
   if (it == reply.end() || !it->is_number_integer()) return otherwise;
@@ -182,7 +245,7 @@ HttpSink::HttpSink(DaemonClient& client, std::string job, std::string work_dir, 
   // is about 700 MB) and must not hold back the heartbeats that keep the lease.
   uploader_ = std::thread([this] {
     while (!stop_heartbeat_) {
-      SyncCheckpoint();
+      SyncCheckpoint(/*paced=*/true);
       std::unique_lock lock(mutex_);
       cv_.wait_for(lock, std::chrono::duration<double>(interval_s_), [this] { return stop_heartbeat_.load(); });
     }
@@ -245,16 +308,14 @@ Status HttpSink::Metrics(const nlohmann::json& batch) {
 
 Status HttpSink::Artifact(const std::string& name, const std::string& local_path) {
   if (lost_) return Status::Error("artifact " + name + ": lease lost");
-  std::ifstream f(local_path, std::ios::binary);
-  if (!f) return Status::Error("artifact " + name + ": cannot read " + local_path);
-  std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  return Check(client_.Call("PUT", "/v1/jobs/" + job_ + "/artifacts/" + name, data, "application/octet-stream"), 201,
+  return Check(client_.PutFile("/v1/jobs/" + job_ + "/artifacts/" + name, local_path, "application/octet-stream"), 201,
                "artifact " + name);
 }
 
-void HttpSink::SyncCheckpoint() {
+void HttpSink::SyncCheckpoint(bool paced) {
   if (lost_) return;
   std::lock_guard lock(checkpoint_mutex_);
+  if (paced && std::chrono::steady_clock::now() < next_upload_) return;
   const std::string path = work_dir_ + "/checkpoint";
   std::error_code ec;
   const auto size = fs::file_size(path, ec);
@@ -263,7 +324,10 @@ void HttpSink::SyncCheckpoint() {
   if (ec) return;
   const std::string stamp = std::to_string(mtime.time_since_epoch().count()) + " " + std::to_string(size);
   if (stamp == checkpoint_uploaded_) return;
+  const auto start = std::chrono::steady_clock::now();
   if (Artifact("checkpoint", path).ok()) checkpoint_uploaded_ = stamp;
+  const auto end = std::chrono::steady_clock::now();
+  next_upload_ = end + 9 * (end - start);
 }
 
 void HttpSink::Log(const std::string& line) {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <fstream>
 #include <memory>
@@ -61,6 +62,9 @@ class DaemonClient {
   // Streams GET path into a file; false with *error on failure. *status (if given) is the last HTTP
   // status, 0 when no answer came: a 4xx is final (the file is not there), 5xx or no answer may pass.
   bool Download(const std::string& path, const std::string& file, std::string* error, int* status = nullptr);
+  // PUT path with the contents of `file`, read in chunks as they are sent (a checkpoint can be hundreds of MB:
+  // neither a whole copy in memory nor a byte-wise read), retried like Call; an unreadable file is status 0.
+  Reply PutFile(const std::string& path, const std::string& file, const std::string& content_type);
 
  private:
   httplib::Headers Headers() const;
@@ -96,8 +100,10 @@ class HttpSink : public JobSink {
   // Uploads WorkDir()/checkpoint when it changed since the last upload, so that a retried attempt (on any
   // host) resumes from it. The trainer replaces the file atomically (write + rename), so reading it is safe.
   // Called from the upload thread (never the heartbeat thread: a long upload must not cost the lease) and
-  // once more after the job returned.
-  void SyncCheckpoint();
+  // once more after the job returned. From the upload thread (`paced`), a checkpoint is not sent sooner than
+  // nine times the last upload's duration after it ended, so that uploads of a large replay buffer take at
+  // most a tenth of the time; the final call is not paced.
+  void SyncCheckpoint(bool paced = false);
   bool lost() const { return lost_; }
   bool cancelled() const { return cancel_; }
 
@@ -114,6 +120,7 @@ class HttpSink : public JobSink {
   std::vector<std::string> log_lines_;
   std::mutex checkpoint_mutex_;
   std::string checkpoint_uploaded_;  // "mtime size" of the last uploaded checkpoint
+  std::chrono::steady_clock::time_point next_upload_{};  // paced uploads wait until then
   std::atomic<bool> cancel_{false}, lost_{false}, stop_heartbeat_{false};
   std::atomic<int> cpus_{1};
   std::condition_variable cv_;
