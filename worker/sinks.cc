@@ -36,6 +36,16 @@ Status CopyDurably(const std::string& src, const std::string& dst) {
   return Status::Ok();
 }
 
+// "mtime size" of a file, "" when it is not there.
+std::string FileStamp(const std::string& path) {
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  if (ec) return "";
+  const auto mtime = fs::last_write_time(path, ec);
+  if (ec) return "";
+  return std::to_string(mtime.time_since_epoch().count()) + " " + std::to_string(size);
+}
+
 }  // namespace
 
 FileSink::FileSink(const std::string& out_dir, ProgressDisplay& display, int cpus)
@@ -306,10 +316,20 @@ Status HttpSink::Metrics(const nlohmann::json& batch) {
   return Check(client_.Call("POST", "/v1/jobs/" + job_ + "/metrics", body.dump()), 200, "metrics");
 }
 
-Status HttpSink::Artifact(const std::string& name, const std::string& local_path) {
+Status HttpSink::PutArtifact(const std::string& name, const std::string& local_path) {
   if (lost_) return Status::Error("artifact " + name + ": lease lost");
   return Check(client_.PutFile("/v1/jobs/" + job_ + "/artifacts/" + name, local_path, "application/octet-stream"), 201,
                "artifact " + name);
+}
+
+Status HttpSink::Artifact(const std::string& name, const std::string& local_path) {
+  if (name != "checkpoint" || local_path != work_dir_ + "/checkpoint") return PutArtifact(name, local_path);
+  // The job's own checkpoint: the same upload as SyncCheckpoint's, so that it is not sent again after the job.
+  std::lock_guard lock(checkpoint_mutex_);
+  const std::string stamp = FileStamp(local_path);
+  Status s = PutArtifact(name, local_path);
+  if (s.ok() && !stamp.empty()) checkpoint_uploaded_ = stamp;
+  return s;
 }
 
 void HttpSink::SyncCheckpoint(bool paced) {
@@ -317,15 +337,10 @@ void HttpSink::SyncCheckpoint(bool paced) {
   std::lock_guard lock(checkpoint_mutex_);
   if (paced && std::chrono::steady_clock::now() < next_upload_) return;
   const std::string path = work_dir_ + "/checkpoint";
-  std::error_code ec;
-  const auto size = fs::file_size(path, ec);
-  if (ec) return;
-  const auto mtime = fs::last_write_time(path, ec);
-  if (ec) return;
-  const std::string stamp = std::to_string(mtime.time_since_epoch().count()) + " " + std::to_string(size);
-  if (stamp == checkpoint_uploaded_) return;
+  const std::string stamp = FileStamp(path);
+  if (stamp.empty() || stamp == checkpoint_uploaded_) return;
   const auto start = std::chrono::steady_clock::now();
-  if (Artifact("checkpoint", path).ok()) checkpoint_uploaded_ = stamp;
+  if (PutArtifact("checkpoint", path).ok()) checkpoint_uploaded_ = stamp;
   const auto end = std::chrono::steady_clock::now();
   next_upload_ = end + 9 * (end - start);
 }

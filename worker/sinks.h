@@ -109,6 +109,7 @@ class HttpSink : public JobSink {
 
  private:
   void HeartbeatLoop();
+  Status PutArtifact(const std::string& name, const std::string& local_path);
   Status Check(const DaemonClient::Reply& r, int expected, const std::string& what);
 
   DaemonClient& client_;

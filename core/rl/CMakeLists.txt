@@ -10,7 +10,8 @@ socnav_test(replay_buffer_test SOURCES replay_buffer_test.cc LIBS socnav_rl_core
 # Each torch translation unit costs ~15-30 s and ~1 GB to compile; a precompiled header shares that.
 # sac_fused.cc (the "fused" update engine) is torch-free; it calls the BLAS libtorch links (libblas.so.3).
 find_library(SOCNAV_BLAS NAMES libblas.so.3 blas REQUIRED)
-add_library(socnav_rl_torch sac.cc sac_fused.cc)
+add_library(socnav_rl_torch sac.cc sac_fused.cc blas_kernels.cc)
+set_source_files_properties(blas_kernels.cc PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 set_source_files_properties(sac_fused.cc PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "-O3;-fno-math-errno")
 target_include_directories(socnav_rl_torch PUBLIC ${PROJECT_SOURCE_DIR})
 find_package(OpenMP REQUIRED)  # the fused engine's second lane sets its BLAS thread count

@@ -5,6 +5,7 @@
 
 #include "core/env/env.h"
 #include "core/layout/layout.h"
+#include "core/rl/blas_kernels.h"
 #include "core/rl/train_config.h"
 #include "core/rl/trainer.h"
 
@@ -45,7 +46,8 @@ Status RunTrainJob(const nlohmann::json& spec, JobSink& sink) {
     if (Status s = t.LoadCheckpoint(checkpoint); !s.ok()) return s;
   }
   sink.Log("training " + config->name + ": " + std::to_string(config->env_steps) + " env steps, " +
-           std::to_string(config->num_envs) + " envs, from step " + std::to_string(t.env_steps()));
+           std::to_string(config->num_envs) + " envs, from step " + std::to_string(t.env_steps()) +
+           (BlasCore().empty() ? "" : ", BLAS kernels " + BlasCore()));
   Status run = t.Run();
   if (!run.ok()) return run;
   if (Status s = t.SaveCheckpoint(checkpoint); !s.ok()) return s;

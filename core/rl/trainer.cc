@@ -12,6 +12,7 @@
 #include "core/env/nav_env.h"
 #include "core/env/vector_env.h"
 #include "core/layout/layout.h"
+#include "core/rl/blas_kernels.h"
 #include "core/rl/replay_buffer.h"
 #include "core/rl/sac.h"
 
@@ -487,7 +488,8 @@ nlohmann::json Trainer::PerfSummary() const {
           {"env_steps_per_s", wall > 0 ? m.total_steps_run / wall : 0.0},
           {"collect_us_per_vector_step",
            m.total_steps_run ? 1e6 * m.total_collect_s / (m.total_steps_run / m.config.num_envs) : 0.0},
-          {"wall_s_per_100k_steps", m.total_steps_run ? wall * 100000.0 / m.total_steps_run : 0.0}};
+          {"wall_s_per_100k_steps", m.total_steps_run ? wall * 100000.0 / m.total_steps_run : 0.0},
+          {"blas_core", BlasCore()}};
 }
 
 }  // namespace socnav::rl
