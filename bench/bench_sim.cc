@@ -120,16 +120,16 @@ int main(int argc, char** argv) {
     obstacles.set_indexed(true);
     router.set_memoised(true);
     for (int k = 0; k < 2; ++k) {
-      if (search != "both") break;
+      if (search != "both" && search != (k == 0 ? "scan" : "index")) continue;  // not run
       const Run& run = runs[k];
       const auto& p = run.env->GetProfile();
       const double us = 1e6 / static_cast<double>(p.steps);
       const double total = run.total_s, reset_s = run.reset_s;
       const long episodes = run.episodes;
-      const char* search = k == 0 ? "scan" : "index";
+      const char* mode = k == 0 ? "scan" : "index";
       nlohmann::json r = {{"layout", w.layout},
                           {"pedestrians", peds},
-                          {"edge_search", search},
+                          {"edge_search", mode},
                           {"edges", obstacles.num_edges()},
                           {"steps", steps},
                           {"episodes", episodes},
@@ -139,7 +139,7 @@ int main(int argc, char** argv) {
                                            {"physics", p.physics * us}, {"lidar", p.lidar * us},
                                            {"rest", p.rest * us}}},
                           {"ms_per_reset", 1e3 * reset_s / episodes}};
-      if (k == 1) {
+      if (k == 1 && search == "both") {
         const auto& q = runs[0].env->GetProfile();
         r["pedestrians_index_over_scan"] = (p.pedestrians / p.steps) / (q.pedestrians / q.steps);
         r["without_resets_index_over_scan"] =
@@ -149,7 +149,7 @@ int main(int argc, char** argv) {
       if (!json) {
         std::printf("%-8s %2d peds %-5s: %8.0f steps/s (%8.0f without resets)  per step us: peds %6.2f robot %.2f "
                     "physics %.2f lidar %.2f rest %.2f; reset %.2f ms\n",
-                    w.layout, peds, search, steps / total, steps / (total - reset_s), p.pedestrians * us, p.robot * us,
+                    w.layout, peds, mode, steps / total, steps / (total - reset_s), p.pedestrians * us, p.robot * us,
                     p.physics * us, p.lidar * us, p.rest * us, 1e3 * reset_s / episodes);
       }
     }

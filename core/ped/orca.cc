@@ -107,6 +107,8 @@ void OrcaObstacles::PrepareRange(double range) {
   list_range_ = -1.0;
   list_start_.clear();
   list_edges_.clear();
+  facing_start_.clear();
+  facing_edges_.clear();
   if (vertices_.empty() || !(range > 0.0) || !std::isfinite(range)) return;
   Eigen::AlignedBox2d box;
   for (const Vertex& v : vertices_) box.extend(v.point);
@@ -123,7 +125,8 @@ void OrcaObstacles::PrepareRange(double range) {
   // square's corners' distances to the edge.
   const double reach = range + 1e-6;
   std::vector<int> start(static_cast<size_t>(list_nx_) * list_ny_ + 1, 0);
-  std::vector<int> edges, candidates;
+  std::vector<int> facing_start(start.size(), 0);
+  std::vector<int> edges, facing, candidates;
   for (int y = 0; y < list_ny_; ++y) {
     for (int x = 0; x < list_nx_; ++x) {
       const Vec2 lo = list_origin_ + Vec2(x * list_cell_, y * list_cell_);
@@ -143,15 +146,40 @@ void OrcaObstacles::PrepareRange(double range) {
           d = std::min(d, geom::DistanceToSegment(corners[k], p, q));
           if (geom::SegmentsIntersect(p, q, corners[k], corners[(k + 1) % 4])) d = 0.0;
         }
-        if (d <= reach) edges.push_back(i);
+        if (d > reach) continue;
+        edges.push_back(i);
+        // The signed distance to the edge's line is affine in the position, so its least value over the
+        // square is at a corner: all corners beyond 1e-9 m inside means no point of the cell (nor one a
+        // rounding away from it) is on the outer side.
+        const Vertex& v = vertices_[i];
+        bool faces = false;
+        for (int k = 0; k < 4 && !faces; ++k) faces = Cross(v.unit_dir, corners[k] - v.point) < 1e-9;
+        if (faces) facing.push_back(i);
       }
       start[static_cast<size_t>(y) * list_nx_ + x + 1] = static_cast<int>(edges.size());
+      facing_start[static_cast<size_t>(y) * list_nx_ + x + 1] = static_cast<int>(facing.size());
       if (edges.size() > kMaxEntries) return;
     }
   }
   list_start_ = std::move(start);
   list_edges_ = std::move(edges);
+  facing_start_ = std::move(facing_start);
+  facing_edges_ = std::move(facing);
   list_range_ = range;
+}
+
+void OrcaObstacles::FacingEdgesNear(const Vec2& pos, double range, std::vector<int>* out) const {
+  if (indexed_ && nx_ != 0 && pos.allFinite() && range <= list_range_) {
+    out->clear();
+    const int cx = static_cast<int>(std::floor((pos.x() - list_origin_.x()) / list_cell_));
+    const int cy = static_cast<int>(std::floor((pos.y() - list_origin_.y()) / list_cell_));
+    if (cx >= 0 && cy >= 0 && cx < list_nx_ && cy < list_ny_) {
+      const size_t c = static_cast<size_t>(cy) * list_nx_ + cx;
+      out->assign(facing_edges_.begin() + facing_start_[c], facing_edges_.begin() + facing_start_[c + 1]);
+    }
+    return;
+  }
+  EdgesNear(pos, range, out);
 }
 
 void OrcaObstacles::EdgesNear(const Vec2& pos, double range, std::vector<int>* out) const {
@@ -299,7 +327,7 @@ void FindEdgeNeighbors(const OrcaObstacles& obstacles, const Vec2& pos, double r
   out->clear();
   const double range_sq = range * range;
   const auto& verts = obstacles.vertices();
-  obstacles.EdgesNear(pos, range, candidates);
+  obstacles.FacingEdgesNear(pos, range, candidates);
   for (const int i : *candidates) {
     const OrcaObstacles::Vertex& v = verts[i];
     const Vec2 rel = pos - v.point;

@@ -52,8 +52,8 @@ void ExpectSuperset(const World& w, bool lists) {
   if (lists) obstacles.PrepareRange(4.3);
   ASSERT_GT(obstacles.num_edges(), 0u) << w.name;
   Rng rng(17);
-  std::vector<int> near;
-  size_t listed = 0, total = 0;
+  std::vector<int> near, facing;
+  size_t listed = 0, total = 0, listed_at_range = 0, facing_at_range = 0;
   for (int k = 0; k < 2000; ++k) {
     const Vec2 pos(rng.Uniform(w.box.min().x(), w.box.max().x()), rng.Uniform(w.box.min().y(), w.box.max().y()));
     // With lists, half the queries at the range they were built for (what ORCA asks), the rest below and above.
@@ -70,9 +70,32 @@ void ExpectSuperset(const World& w, bool lists) {
     }
     listed += near.size();
     total += obstacles.num_edges();
+    // FacingEdgesNear: every edge within range whose outer side pos is on (the edges ORCA keeps), and
+    // nothing EdgesNear does not give.
+    obstacles.FacingEdgesNear(pos, range, &facing);
+    ASSERT_TRUE(std::is_sorted(facing.begin(), facing.end())) << w.name;
+    ASSERT_TRUE(std::includes(near.begin(), near.end(), facing.begin(), facing.end())) << w.name;
+    for (int i = 0; i < static_cast<int>(obstacles.num_edges()); ++i) {
+      const OrcaObstacles::Vertex& v = obstacles.vertices()[i];
+      if (DistToEdge(v, pos) < range && geom::Cross(v.unit_dir, pos - v.point) < 0.0) {
+        ASSERT_TRUE(std::binary_search(facing.begin(), facing.end(), i))
+            << w.name << (lists ? " (lists)" : "") << ": facing edge " << i << " missing at (" << pos.transpose()
+            << ") range " << range;
+      }
+    }
+    if (lists && range == 4.3) {
+      listed_at_range += near.size();
+      facing_at_range += facing.size();
+    }
   }
   // The point of the index: far fewer candidates than edges on the larger maps.
-  if (obstacles.num_edges() > 100) EXPECT_LT(listed, total / 2) << w.name;
+  if (obstacles.num_edges() > 100) {
+    EXPECT_LT(listed, total / 2) << w.name;
+  }
+  // And of the facing lists: fewer candidates than the lists at the range they were built for.
+  if (lists) {
+    EXPECT_LT(facing_at_range, listed_at_range) << w.name;
+  }
 }
 
 TEST(OrcaIndex, FindsEveryEdgeTheFullScanFindsOnEveryLayout) {
