@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
+#include <vector>
 
 #include <box2d/box2d.h>
 
@@ -184,8 +186,43 @@ Lidar::Lidar(const layout::Layout& layout, int beams, double fov, double range)
   }
 }
 
+namespace {
+
+// atan(t) = t * P(t^2) on [0, 1], P of degree 4 interpolating atan(sqrt(s)) / sqrt(s) at Chebyshev nodes
+// (within 2e-5 rad), then the octant. A beam is 0.037 rad at the default 128 beams over 270 degrees.
+inline double FastAtan2(double y, double x) {
+  const double ax = std::abs(x), ay = std::abs(y);
+  const double big = std::max(ax, ay), small = std::min(ax, ay);
+  if (!(big > 0.0) || !std::isfinite(big)) return std::atan2(y, x);
+  const double t = small / big, s = t * t;
+  const double q = 0.9999647984014696 +
+                   s * (-0.3315446193087253 + s * (0.1844635575090825 + s * (-0.0907520179246921 + s * 0.023286007732994808)));
+  double a = t * q;
+  if (ay > ax) a = 0.5 * M_PI - a;
+  if (x < 0.0) a = M_PI - a;
+  return y < 0.0 ? -a : a;
+}
+
+}  // namespace
+
+namespace detail {
+double ApproxAtan2(double y, double x) { return FastAtan2(y, x); }
+}  // namespace detail
+
+
 void Lidar::Scan(const Vec2& p, double heading, const Vec2* discs, int disc_count, double disc_radius,
                  float* out) const {
+  ScanWith<false>(p, heading, discs, disc_count, disc_radius, out);
+}
+
+void Lidar::ScanReference(const Vec2& p, double heading, const Vec2* discs, int disc_count, double disc_radius,
+                          float* out) const {
+  ScanWith<true>(p, heading, discs, disc_count, disc_radius, out);
+}
+
+template <bool kExactAngles>
+void Lidar::ScanWith(const Vec2& p, double heading, const Vec2* discs, int disc_count, double disc_radius,
+                     float* out) const {
   std::fill(out, out + beams_, static_cast<float>(range_));
   // World-frame beam directions.
   Vec2 dirs[512];
@@ -212,22 +249,55 @@ void Lidar::Scan(const Vec2& p, double heading, const Vec2* discs, int disc_coun
       run(lo, hi);
     }
   };
-  for (const Edge& e : edges_) {
-    if (e.lo.x() > p.x() + range_ || e.hi.x() < p.x() - range_ || e.lo.y() > p.y() + range_ ||
-        e.hi.y() < p.y() - range_) continue;
-    const Vec2 da = e.a - p, db = e.b - p;
-    if (-da.dot(e.normal) <= 0.0) continue;  // facing away (or edge-on)
-    const double fa = geom::WrapAngle(std::atan2(da.y(), da.x()) - heading);
-    const double span = geom::WrapAngle(std::atan2(db.y(), db.x()) - heading - fa);
+  // One edge's beams: the exact hit test, where the edge can still be the nearest hit. A beam's hit on an edge
+  // lies on it, so it is no nearer than the edge's distance `near`: a beam whose range is already within
+  // `near` (less 1e-9 m for rounding) keeps it. The ranges do not depend on the edges' order (each is the
+  // float of the least hit), so the fast path takes the nearer edges first, and their hits cull the rest.
+  auto edge_beams = [&](const Edge& e, const Vec2& da, double near) {
+    const Vec2 db = e.b - p;
+    double fa, span;
+    if constexpr (kExactAngles) {
+      fa = geom::WrapAngle(std::atan2(da.y(), da.x()) - heading);
+      span = geom::WrapAngle(std::atan2(db.y(), db.x()) - heading - fa);
+    } else {
+      fa = geom::WrapAngle(FastAtan2(da.y(), da.x()) - heading);
+      span = geom::WrapAngle(FastAtan2(db.y(), db.x()) - heading - fa);
+      // A span near +-pi (the position almost on the edge's line, between its ends) could change sign with
+      // the approximation and select the other half of the circle: those take the exact angles.
+      if (std::abs(span) > M_PI - 1e-3) {
+        fa = geom::WrapAngle(std::atan2(da.y(), da.x()) - heading);
+        span = geom::WrapAngle(std::atan2(db.y(), db.x()) - heading - fa);
+      }
+    }
     const double lo = span >= 0.0 ? fa : geom::WrapAngle(fa + span);
     const Vec2 ed = e.b - e.a;
+    const double cull = near - 1e-9;
     for_beams(lo, std::abs(span), [&](int i) {
+      if (!kExactAngles && out[i] <= cull) return;
       const double denom = geom::Cross(dirs[i], ed);
       if (std::abs(denom) < 1e-12) return;
       const double t = geom::Cross(da, ed) / denom;
       const double u = geom::Cross(da, dirs[i]) / denom;
       if (t >= 0.0 && u >= 0.0 && u <= 1.0 && t < out[i]) out[i] = static_cast<float>(t);
     });
+  };
+  thread_local std::vector<std::pair<double, int>> order;
+  order.clear();
+  for (int k = 0; k < static_cast<int>(edges_.size()); ++k) {
+    const Edge& e = edges_[k];
+    if (e.lo.x() > p.x() + range_ || e.hi.x() < p.x() - range_ || e.lo.y() > p.y() + range_ ||
+        e.hi.y() < p.y() - range_) continue;
+    const Vec2 da = e.a - p;
+    if (-da.dot(e.normal) <= 0.0) continue;  // facing away (or edge-on)
+    if constexpr (kExactAngles) {
+      edge_beams(e, da, 0.0);
+    } else {
+      order.emplace_back(geom::DistanceToSegment(p, e.a, e.b), k);
+    }
+  }
+  if constexpr (!kExactAngles) {
+    std::sort(order.begin(), order.end());
+    for (const auto& [near, k] : order) edge_beams(edges_[k], edges_[k].a - p, near);
   }
   for (int k = 0; k < disc_count; ++k) {
     const Vec2 d = discs[k] - p;
@@ -238,8 +308,11 @@ void Lidar::Scan(const Vec2& p, double heading, const Vec2* discs, int disc_coun
       return;
     }
     const double hw = std::asin(disc_radius / dist);
-    const double centre = geom::WrapAngle(std::atan2(d.y(), d.x()) - heading);
+    const double centre =
+        geom::WrapAngle((kExactAngles ? std::atan2(d.y(), d.x()) : FastAtan2(d.y(), d.x())) - heading);
+    const double cull = dist - disc_radius - 1e-9;  // no hit on the disc is nearer than its surface
     for_beams(geom::WrapAngle(centre - hw), 2.0 * hw, [&](int i) {
+      if (!kExactAngles && out[i] <= cull) return;
       const double b = -d.dot(dirs[i]);
       if (b >= 0.0) return;
       const double disc2 = b * b - (dist * dist - disc_radius * disc_radius);

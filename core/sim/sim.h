@@ -60,6 +60,12 @@ class ContactWorld {
 // Lidar: `beams` rays over `fov` centred on the heading, beam i at -fov/2 + i * fov / (beams - 1), max range
 // `range`, against wall edges and pedestrian discs. Each edge and disc is tested only against the beams inside
 // its angular span, and edges facing away from the sensor are skipped.
+namespace detail {
+// atan2(y, x) to within 2e-5 rad (std::atan2 for the zero vector, whose direction is undefined, and for
+// non-finite input): Lidar::Scan's beam intervals.
+double ApproxAtan2(double y, double x);
+}  // namespace detail
+
 class Lidar {
  public:
   // beams in [2, 512].
@@ -68,6 +74,12 @@ class Lidar {
   // Writes `beams` ranges (m) seen from pose (position, heading) into out.
   void Scan(const Vec2& position, double heading, const Vec2* discs, int disc_count, double disc_radius,
             float* out) const;
+  // The same scan, plainly: std::atan2 for the beam intervals and every edge's beams tested in the edges'
+  // order. Scan approximates the angles (to within 2e-5 rad: its intervals are a beam wider each side than the
+  // exact ones, and every beam's hit test is exact) and skips beams already nearer than an edge or disc; both
+  // write the same ranges (sim_test checks it on every shipped layout).
+  void ScanReference(const Vec2& position, double heading, const Vec2* discs, int disc_count, double disc_radius,
+                     float* out) const;
 
   int beams() const { return beams_; }
   double fov() const { return fov_; }
@@ -79,6 +91,10 @@ class Lidar {
     Vec2 normal;  // outward; edges of counter-clockwise polygons face their right-hand side
     Vec2 lo, hi;  // bounding box
   };
+  template <bool kExactAngles>
+  void ScanWith(const Vec2& position, double heading, const Vec2* discs, int disc_count, double disc_radius,
+                float* out) const;
+
   int beams_;
   double fov_, range_, step_;
   std::vector<Edge> edges_;

@@ -2,6 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <vector>
+
+#include "core/base/rng.h"
+#include "core/geom/geom.h"
+
 namespace socnav::sim {
 namespace {
 
@@ -56,7 +62,9 @@ TEST(Lidar, RangesMatchAnalyticDistances) {
     if (std::abs(3 * std::tan(a)) < 0.95 && std::abs(a) < M_PI / 2) {
       EXPECT_NEAR(r[i], 3.0 / std::cos(a), 1e-5) << i;
     }
-    if (std::abs(a - M_PI / 2) < 1e-9) EXPECT_NEAR(r[i], 5.0, 1e-5);
+    if (std::abs(a - M_PI / 2) < 1e-9) {
+      EXPECT_NEAR(r[i], 5.0, 1e-5);
+    }
   }
   // A pedestrian disc 2 m ahead on the middle beam when facing +y from (3, 5): 2 - 0.3.
   Vec2 ped(3, 7.3);
@@ -72,6 +80,56 @@ TEST(Lidar, RangesMatchAnalyticDistances) {
   std::vector<float> s(16);
   short_lidar.Scan({3, 5}, 0.0, nullptr, 0, 0.3, s.data());
   for (float v : s) EXPECT_FLOAT_EQ(v, 1.0f);
+}
+
+TEST(Lidar, ApproximateAtan2IsWithin2e5RadEverywhere) {
+  Rng rng(5);
+  double worst = 0.0;
+  auto check = [&](double y, double x) {
+    const double d = std::abs(geom::WrapAngle(detail::ApproxAtan2(y, x) - std::atan2(y, x)));
+    worst = std::max(worst, d);
+  };
+  for (int i = 0; i < 200000; ++i) check(rng.Uniform(-20, 20), rng.Uniform(-20, 20));
+  for (int i = 0; i < 20000; ++i) {
+    const double a = rng.Uniform(-M_PI, M_PI), r = std::exp(rng.Uniform(-20, 5));
+    check(r * std::sin(a), r * std::cos(a));
+  }
+  for (double v : {1.0, -1.0, 1e-300, 3.5}) {  // the axes and the diagonals
+    check(0.0, v), check(v, 0.0), check(v, v), check(v, -v), check(-0.0, v);
+  }
+  EXPECT_LT(worst, 2e-5);
+}
+
+// Scan (approximate beam intervals) writes exactly ScanReference's ranges (std::atan2), on every shipped
+// layout, from random free poses (some a robot radius from a wall), with pedestrian discs about.
+TEST(Lidar, ScanIsBitwiseTheReferenceScanOnEveryLayout) {
+  Rng rng(11);
+  int layouts = 0;
+  for (const std::string& name : layout::LayoutNames()) {
+    auto l = layout::LoadNamed(name);
+    ASSERT_TRUE(l.ok()) << name << ": " << l.status().message();
+    const layout::Layout& L = **l;
+    Lidar lidar(L, 128, 270.0 * M_PI / 180.0, 10.0);
+    std::vector<float> fast(128), ref(128);
+    int poses = 0;
+    for (int k = 0; k < 20000 && poses < 300; ++k) {
+      const Vec2 p(rng.Uniform(L.world_min.x(), L.world_max.x()), rng.Uniform(L.world_min.y(), L.world_max.y()));
+      if (L.grid.ClearanceAt(p) < 0.2) continue;
+      ++poses;
+      Vec2 discs[6];
+      for (Vec2& d : discs) d = p + Vec2(rng.Uniform(-4, 4), rng.Uniform(-4, 4));
+      const double heading = rng.Uniform(-M_PI, M_PI);
+      const int n = poses % 7;
+      lidar.Scan(p, heading, discs, n, 0.24, fast.data());
+      lidar.ScanReference(p, heading, discs, n, 0.24, ref.data());
+      for (int i = 0; i < 128; ++i) {
+        ASSERT_EQ(fast[i], ref[i]) << name << " beam " << i << " at (" << p.transpose() << ") heading " << heading;
+      }
+    }
+    EXPECT_GT(poses, 100) << name;
+    ++layouts;
+  }
+  EXPECT_GE(layouts, 10);
 }
 
 TEST(ContactWorld, ClassifiesPedestrianAndObstacleContacts) {
