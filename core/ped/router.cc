@@ -14,7 +14,11 @@ PedestrianRouter::PedestrianRouter(std::shared_ptr<const layout::Layout> layout,
                                           clearance));
     const size_t n = fields_.back().size();
     walk_end_.emplace_back(new std::atomic<int32_t>[n]);
-    for (size_t i = 0; i < n; ++i) walk_end_.back()[i].store(-1, std::memory_order_relaxed);
+    descent_.emplace_back(new std::atomic<int32_t>[n]);
+    for (size_t i = 0; i < n; ++i) {
+      walk_end_.back()[i].store(-1, std::memory_order_relaxed);
+      descent_.back()[i].store(-1, std::memory_order_relaxed);
+    }
   }
 }
 
@@ -61,19 +65,37 @@ geom::Vec2 PedestrianRouter::Carrot(const geom::Vec2& p, int end, const geom::Ve
   return g.CellCentre(c % g.width, c / g.width);
 }
 
+int PedestrianRouter::Descent(int c, int end) const {
+  const layout::Grid& g = layout_->grid;
+  const auto& f = fields_[end];
+  static constexpr int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1};
+  static constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
+  const int cx = c % g.width, cy = c / g.width;
+  int next = c;
+  for (int d = 0; d < 8; ++d) {
+    const int x = cx + kDx[d], y = cy + kDy[d];
+    if (g.InBounds(x, y) && f[g.Index(x, y)] < f[next]) next = g.Index(x, y);
+  }
+  return next;
+}
+
 int PedestrianRouter::WalkFrom(int c, int end) const {
   const layout::Grid& g = layout_->grid;
   const auto& f = fields_[end];
   const float target = f[c] - static_cast<float>(lookahead_);
-  static constexpr int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1};
-  static constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
   const int max_moves = static_cast<int>(2.0 * lookahead_ / g.resolution);
   for (int k = 0; k < max_moves && f[c] > target; ++k) {
-    const int cx = c % g.width, cy = c / g.width;
-    int next = c;
-    for (int d = 0; d < 8; ++d) {
-      const int x = cx + kDx[d], y = cy + kDy[d];
-      if (g.InBounds(x, y) && f[g.Index(x, y)] < f[next]) next = g.Index(x, y);
+    int next;
+    if (memoised_) {
+      // Walks from nearby cells soon run down the same cells: each cell's step is worked out once.
+      std::atomic<int32_t>& slot = descent_[end][c];
+      next = slot.load(std::memory_order_relaxed);
+      if (next < 0) {
+        next = Descent(c, end);
+        slot.store(next, std::memory_order_relaxed);
+      }
+    } else {
+      next = Descent(c, end);
     }
     if (next == c) break;
     c = next;

@@ -29,8 +29,8 @@ class PedestrianRouter {
   geom::Vec2 Carrot(const geom::Vec2& p, int end, const geom::Vec2& goal) const;
 
   // The carrot walk is a function of the start cell alone: its end cell is remembered per (end area, cell)
-  // the first time it is walked, and read back afterwards (the same carrots). Off: every carrot is walked,
-  // as originally (benchmarks). Set it before the router is shared between threads.
+  // the first time it is walked, and read back afterwards (the same carrots); so is each cell's step of the
+  // walk. Off: every carrot is walked step by step, as originally (benchmarks). Set it before the router is shared between threads.
   void set_memoised(bool on) { memoised_ = on; }
 
  private:
@@ -38,11 +38,14 @@ class PedestrianRouter {
   std::shared_ptr<const layout::Layout> layout_;
   double lookahead_;
   int WalkFrom(int c, int end) const;  // the steepest-descent walk's last cell from field cell c
+  int Descent(int c, int end) const;   // the walk's step from c: the 8-neighbour lowest below c, else c
   std::vector<std::vector<float>> fields_;
   bool memoised_ = true;
   // Per end area, per cell: the walk's last cell; -1 not walked yet. Threads racing on a cell store the
   // same value, so relaxed atomics suffice.
   std::vector<std::unique_ptr<std::atomic<int32_t>[]>> walk_end_;
+  // Per end area, per cell: Descent(cell), -1 not worked out yet (the same race as walk_end_'s).
+  std::vector<std::unique_ptr<std::atomic<int32_t>[]>> descent_;
 };
 
 }  // namespace socnav::ped
