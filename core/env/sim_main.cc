@@ -21,7 +21,7 @@ namespace {
 socnav::env::Action FollowPath(const socnav::env::NavEnv& env) {
   const auto& path = env.Path();
   const auto target = path[std::min<size_t>(env.NextWaypoint() + 1, path.size() - 1)];
-  const auto d = target - env.RobotPosition();
+  const socnav::geom::Vec2 d = target - env.RobotPosition();  // evaluated now: RobotPosition() is a temporary
   const double err = socnav::geom::WrapAngle(std::atan2(d.y(), d.x()) - env.RobotHeading());
   return {std::abs(err) > 0.6 ? 0.0 : std::cos(err), std::clamp(1.5 * err, -0.5, 0.5)};
 }
