@@ -6,9 +6,9 @@
 #   scripts/paper-suite.sh start  [DATA]   start socnavd on DATA (default /work/data) and submit every spec
 #                                          (idempotent: a spec already submitted is not submitted again)
 #   scripts/paper-suite.sh status [DATA]   one line per experiment: state, jobs done, ETA
-#   scripts/paper-suite.sh report [DATA]   export the experiments' raw data to bench/results/paper/ (one
-#                                          folder per experiment, beside the folders already there) and
-#                                          regenerate docs/reproduction.md from all of them
+#   scripts/paper-suite.sh report [DATA]   export the finished experiments of configs/paper/*.json (as the
+#                                          specs are now) to bench/results/paper/<spec>/, replacing what was
+#                                          there, and regenerate docs/reproduction.md from that folder
 # Environment: SOCNAV_SUITE_SPECS (which specs `start` submits, default all), SOCNAV_PORT (8090), BUILD_DIR
 # (build), SOCNAV_SUITE_BIN (a copy of the binaries the daemon runs, so that rebuilding the tree does not swap
 # them under running jobs; default DATA/bin).
@@ -66,9 +66,55 @@ case $cmd in
       });'
     ;;
   report)
-    "$build/server/socnav-report" --data "$data" --all --export bench/results/paper >/dev/null
+    # Every experiment of DATA is exported to a scratch folder; those that carry the name of a spec in
+    # configs/paper/ as it is now, and finished (all jobs succeeded), replace bench/results/paper/<spec>/ (the
+    # newest of several with one name wins). Experiments of other specs or older versions of them stay out, and
+    # so does one that evaluates a committed model (models/) trained at another budget than t1.json's T1.
+    budget=$(node -e 'const s = JSON.parse(require("fs").readFileSync("configs/paper/t1.json", "utf8"));
+      console.log(s.policies.find((p) => p.train).train.env_steps)')
+    scratch=$(mktemp -d)
+    trap 'rm -rf "$scratch"' EXIT
+    "$build/server/socnav-report" --data "$data" --all --export "$scratch" >/dev/null
+    mkdir -p bench/results/paper
+    for f in configs/paper/*.json; do
+      spec=$(basename "$f" .json)
+      name=$(node -e 'console.log(JSON.parse(require("fs").readFileSync(process.argv[1], "utf8")).name)' "$f")
+      best=""
+      for d in "$scratch"/exp-*; do
+        [ -f "$d/spec.json" ] || continue
+        n=$(node -e 'console.log(JSON.parse(require("fs").readFileSync(process.argv[1], "utf8")).name)' "$d/spec.json")
+        [ "$n" = "$name" ] || continue
+        id=$(basename "$d")
+        other=$(node -e 'const s = JSON.parse(require("fs").readFileSync(process.argv[1], "utf8"));
+          const m = (s.policies ?? []).filter((p) => p.model && p.model_info && p.model_info.env_steps != process.argv[2]);
+          console.log(m.map((p) => `models/${p.model} (${p.model_info.env_steps} env steps)`).join(", "))' \
+          "$d/spec.json" "$budget")
+        if [ -n "$other" ]; then
+          echo "paper-suite: $spec: $id evaluates $other, not this budget's; not exported"
+          continue
+        fi
+        state=$(curl -fsS "$url/v1/experiments/$id" 2>/dev/null | node -e '
+          let s = ""; process.stdin.on("data", (d) => (s += d)).on("end", () => {
+            try { console.log(JSON.parse(s).status); } catch { console.log("unknown"); }
+          });' || echo unknown)
+        if [ "$state" != "succeeded" ]; then
+          echo "paper-suite: $spec: $id is $state, not exported"
+          continue
+        fi
+        best=$d
+      done
+      if [ -n "$best" ]; then
+        rm -rf "bench/results/paper/$spec"
+        cp -r "$best" "bench/results/paper/$spec"
+        echo "paper-suite: $spec <- $(basename "$best")"
+      fi
+    done
     "$build/server/socnav-report" --exported bench/results/paper --out docs/reproduction.md \
-      --json "$build/reproduction.json"
+      --json "$build/reproduction.json" --note "Scope: the paper suite at the TF-Agents reading of the \
+training budget (800,000 environment steps, 200,000 updates of batch 256 on 2 x 256; docs/reproduction-method.md, \
+\"The training budget\"): the finished experiments of configs/paper/*.json as the specs are now. A cell or claim \
+whose experiment has not finished yet is missing or not yet run. The ledger of the environment-steps reading, \
+complete, is [reproduction-env-steps.md](reproduction-env-steps.md)."
     echo "paper-suite: docs/reproduction.md regenerated from bench/results/paper"
     ;;
   *)

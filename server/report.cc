@@ -809,6 +809,7 @@ std::string RenderMarkdown(const Json& report) {
         "paper's tables (`"
      << report.value("paper", "") << "`); regenerate it, do not edit it. How the intervals, the verdicts and "
      << "the claim tests are defined: `" << report.value("method", "") << "`.\n\n";
+  if (report.contains("note") && report["note"].is_string()) os << report["note"].get<std::string>() << "\n\n";
 
   os << "## Sources\n\n";
   if (report["experiments"].empty()) {

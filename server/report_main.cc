@@ -6,7 +6,8 @@
 // --data reads a socnavd data folder (its SQLite store; a running daemon may keep writing); --exported reads
 // experiments written by --export (DIR/<experiment>/spec.json and results.json, or one such folder), so that
 // the report can be regenerated from files committed to the repository. Both may be given together.
-// --paper replaces the bundled configs/paper/results.csv. Without --out the Markdown goes to stdout.
+// --paper replaces the bundled configs/paper/results.csv. --note TEXT is a paragraph under the title (the
+// report's "note"): what the ledger covers. Without --out the Markdown goes to stdout.
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
@@ -25,10 +26,12 @@ namespace {
 
 const char* kUsage =
     "usage: socnav-report [--data DIR [--experiments exp-1,exp-2 | --all] [--export OUTDIR]]\n"
-    "                     [--exported DIR[,DIR...]] [--paper results.csv] [--out FILE.md] [--json FILE.json]\n"
+    "                     [--exported DIR[,DIR...]] [--paper results.csv] [--note TEXT] [--out FILE.md]\n"
+    "                     [--json FILE.json]\n"
     "The reproduction ledger: every cell of the paper's tables beside our figures, verdicts per cell and claim\n"
     "(docs/reproduction-method.md). --data reads a socnavd data folder; --exported reads folders holding\n"
-    "spec.json and results.json per experiment (what --export writes). Markdown goes to --out (default stdout).";
+    "spec.json and results.json per experiment (what --export writes). --note adds a paragraph under the title\n"
+    "(what the ledger covers). Markdown goes to --out (default stdout).";
 
 Status ReadText(const std::string& path, std::string* out) {
   std::ifstream f(path, std::ios::binary);
@@ -103,7 +106,7 @@ int Fail(const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string data, ids, exported, paper_path, out_md, out_json, export_dir;
+  std::string data, ids, exported, paper_path, out_md, out_json, export_dir, note;
   bool all = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -132,6 +135,8 @@ int main(int argc, char** argv) {
       ok = value(&out_json);
     } else if (a == "--export") {
       ok = value(&export_dir);
+    } else if (a == "--note") {
+      ok = value(&note);
     } else {
       return Fail("unknown argument \"" + a + "\"\n" + kUsage);
     }
@@ -182,7 +187,8 @@ int main(int argc, char** argv) {
     if (Status s = report::CheckExperiment(e); !s.ok()) return Fail(s.message());
   }
 
-  const Json rep = report::BuildReport(*paper, experiments);
+  Json rep = report::BuildReport(*paper, experiments);
+  if (!note.empty()) rep["note"] = note;
   const std::string md = report::RenderMarkdown(rep);
   if (!out_json.empty()) {
     if (Status s = WriteText(out_json, rep.dump(1) + "\n"); !s.ok()) return Fail(s.message());

@@ -249,7 +249,8 @@ TEST(ServerIntegration, ReportJudgesFinishedExperimentsAgainstThePaper) {
                                  out + "/a.json --out " + out + "/a.md 2>" + out + "/a.err";
   ASSERT_EQ(std::system(from_store.c_str()), 0) << from_store;
   const std::string from_files =
-      report + " --exported " + out + "/raw --json " + out + "/b.json --out " + out + "/b.md 2>" + out + "/b.err";
+      report + " --exported " + out + "/raw --note 'Scope: the test experiment.' --json " + out + "/b.json --out " +
+      out + "/b.md 2>" + out + "/b.err";
   ASSERT_EQ(std::system(from_files.c_str()), 0) << from_files;
   EXPECT_TRUE(std::filesystem::exists(out + "/raw/" + exp + "/spec.json"));
   auto read = [](const std::string& path) {
@@ -260,6 +261,12 @@ TEST(ServerIntegration, ReportJudgesFinishedExperimentsAgainstThePaper) {
   EXPECT_EQ(a["profiles"], rep["profiles"]) << "socnav-report --data and GET /v1/report agree";
   EXPECT_EQ(a["profiles"], b["profiles"]) << "the exported files give the same ledger";
   EXPECT_EQ(b["experiments"][0]["id"], exp);
+  EXPECT_EQ(b.value("note", ""), "Scope: the test experiment.");
+  {
+    std::ifstream md(out + "/b.md");
+    const std::string text((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
+    EXPECT_NE(text.find("\n\nScope: the test experiment.\n\n## Sources"), std::string::npos) << "the note under the title";
+  }
   const std::string bad_call = report + " --data " + out + "/nowhere --all 2>" + out + "/c.err";
   EXPECT_EQ(WEXITSTATUS(std::system(bad_call.c_str())), 2) << "a folder without socnav.db is refused";
   EXPECT_FALSE(std::filesystem::exists(out + "/nowhere")) << "and not created";
