@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 
 namespace socnav::worker {
@@ -108,8 +109,8 @@ namespace {
 bool r_answered(const DaemonClient::Reply& reply) { return reply.error.rfind("HTTP ", 0) == 0; }
 }  // namespace
 
-DaemonClient::Reply DaemonClient::Call(const std::string& method, const std::string& path, const std::string& body,
-                                       const std::string& content_type) {
+DaemonClient::Reply DaemonClient::Retry(const std::function<httplib::Result(httplib::Client&)>& send,
+                                        const std::string* local_error) {
   // A stopping worker (SIGTERM, e.g. its daemon died) keeps retrying only briefly.
   const double window = unreachable_ ? 0.0 : g_stop_signal ? std::min(retry_window_s_, 3.0) : retry_window_s_;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(window);
@@ -120,9 +121,11 @@ DaemonClient::Reply DaemonClient::Call(const std::string& method, const std::str
     cli.set_connection_timeout(5);
     cli.set_read_timeout(60);
     cli.set_write_timeout(60);
-    httplib::Result r = method == "GET"   ? cli.Get(path, Headers())
-                        : method == "PUT" ? cli.Put(path, Headers(), body, content_type)
-                                          : cli.Post(path, Headers(), body, content_type);
+    httplib::Result r = send(cli);
+    if (local_error && !local_error->empty()) {
+      reply.error = *local_error;  // this side failed: nothing to retry, and the daemon is not to blame
+      return reply;
+    }
     if (r && r->status < 500) {
       unreachable_ = false;
       reply.status = r->status;
@@ -137,6 +140,15 @@ DaemonClient::Reply DaemonClient::Call(const std::string& method, const std::str
   if (!r_answered(reply)) unreachable_ = true;
   reply.status = 0;
   return reply;
+}
+
+DaemonClient::Reply DaemonClient::Call(const std::string& method, const std::string& path, const std::string& body,
+                                       const std::string& content_type) {
+  return Retry([&](httplib::Client& cli) {
+    return method == "GET"   ? cli.Get(path, Headers())
+           : method == "PUT" ? cli.Put(path, Headers(), body, content_type)
+                             : cli.Post(path, Headers(), body, content_type);
+  });
 }
 
 bool DaemonClient::Download(const std::string& path, const std::string& file, std::string* error, int* status_out) {
@@ -184,60 +196,33 @@ DaemonClient::Reply DaemonClient::PutFile(const std::string& path, const std::st
                                           const std::string& content_type) {
   Reply reply;
   const int fd = open(file.c_str(), O_RDONLY);
-  if (fd < 0) {
-    reply.error = "cannot read " + file + ": " + std::strerror(errno);
-    return reply;
-  }
   struct stat st {};
-  if (fstat(fd, &st) != 0) {
-    reply.error = "cannot stat " + file + ": " + std::strerror(errno);
-    close(fd);
+  if (fd < 0 || fstat(fd, &st) != 0) {
+    reply.error = "cannot read " + file + ": " + std::strerror(errno);
+    if (fd >= 0) close(fd);
     return reply;
   }
   const size_t size = static_cast<size_t>(st.st_size);
-  const double window = unreachable_ ? 0.0 : g_stop_signal ? std::min(retry_window_s_, 3.0) : retry_window_s_;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(window);
-  double backoff = 0.1;
   std::vector<char> chunk(1 << 20);
-  bool read_failed = false;
-  while (true) {
-    httplib::Client cli(url_);
-    cli.set_connection_timeout(5);
-    cli.set_read_timeout(60);
-    cli.set_write_timeout(60);
-    // The provider is asked for successive ranges; each is read from the file at its offset, so a retried
-    // request starts over from the file, not from a copy.
-    httplib::Result r = cli.Put(
-        path, Headers(), size,
-        [&](size_t offset, size_t length, httplib::DataSink& sink) {
-          const size_t n = std::min(length, chunk.size());
-          const ssize_t got = pread(fd, chunk.data(), n, static_cast<off_t>(offset));
-          if (got <= 0) {
-            read_failed = true;
-            return false;
-          }
-          return sink.write(chunk.data(), static_cast<size_t>(got));
-        },
-        content_type);
-    if (read_failed) {
-      reply.error = "cannot read " + file + " (changed size while sent?)";
-      break;
-    }
-    if (r && r->status < 500) {
-      close(fd);
-      unreachable_ = false;
-      reply.status = r->status;
-      reply.body = r->body;
-      return reply;
-    }
-    reply.error = r ? "HTTP " + std::to_string(r->status) + ": " + r->body : "no answer (" + httplib::to_string(r.error()) + ")";
-    if (std::chrono::steady_clock::now() + std::chrono::duration<double>(backoff) > deadline) break;
-    std::this_thread::sleep_for(std::chrono::duration<double>(backoff));
-    backoff = std::min(backoff * 2, 2.0);
-  }
+  std::string read_error;
+  // The provider is asked for successive ranges; each is read from the file at its offset, so a retried
+  // request starts over from the file, not from a copy.
+  reply = Retry(
+      [&](httplib::Client& cli) {
+        return cli.Put(
+            path, Headers(), size,
+            [&](size_t offset, size_t length, httplib::DataSink& sink) {
+              const ssize_t got = pread(fd, chunk.data(), std::min(length, chunk.size()), static_cast<off_t>(offset));
+              if (got <= 0) {
+                read_error = "cannot read " + file + " (changed size while sent?)";
+                return false;
+              }
+              return sink.write(chunk.data(), static_cast<size_t>(got));
+            },
+            content_type);
+      },
+      &read_error);
   close(fd);
-  if (!read_failed && !r_answered(reply)) unreachable_ = true;
-  reply.status = 0;
   return reply;
 }
 

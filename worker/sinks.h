@@ -5,6 +5,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -68,6 +69,9 @@ class DaemonClient {
 
  private:
   httplib::Headers Headers() const;
+  // Sends with `send` (on a fresh client each try) until an answer below 500 or the retry window's end; a
+  // non-empty *local_error after a try (this side failed, e.g. reading the file) ends it at once with that.
+  Reply Retry(const std::function<httplib::Result(httplib::Client&)>& send, const std::string* local_error = nullptr);
   std::string url_, token_, lease_;
   double retry_window_s_ = 30;
   // Set once a call found no daemon for a whole retry window: later calls try once, so that a worker whose

@@ -168,13 +168,17 @@ void OrcaObstacles::PrepareRange(double range) {
   list_range_ = range;
 }
 
+long OrcaObstacles::ListCell(const Vec2& pos) const {
+  const int cx = static_cast<int>(std::floor((pos.x() - list_origin_.x()) / list_cell_));
+  const int cy = static_cast<int>(std::floor((pos.y() - list_origin_.y()) / list_cell_));
+  if (cx < 0 || cy < 0 || cx >= list_nx_ || cy >= list_ny_) return -1;
+  return static_cast<long>(cy) * list_nx_ + cx;
+}
+
 void OrcaObstacles::FacingEdgesNear(const Vec2& pos, double range, std::vector<int>* out) const {
   if (indexed_ && nx_ != 0 && pos.allFinite() && range <= list_range_) {
     out->clear();
-    const int cx = static_cast<int>(std::floor((pos.x() - list_origin_.x()) / list_cell_));
-    const int cy = static_cast<int>(std::floor((pos.y() - list_origin_.y()) / list_cell_));
-    if (cx >= 0 && cy >= 0 && cx < list_nx_ && cy < list_ny_) {
-      const size_t c = static_cast<size_t>(cy) * list_nx_ + cx;
+    if (const long c = ListCell(pos); c >= 0) {
       out->assign(facing_edges_.begin() + facing_start_[c], facing_edges_.begin() + facing_start_[c + 1]);
     }
     return;
@@ -190,10 +194,7 @@ void OrcaObstacles::EdgesNear(const Vec2& pos, double range, std::vector<int>* o
     return;
   }
   if (range <= list_range_) {
-    const int cx = static_cast<int>(std::floor((pos.x() - list_origin_.x()) / list_cell_));
-    const int cy = static_cast<int>(std::floor((pos.y() - list_origin_.y()) / list_cell_));
-    if (cx >= 0 && cy >= 0 && cx < list_nx_ && cy < list_ny_) {
-      const size_t c = static_cast<size_t>(cy) * list_nx_ + cx;
+    if (const long c = ListCell(pos); c >= 0) {
       out->assign(list_edges_.begin() + list_start_[c], list_edges_.begin() + list_start_[c + 1]);
       return;
     }

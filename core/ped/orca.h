@@ -103,6 +103,7 @@ class OrcaObstacles {
 
  private:
   void BuildIndex();
+  long ListCell(const geom::Vec2& pos) const;  // pos's cell of the per-cell lists, -1 outside their grid
 
   std::vector<Vertex> vertices_;
   size_t num_dropped_ = 0;
