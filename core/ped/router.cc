@@ -14,7 +14,7 @@ PedestrianRouter::PedestrianRouter(std::shared_ptr<const layout::Layout> layout,
                                           clearance));
     const size_t n = fields_.back().size();
     walk_end_.emplace_back(new std::atomic<int32_t>[n]);
-    descent_.emplace_back(new std::atomic<int32_t>[n]);
+    descent_.emplace_back(new std::atomic<int8_t>[n]);
     for (size_t i = 0; i < n; ++i) {
       walk_end_.back()[i].store(-1, std::memory_order_relaxed);
       descent_.back()[i].store(-1, std::memory_order_relaxed);
@@ -65,18 +65,22 @@ geom::Vec2 PedestrianRouter::Carrot(const geom::Vec2& p, int end, const geom::Ve
   return g.CellCentre(c % g.width, c / g.width);
 }
 
+namespace {
+constexpr int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1};
+constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
+constexpr int kStay = 8;
+}  // namespace
+
 int PedestrianRouter::Descent(int c, int end) const {
   const layout::Grid& g = layout_->grid;
   const auto& f = fields_[end];
-  static constexpr int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1};
-  static constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
   const int cx = c % g.width, cy = c / g.width;
-  int next = c;
+  int next = c, dir = kStay;
   for (int d = 0; d < 8; ++d) {
     const int x = cx + kDx[d], y = cy + kDy[d];
-    if (g.InBounds(x, y) && f[g.Index(x, y)] < f[next]) next = g.Index(x, y);
+    if (g.InBounds(x, y) && f[g.Index(x, y)] < f[next]) next = g.Index(x, y), dir = d;
   }
-  return next;
+  return dir;
 }
 
 int PedestrianRouter::WalkFrom(int c, int end) const {
@@ -85,20 +89,20 @@ int PedestrianRouter::WalkFrom(int c, int end) const {
   const float target = f[c] - static_cast<float>(lookahead_);
   const int max_moves = static_cast<int>(2.0 * lookahead_ / g.resolution);
   for (int k = 0; k < max_moves && f[c] > target; ++k) {
-    int next;
+    int dir;
     if (memoised_) {
       // Walks from nearby cells soon run down the same cells: each cell's step is worked out once.
-      std::atomic<int32_t>& slot = descent_[end][c];
-      next = slot.load(std::memory_order_relaxed);
-      if (next < 0) {
-        next = Descent(c, end);
-        slot.store(next, std::memory_order_relaxed);
+      std::atomic<int8_t>& slot = descent_[end][c];
+      dir = slot.load(std::memory_order_relaxed);
+      if (dir < 0) {
+        dir = Descent(c, end);
+        slot.store(static_cast<int8_t>(dir), std::memory_order_relaxed);
       }
     } else {
-      next = Descent(c, end);
+      dir = Descent(c, end);
     }
-    if (next == c) break;
-    c = next;
+    if (dir == kStay) break;
+    c = g.Index(c % g.width + kDx[dir], c / g.width + kDy[dir]);
   }
   return c;
 }

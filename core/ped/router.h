@@ -38,14 +38,15 @@ class PedestrianRouter {
   std::shared_ptr<const layout::Layout> layout_;
   double lookahead_;
   int WalkFrom(int c, int end) const;  // the steepest-descent walk's last cell from field cell c
-  int Descent(int c, int end) const;   // the walk's step from c: the 8-neighbour lowest below c, else c
+  // The walk's step from c: the direction (0-7) of the 8-neighbour lowest below c, 8 when none is.
+  int Descent(int c, int end) const;
   std::vector<std::vector<float>> fields_;
   bool memoised_ = true;
   // Per end area, per cell: the walk's last cell; -1 not walked yet. Threads racing on a cell store the
   // same value, so relaxed atomics suffice.
   std::vector<std::unique_ptr<std::atomic<int32_t>[]>> walk_end_;
   // Per end area, per cell: Descent(cell), -1 not worked out yet (the same race as walk_end_'s).
-  std::vector<std::unique_ptr<std::atomic<int32_t>[]>> descent_;
+  std::vector<std::unique_ptr<std::atomic<int8_t>[]>> descent_;
 };
 
 }  // namespace socnav::ped
