@@ -8,7 +8,7 @@ experiments, so seeds submitted as separate experiments join) and layout: S % as
 seed's S (the mean of its runs), and PC / OC / TO % over all episodes. Only the layouts asked for are
 shown: a learner study is judged on training layouts and the validation layout.
 """
-import argparse, json, os
+import argparse, json, os, sys
 from collections import defaultdict
 
 ap = argparse.ArgumentParser()
@@ -21,6 +21,7 @@ layouts = a.layouts.split(',')
 # (policy, layout, pedestrians) -> seed -> counts
 cells = defaultdict(lambda: defaultdict(lambda: defaultdict(int)))
 profiles, names = set(), []
+source = {}  # (cell, seed) -> the experiment it came from
 for d in a.dirs:
     res = json.load(open(os.path.join(d, 'results.json')))
     spec = json.load(open(os.path.join(d, 'spec.json')))
@@ -30,7 +31,14 @@ for d in a.dirs:
             continue
         profiles.add(r.get('profile', '?'))
         for run in r['per_run']:
-            c = cells[(r['policy'], r['layout'], r['pedestrians'])][run.get('seed', 0)]
+            key = (r['policy'], r['layout'], r['pedestrians'])
+            seed = run.get('seed', 0)
+            # Seeds of one policy may come from several experiments, but one seed from one experiment only.
+            first = source.setdefault((key, seed), res['experiment'])
+            if first != res['experiment']:
+                sys.exit(f"learner_table: policy {key[0]!r} seed {seed} on {key[1]} ({key[2]} pedestrians) is in "
+                         f"both {first} and {res['experiment']}: give one of them")
+            c = cells[key][seed]
             for k in ('episodes', 'success', 'pedestrian_collision', 'obstacle_collision', 'timeout'):
                 c[k] += run[k]
             c['runs'] += 1
