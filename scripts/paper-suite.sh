@@ -66,48 +66,44 @@ case $cmd in
       });'
     ;;
   report)
-    # Every experiment of DATA is exported to a scratch folder; those that carry the name of a spec in
-    # configs/paper/ as it is now, and finished (all jobs succeeded), replace bench/results/paper/<spec>/ (the
-    # newest of several with one name wins). Experiments of other specs or older versions of them stay out, and
-    # so does one that evaluates a committed model (models/) trained at another budget than t1.json's T1.
-    budget=$(node -e 'const s = JSON.parse(require("fs").readFileSync("configs/paper/t1.json", "utf8"));
-      console.log(s.policies.find((p) => p.train).train.env_steps)')
+    # Every experiment of DATA is exported to a scratch folder. One that carries the name of a spec in
+    # configs/paper/ as it is now and is finished (every results row complete) replaces
+    # bench/results/paper/<spec>/; of several with one name the newest wins. Experiments of other specs or of
+    # older versions of them stay out, and so does one that evaluates a committed model (models/) trained at
+    # another budget than t1.json's T1. Reads only the exported files: the daemon need not be running.
     scratch=$(mktemp -d)
     trap 'rm -rf "$scratch"' EXIT
     "$build/server/socnav-report" --data "$data" --all --export "$scratch" >/dev/null
     mkdir -p bench/results/paper
-    for f in configs/paper/*.json; do
-      spec=$(basename "$f" .json)
-      name=$(node -e 'console.log(JSON.parse(require("fs").readFileSync(process.argv[1], "utf8")).name)' "$f")
-      best=""
-      for d in "$scratch"/exp-*; do
-        [ -f "$d/spec.json" ] || continue
-        n=$(node -e 'console.log(JSON.parse(require("fs").readFileSync(process.argv[1], "utf8")).name)' "$d/spec.json")
-        [ "$n" = "$name" ] || continue
-        id=$(basename "$d")
-        other=$(node -e 'const s = JSON.parse(require("fs").readFileSync(process.argv[1], "utf8"));
-          const m = (s.policies ?? []).filter((p) => p.model && p.model_info && p.model_info.env_steps != process.argv[2]);
-          console.log(m.map((p) => `models/${p.model} (${p.model_info.env_steps} env steps)`).join(", "))' \
-          "$d/spec.json" "$budget")
-        if [ -n "$other" ]; then
-          echo "paper-suite: $spec: $id evaluates $other, not this budget's; not exported"
-          continue
-        fi
-        state=$(curl -fsS "$url/v1/experiments/$id" 2>/dev/null | node -e '
-          let s = ""; process.stdin.on("data", (d) => (s += d)).on("end", () => {
-            try { console.log(JSON.parse(s).status); } catch { console.log("unknown"); }
-          });' || echo unknown)
-        if [ "$state" != "succeeded" ]; then
-          echo "paper-suite: $spec: $id is $state, not exported"
-          continue
-        fi
-        best=$d
-      done
-      if [ -n "$best" ]; then
-        rm -rf "bench/results/paper/$spec"
-        cp -r "$best" "bench/results/paper/$spec"
-        echo "paper-suite: $spec <- $(basename "$best")"
-      fi
+    node - "$scratch" <<'NODE' | while read -r spec dir; do
+const fs = require("fs"), path = require("path");
+const read = (f) => JSON.parse(fs.readFileSync(f, "utf8"));
+const scratch = process.argv[2];
+const budget = read("configs/paper/t1.json").policies.find((p) => p.train).train.env_steps;
+const exported = fs.readdirSync(scratch).filter((d) => d.startsWith("exp-")).sort();
+for (const f of fs.readdirSync("configs/paper").filter((f) => f.endsWith(".json")).sort()) {
+  const spec = path.basename(f, ".json"), name = read(path.join("configs/paper", f)).name;
+  let best = null;
+  for (const id of exported) {
+    const s = read(path.join(scratch, id, "spec.json"));
+    if (s.name !== name) continue;
+    const other = (s.policies ?? []).filter((p) => p.model && p.model_info && p.model_info.env_steps != budget);
+    const rows = read(path.join(scratch, id, "results.json")).rows ?? [];
+    if (other.length) {
+      const what = other.map((p) => `models/${p.model} (${p.model_info.env_steps} env steps)`).join(", ");
+      console.error(`paper-suite: ${spec}: ${id} evaluates ${what}, not this budget's; not exported`);
+    } else if (!rows.length || !rows.every((r) => r.complete)) {
+      console.error(`paper-suite: ${spec}: ${id} has not finished; not exported`);
+    } else {
+      best = id;
+    }
+  }
+  if (best) console.log(spec, path.join(scratch, best));
+}
+NODE
+      rm -rf "bench/results/paper/$spec"
+      cp -r "$dir" "bench/results/paper/$spec"
+      echo "paper-suite: $spec <- $(basename "$dir")"
     done
     "$build/server/socnav-report" --exported bench/results/paper --out docs/reproduction.md \
       --json "$build/reproduction.json" --note "Scope: the paper suite at the TF-Agents reading of the \

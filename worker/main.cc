@@ -198,7 +198,7 @@ int Serve(int argc, char** argv) {
   }
   sink.StopHeartbeat();
   sink.FlushLog();
-  sink.SyncCheckpoint();  // a stopped job's last checkpoint, for the next attempt
+  (void)sink.SyncCheckpoint();  // a stopped job's last checkpoint, for the next attempt (none: nothing to send)
   if (sink.lost()) {
     std::cerr << "socnav-worker: " << job << ": the daemon gave this job to another attempt; exiting\n";
     return kExitLost;

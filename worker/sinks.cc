@@ -240,7 +240,7 @@ HttpSink::HttpSink(DaemonClient& client, std::string job, std::string work_dir, 
   // is about 700 MB) and must not hold back the heartbeats that keep the lease.
   uploader_ = std::thread([this] {
     while (!stop_heartbeat_) {
-      SyncCheckpoint(/*paced=*/true);
+      (void)SyncCheckpoint(/*paced=*/true);  // a failed upload is tried again after the pause
       std::unique_lock lock(mutex_);
       cv_.wait_for(lock, std::chrono::duration<double>(interval_s_), [this] { return stop_heartbeat_.load(); });
     }
@@ -308,26 +308,25 @@ Status HttpSink::PutArtifact(const std::string& name, const std::string& local_p
 }
 
 Status HttpSink::Artifact(const std::string& name, const std::string& local_path) {
-  if (name != "checkpoint" || local_path != work_dir_ + "/checkpoint") return PutArtifact(name, local_path);
-  // The job's own checkpoint: the same upload as SyncCheckpoint's, so that it is not sent again after the job.
-  std::lock_guard lock(checkpoint_mutex_);
-  const std::string stamp = FileStamp(local_path);
-  Status s = PutArtifact(name, local_path);
-  if (s.ok() && !stamp.empty()) checkpoint_uploaded_ = stamp;
-  return s;
+  // The job's own checkpoint goes through SyncCheckpoint, which remembers what it sent: not sent again after.
+  if (name == "checkpoint" && local_path == work_dir_ + "/checkpoint") return SyncCheckpoint();
+  return PutArtifact(name, local_path);
 }
 
-void HttpSink::SyncCheckpoint(bool paced) {
-  if (lost_) return;
+Status HttpSink::SyncCheckpoint(bool paced) {
+  if (lost_) return Status::Error("artifact checkpoint: lease lost");
   std::lock_guard lock(checkpoint_mutex_);
-  if (paced && std::chrono::steady_clock::now() < next_upload_) return;
+  if (paced && std::chrono::steady_clock::now() < next_upload_) return Status::Ok();
   const std::string path = work_dir_ + "/checkpoint";
   const std::string stamp = FileStamp(path);
-  if (stamp.empty() || stamp == checkpoint_uploaded_) return;
+  if (stamp.empty()) return paced ? Status::Ok() : Status::Error("artifact checkpoint: cannot read " + path);
+  if (stamp == checkpoint_uploaded_) return Status::Ok();
   const auto start = std::chrono::steady_clock::now();
-  if (PutArtifact("checkpoint", path).ok()) checkpoint_uploaded_ = stamp;
+  Status s = PutArtifact("checkpoint", path);
+  if (s.ok()) checkpoint_uploaded_ = stamp;
   const auto end = std::chrono::steady_clock::now();
   next_upload_ = end + 9 * (end - start);
+  return s;
 }
 
 void HttpSink::Log(const std::string& line) {

@@ -107,7 +107,8 @@ class HttpSink : public JobSink {
   // once more after the job returned. From the upload thread (`paced`), a checkpoint is not sent sooner than
   // nine times the last upload's duration after it ended, so that uploads of a large replay buffer take at
   // most a tenth of the time; the final call is not paced.
-  void SyncCheckpoint(bool paced = false);
+  // Also what Artifact("checkpoint", WorkDir() + "/checkpoint") does. OK when nothing needed sending.
+  Status SyncCheckpoint(bool paced = false);
   bool lost() const { return lost_; }
   bool cancelled() const { return cancel_; }
 

@@ -30,7 +30,8 @@ class PedestrianRouter {
 
   // The carrot walk is a function of the start cell alone: its end cell is remembered per (end area, cell)
   // the first time it is walked, and read back afterwards (the same carrots); so is each cell's step of the
-  // walk. Off: every carrot is walked step by step, as originally (benchmarks). Set it before the router is shared between threads.
+  // walk. Off: every carrot is walked step by step, as originally (benchmarks). Set it before the router is
+  // shared between threads.
   void set_memoised(bool on) { memoised_ = on; }
 
  private:

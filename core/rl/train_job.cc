@@ -45,9 +45,10 @@ Status RunTrainJob(const nlohmann::json& spec, JobSink& sink) {
   if (std::filesystem::exists(checkpoint)) {
     if (Status s = t.LoadCheckpoint(checkpoint); !s.ok()) return s;
   }
+  const std::string blas = BlasCore();
   sink.Log("training " + config->name + ": " + std::to_string(config->env_steps) + " env steps, " +
            std::to_string(config->num_envs) + " envs, from step " + std::to_string(t.env_steps()) +
-           (BlasCore().empty() ? "" : ", BLAS kernels " + BlasCore()));
+           (blas.empty() ? "" : ", BLAS kernels " + blas));
   Status run = t.Run();
   if (!run.ok()) return run;
   if (Status s = t.SaveCheckpoint(checkpoint); !s.ok()) return s;

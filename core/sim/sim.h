@@ -57,15 +57,15 @@ class ContactWorld {
 };
 
 // ---------------------------------------------------------------------------------------------------------
-// Lidar: `beams` rays over `fov` centred on the heading, beam i at -fov/2 + i * fov / (beams - 1), max range
-// `range`, against wall edges and pedestrian discs. Each edge and disc is tested only against the beams inside
-// its angular span, and edges facing away from the sensor are skipped.
 namespace detail {
 // atan2(y, x) to within 2e-5 rad (std::atan2 for the zero vector, whose direction is undefined, and for
 // non-finite input): Lidar::Scan's beam intervals.
 double ApproxAtan2(double y, double x);
 }  // namespace detail
 
+// Lidar: `beams` rays over `fov` centred on the heading, beam i at -fov/2 + i * fov / (beams - 1), max range
+// `range`, against wall edges and pedestrian discs. Each edge and disc is tested only against the beams inside
+// its angular span, and edges facing away from the sensor are skipped.
 class Lidar {
  public:
   // beams in [2, 512].
