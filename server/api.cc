@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -288,6 +289,7 @@ class Routes {
     http.Put(pattern, std::move(h));
   }
   std::vector<std::pair<std::string, std::regex>> table_;
+  std::atomic<uint64_t> upload_seq_{0};  // names the uploads in flight apart (handlers run concurrently)
 
   // Parses a JSON body of a route that takes one; false after answering with a problem.
   bool ParseBody(const Request& req, Response& res, Json* out) {
@@ -544,14 +546,18 @@ void Routes::UploadArtifact(const Request& req, Response& res, const httplib::Co
   }
   const std::string dir = s_.store->ArtifactDir(j->id);
   const std::string path = dir + "/" + name;
-  const std::string tmp = path + ".part-" + lease;
+  // The body goes to the uploads folder (emptied at start-up) and is renamed into place once whole, so that a
+  // cut-off upload leaves neither a truncated artifact nor a stray file beside the artifacts.
+  const std::string uploads = s_.store->data_dir() + "/uploads";
+  const std::string tmp = uploads + "/" + JobName(j->id) + "-" + lease + "-" + std::to_string(++upload_seq_);
   std::error_code ec;
   fs::create_directories(fs::path(path).parent_path(), ec);
+  fs::create_directories(uploads, ec);
   int64_t bytes = 0;
-  bool too_big = false;
+  bool too_big = false, whole = false;
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    reader([&](const char* data, size_t len) {
+    whole = reader([&](const char* data, size_t len) {
       bytes += static_cast<int64_t>(len);
       if (static_cast<size_t>(bytes) > s_.options.max_artifact_bytes) {
         too_big = true;
@@ -574,6 +580,13 @@ void Routes::UploadArtifact(const Request& req, Response& res, const httplib::Co
       }
       return;
     }
+  }
+  if (!whole) {
+    // The client went away (or the body ended early): nothing is stored, the artifact keeps its last whole
+    // version.
+    fs::remove(tmp, ec);
+    Problem(res, 400, "upload of " + name + " cut off after " + std::to_string(bytes) + " bytes");
+    return;
   }
   // Make the file durable before the database says it exists.
   if (FILE* f = std::fopen(tmp.c_str(), "rb")) {

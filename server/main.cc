@@ -127,6 +127,11 @@ int main(int argc, char** argv) {
 
     Scheduler scheduler(store, executor, options, url);
     scheduler.RecoverOrphans();
+    // Uploads the previous daemon was receiving when it ended: never renamed into place, nothing refers to them.
+    {
+      std::error_code ec;
+      std::filesystem::remove_all(store.data_dir() + "/uploads", ec);
+    }
 
     Service service;
     service.options = options;

@@ -380,6 +380,51 @@ TEST(ServerHardening, BodylessCancelAndCancelAfterSuccess) {
   ExpectAlive(d);
 }
 
+TEST(ServerHardening, AnUploadCutOffMidwayStoresNothingAndKeepsTheLastWholeVersion) {
+  Daemon d({"--kill-grace", "2"});
+  d.Start();
+  const std::string exp = Submit(d, TinyExperiment("cut-upload", 1000000, false, 0));
+  const auto [job, pid] = RunningWorker(d, exp);
+  ASSERT_GT(pid, 0);
+  const std::string secret = WorkerSecret(pid);
+  ASSERT_EQ(secret.size(), 32u);
+  httplib::Client cli(d.url());
+  const httplib::Headers worker = {{"X-Socnav-Lease", secret}};
+  auto first = cli.Put("/v1/jobs/" + job + "/artifacts/cut.bin", worker, "the whole first version", "application/octet-stream");
+  ASSERT_TRUE(first);
+  ASSERT_EQ(first->status, 201) << first->body;
+  // A second version announced as 100 MB (over the bytes the poller gathers before a request thread takes
+  // it), of which 64 KiB arrive before the connection is closed.
+  const int fd = Connect(d.port());
+  ASSERT_GE(fd, 0);
+  const std::string head = "PUT /v1/jobs/" + job + "/artifacts/cut.bin HTTP/1.1\r\nHost: 127.0.0.1:" +
+                           std::to_string(d.port()) + "\r\nX-Socnav-Lease: " + secret +
+                           "\r\nContent-Type: application/octet-stream\r\nContent-Length: 100000000\r\n\r\n" +
+                           std::string(65536, 'x');
+  send(fd, head.data(), head.size(), MSG_NOSIGNAL);
+  std::this_thread::sleep_for(300ms);
+  close(fd);
+  const std::string uploads = d.data_dir() + "/data/uploads";
+  const bool swept = WaitFor([&] {
+    std::error_code ec;
+    return fs::is_empty(uploads, ec) || !fs::exists(uploads);
+  }, 10s);
+  EXPECT_TRUE(swept) << "a cut-off upload's bytes stayed in " << uploads;
+  auto art = cli.Get("/v1/jobs/" + job + "/artifacts/cut.bin");
+  ASSERT_TRUE(art);
+  EXPECT_EQ(art->status, 200);
+  EXPECT_EQ(art->body, "the whole first version") << "a truncated upload replaced the stored artifact";
+  for (const Json& a : d.GetJson("/v1/jobs/" + job)["artifacts"]) {
+    if (a["name"] == "cut.bin") EXPECT_EQ(a["bytes"], 23) << a.dump();
+  }
+  for (const auto& entry : fs::recursive_directory_iterator(d.data_dir() + "/data/artifacts/" + job)) {
+    EXPECT_EQ(entry.path().filename().string().find("part"), std::string::npos) << entry.path();
+  }
+  ExpectAlive(d);
+  EXPECT_EQ(d.Post("/v1/experiments/" + exp + "/cancel", "")->status, 202);
+  d.WaitExperiment(exp, {"cancelled"}, 60s);
+}
+
 TEST(ServerHardening, OversizedJobsAreRefusedAtSubmit) {
   Daemon d;
   d.Start();
