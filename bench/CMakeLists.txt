@@ -9,9 +9,9 @@ foreach(part ${SOCNAV_BENCH_PARTS})
 endforeach()
 
 # collision_anatomy: how a policy's pedestrian collisions happen (who closed the gap, from where).
-if(TARGET socnav_eval)
+if(TARGET socnav_eval AND TARGET socnav_baselines)
   add_executable(collision_anatomy collision_anatomy.cc)
-  target_link_libraries(collision_anatomy PRIVATE socnav_eval socnav_env socnav_layout)
+  target_link_libraries(collision_anatomy PRIVATE socnav_eval socnav_baselines socnav_env socnav_layout)
 endif()
 
 # bench_eval: evaluation episodes/s (SAC actor, ROS-NAV), the reference path beside today's.

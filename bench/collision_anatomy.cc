@@ -1,22 +1,26 @@
 // collision_anatomy: how pedestrian collisions happen, for one policy on one layout.
 //
-//   build/bench/collision_anatomy [--json] --policy PATH|still [--layout NAME] [--pedestrians N]
+//   build/bench/collision_anatomy [--json] --policy PATH|still|BASELINE [--layout NAME] [--pedestrians N]
 //                                 [--episodes N] [--seed S] [--env JSON]
 //
-// Runs the policy (a policy.json actor, or "still": a robot that never moves) on the evaluation protocol's
+// Runs the policy (a policy.json actor, a baseline by name such as ros-nav, or "still": a robot that never
+// moves) on the evaluation protocol's
 // episode seeds and, for each episode ending in a pedestrian collision, looks at the last step: the robot's
 // speed, the pedestrian's speed, which of the two closed the gap (the components of their velocities along the
 // line between them) and where the pedestrian was in the robot's frame (ahead, beside, behind: the lidar's
 // 270 degree field of view leaves 90 degrees behind the robot unseen). With --json, every failed episode is
 // listed (outcome, where the robot ended, its goal).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "core/baselines/baselines.h"
 #include "core/env/nav_env.h"
 #include "core/eval/episode_seeds.h"
 #include "core/eval/policy.h"
@@ -25,7 +29,7 @@
 namespace {
 
 int Usage() {
-  std::fprintf(stderr, "usage: collision_anatomy [--json] --policy PATH|still [--layout NAME] "
+  std::fprintf(stderr, "usage: collision_anatomy [--json] --policy PATH|still|BASELINE [--layout NAME] "
                        "[--pedestrians N] [--episodes N] [--seed S] [--env JSON]\n");
   return 2;
 }
@@ -53,8 +57,13 @@ int main(int argc, char** argv) {
   if (policy_path.empty()) return Usage();
   const bool still = policy_path == "still";
   std::unique_ptr<eval::Policy> policy;
+  baselines::RegisterAll();
   if (!still) {
-    auto p = eval::MakePolicy({{"type", "sac"}, {"path", policy_path}}, "--policy");
+    const std::vector<std::string> names = eval::RegisteredBaselines();
+    const bool baseline = std::find(names.begin(), names.end(), policy_path) != names.end();
+    auto p = eval::MakePolicy(baseline ? nlohmann::json{{"type", "baseline"}, {"name", policy_path}}
+                                       : nlohmann::json{{"type", "sac"}, {"path", policy_path}},
+                              "--policy");
     if (!p.ok()) return std::fprintf(stderr, "%s\n", p.status().message().c_str()), 1;
     policy = std::move(*p);
   }
