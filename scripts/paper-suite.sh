@@ -11,7 +11,10 @@
 #                                          there, and regenerate docs/reproduction.md from that folder
 # Environment: SOCNAV_SUITE_SPECS (which specs `start` submits, default all), SOCNAV_PORT (8090), BUILD_DIR
 # (build), SOCNAV_SUITE_BIN (a copy of the binaries the daemon runs, so that rebuilding the tree does not swap
-# them under running jobs; default DATA/bin).
+# them under running jobs; default DATA/bin), SOCNAV_SUITE_BLAS (`inherit`, the default: the daemon and its
+# workers keep this shell's OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE; `native`: both are removed from the daemon's
+# environment, so that OpenBLAS picks the kernels it detects for the processor, as on a machine where neither is
+# set. Each training names its kernels in its log and in perf.json's "blas_core").
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -30,7 +33,13 @@ case $cmd in
     mkdir -p "$data" "$bin"
     if ! curl -fsS "$url/healthz" >/dev/null 2>&1; then
       cp "$build/server/socnavd" "$build/worker/socnav-worker" "$bin/"
-      setsid nohup "$bin/socnavd" --listen "127.0.0.1:$port" --data "$data" --worker "$bin/socnav-worker" \
+      blas=()
+      case ${SOCNAV_SUITE_BLAS:-inherit} in
+        inherit) ;;
+        native) blas=(-u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE) ;;
+        *) echo "paper-suite: SOCNAV_SUITE_BLAS must be inherit or native, not \"$SOCNAV_SUITE_BLAS\""; exit 2 ;;
+      esac
+      setsid nohup env "${blas[@]}" "$bin/socnavd" --listen "127.0.0.1:$port" --data "$data" --worker "$bin/socnav-worker" \
         --models "$root/models" --max-parallel 2 --lease-timeout 120 --quiet >>"$data/socnavd.out" 2>&1 &
       for _ in $(seq 1 100); do curl -fsS "$url/healthz" >/dev/null 2>&1 && break; sleep 0.2; done
       curl -fsS "$url/healthz" >/dev/null || { echo "paper-suite: socnavd did not come up ($data/socnavd.out)"; exit 1; }
