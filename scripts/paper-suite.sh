@@ -26,7 +26,7 @@ build=${BUILD_DIR:-build}
 bin=${SOCNAV_SUITE_BIN:-$data/bin}
 # The order the queue runs them in; SOCNAV_SUITE_SPECS (space-separated names of configs/paper/*.json) submits
 # only those.
-read -r -a specs <<<"${SOCNAV_SUITE_SPECS:-t1 table2 courteous table1 table3 contact circle}"
+read -r -a specs <<<"${SOCNAV_SUITE_SPECS:-t1 table2 table1 table3 courteous contact circle}"
 
 case $cmd in
   start)
