@@ -24,7 +24,7 @@ const char* PlanErrorName(PlanError e) {
   return "unknown";
 }
 
-bool SegmentClear(const layout::Grid& grid, const Vec2& p, const Vec2& q, double clearance) {
+bool SegmentClearReference(const layout::Grid& grid, const Vec2& p, const Vec2& q, double clearance) {
   // Sample from the lexicographically smaller end so that the answer does not depend on direction.
   const bool swap = q.x() < p.x() || (q.x() == p.x() && q.y() < p.y());
   const Vec2& a = swap ? q : p;
@@ -33,6 +33,39 @@ bool SegmentClear(const layout::Grid& grid, const Vec2& p, const Vec2& q, double
   const int n = std::max(1, static_cast<int>(std::ceil(len / grid.resolution)));
   for (int i = 0; i <= n; ++i) {
     if (grid.ClearanceAt(a + (b - a) * (static_cast<double>(i) / n)) < clearance) return false;
+  }
+  return true;
+}
+
+// The reference's samples, with runs of them passed untested where the clearance proves them clear: a cell's
+// clearance is its centre's distance to the nearest occupied cell (less a constant), so it falls by at most
+// the distance between cell centres, and a sample is within half a cell diagonal of its cell's centre. Samples
+// within D of a tested sample whose cell has clearance C all keep `clearance` when C - clearance >= D +
+// 2 * half diagonal (+ 1e-4 m for float rounding), and they are on the grid when the last of them is (the grid
+// is a rectangle and the samples lie on a segment). The verdict is the per-sample one.
+bool SegmentClear(const layout::Grid& grid, const Vec2& p, const Vec2& q, double clearance) {
+  const bool swap = q.x() < p.x() || (q.x() == p.x() && q.y() < p.y());
+  const Vec2& a = swap ? q : p;
+  const Vec2& b = swap ? p : q;
+  const Vec2 d = b - a;
+  const double len = d.norm();
+  const int n = std::max(1, static_cast<int>(std::ceil(len / grid.resolution)));
+  const double step = len / n;
+  const double margin = M_SQRT2 * grid.resolution + 1e-4;
+  auto cell = [&](int i, int* ix, int* iy) {
+    const Vec2 s = a + d * (static_cast<double>(i) / n);
+    *ix = static_cast<int>(std::floor((s.x() - grid.origin.x()) / grid.resolution));
+    *iy = static_cast<int>(std::floor((s.y() - grid.origin.y()) / grid.resolution));
+    return grid.InBounds(*ix, *iy);
+  };
+  for (int i = 0; i <= n;) {
+    int ix, iy;
+    const double c = cell(i, &ix, &iy) ? static_cast<double>(grid.clearance[grid.Index(ix, iy)]) : 0.0;
+    if (c < clearance) return false;
+    const double spare = c - clearance - margin;
+    int skip = step > 0.0 && spare > step ? static_cast<int>(std::min<double>(n - i, std::floor(spare / step))) : 0;
+    if (skip > 0 && !cell(i + skip, &ix, &iy)) skip = 0;
+    i += skip + 1;
   }
   return true;
 }
@@ -49,7 +82,8 @@ std::vector<Vec2> Densify(const std::vector<Vec2>& path, double step) {
 }
 }  // namespace
 
-std::vector<Vec2> Shortcut(const layout::Grid& grid, const std::vector<Vec2>& path, double clearance) {
+std::vector<Vec2> Shortcut(const layout::Grid& grid, const std::vector<Vec2>& path, double clearance, bool reference) {
+  const auto clear = reference ? SegmentClearReference : SegmentClear;
   if (path.size() <= 2) return path;
   // From each kept point, the farthest later point in sight. The first pass runs over the path's own
   // vertices (few, cheap); the next ones over the result densified, alternating direction, so that a leg may
@@ -59,7 +93,7 @@ std::vector<Vec2> Shortcut(const layout::Grid& grid, const std::vector<Vec2>& pa
     size_t i = 0;
     while (i + 1 < pts.size()) {
       size_t j = pts.size() - 1;
-      while (j > i + 1 && !SegmentClear(grid, pts[i], pts[j], clearance)) --j;
+      while (j > i + 1 && !clear(grid, pts[i], pts[j], clearance)) --j;
       out.push_back(pts[j]);
       i = j;
     }

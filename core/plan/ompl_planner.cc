@@ -351,7 +351,7 @@ class OmplPlanner : public GlobalPlanner {
       const auto* st = path->getState(i)->as<ob::RealVectorStateSpace::StateType>();
       points.emplace_back(st->values[0], st->values[1]);
     }
-    result.path = Shortcut(g, points, clearance_);
+    result.path = Shortcut(g, points, clearance_, reference_);
     return result;
   }
 

@@ -1,5 +1,7 @@
 #include "core/plan/planner.h"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 namespace socnav::plan {
@@ -100,6 +102,33 @@ TEST(Planner, FastOmplSetUpGivesTheReferencePaths) {
       EXPECT_GT(planned, 30) << name;
     }
   }
+}
+
+// SegmentClear passes runs of samples the clearance proves clear: the verdicts are the reference's, on every
+// shipped layout, for segments of every length, some of them leaving the grid.
+TEST(Planner, SegmentClearGivesTheReferenceVerdicts) {
+  int clear = 0, blocked = 0;
+  for (const std::string& name : layout::LayoutNames()) {
+    auto l = layout::LoadNamed(name);
+    ASSERT_TRUE(l.ok()) << l.status().message();
+    const layout::Grid& g = (*l)->grid;
+    Rng rng(5);
+    const Vec2 lo = (*l)->world_min - Vec2(1, 1), hi = (*l)->world_max + Vec2(1, 1);
+    for (int trial = 0; trial < 3000; ++trial) {
+      const Vec2 a(rng.Uniform(lo.x(), hi.x()), rng.Uniform(lo.y(), hi.y()));
+      const double len = rng.Uniform(0.0, trial % 3 == 0 ? 1.0 : 12.0);
+      const double angle = rng.Uniform(-M_PI, M_PI);
+      const Vec2 b = a + len * Vec2(std::cos(angle), std::sin(angle));
+      for (double c : {0.05, 0.23, 0.48}) {
+        const bool want = SegmentClearReference(g, a, b, c);
+        ASSERT_EQ(SegmentClear(g, a, b, c), want) << name << " trial " << trial << " clearance " << c;
+        ASSERT_EQ(SegmentClear(g, b, a, c), want) << name << " trial " << trial << " reversed";
+        (want ? clear : blocked)++;
+      }
+    }
+  }
+  EXPECT_GT(clear, 1000);
+  EXPECT_GT(blocked, 1000);
 }
 
 TEST(Planner, DistanceFieldIsGeodesic) {

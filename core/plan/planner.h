@@ -50,9 +50,13 @@ std::unique_ptr<GlobalPlanner> MakePlanner(const std::string& name, std::shared_
 
 // Whether the straight segment a-b keeps `clearance` everywhere (sampled every grid cell).
 bool SegmentClear(const layout::Grid& grid, const Vec2& a, const Vec2& b, double clearance);
+// The same verdict, every sample tested (the original implementation, for the reference path and tests).
+bool SegmentClearReference(const layout::Grid& grid, const Vec2& a, const Vec2& b, double clearance);
 
 // Greedy line-of-sight shortcutting: from each kept point, jump to the farthest later point in sight.
-std::vector<Vec2> Shortcut(const layout::Grid& grid, const std::vector<Vec2>& path, double clearance);
+// `reference`: through SegmentClearReference (the same path).
+std::vector<Vec2> Shortcut(const layout::Grid& grid, const std::vector<Vec2>& path, double clearance,
+                           bool reference = false);
 
 // Geodesic distance (m) from every cell to the nearest seed cell, through cells with clearance >= `clearance`
 // (8-connected Dijkstra). Unreachable cells hold +infinity.
