@@ -119,7 +119,11 @@ NODE
 training budget (800,000 environment steps, 200,000 updates of batch 256 on 2 x 256; docs/reproduction-method.md, \
 \"The training budget\"): the finished experiments of configs/paper/*.json as the specs are now. A cell or claim \
 whose experiment has not finished yet is missing or not yet run. The ledger of the environment-steps reading, \
-complete, is [reproduction-env-steps.md](reproduction-env-steps.md)."
+complete, is [reproduction-env-steps.md](reproduction-env-steps.md). How ROS-NAV's pedestrian collisions happen \
+(nine in ten with the robot at rest: a frozen robot walked into, where the paper's timed out), the context of \
+claim 3's timeouts: [bench/results/ros-nav-anatomy](../bench/results/ros-nav-anatomy/README.md). Each training's \
+wall time and BLAS kernels (which set its floating-point sums) are in trainings.json beside its experiment's results \
+in bench/results/paper/."
     echo "paper-suite: docs/reproduction.md regenerated from bench/results/paper"
     ;;
   *)

@@ -5,7 +5,9 @@
 //
 // --data reads a socnavd data folder (its SQLite store; a running daemon may keep writing); --exported reads
 // experiments written by --export (DIR/<experiment>/spec.json and results.json, or one such folder), so that
-// the report can be regenerated from files committed to the repository. Both may be given together.
+// the report can be regenerated from files committed to the repository; --export also writes trainings.json
+// (each training job's seed, state, attempts, times and perf summary: wall time, update time, BLAS kernels),
+// which the report does not read. Both may be given together.
 // --paper replaces the bundled configs/paper/results.csv. --note TEXT is a paragraph under the title (the
 // report's "note"): what the ledger covers. Without --out the Markdown goes to stdout.
 #include <algorithm>
@@ -66,6 +68,34 @@ Status WriteText(const std::string& path, const std::string& text) {
   }
   fs::rename(tmp, path, ec);
   return ec ? Status::Error(path + ": " + ec.message()) : Status::Ok();
+}
+
+// What the store knows of an experiment's trainings, for --export: per training job its policy, seed, state,
+// attempts, when its first attempt started and when it finished, and its perf summary where it has one (the
+// worker's perf.json artifact: wall time, update time and BLAS kernels of the attempt that finished it; a
+// resumed training's earlier attempts are not in it).
+Json Trainings(Store& store, const std::string& experiment) {
+  Json out = Json::array();
+  const auto id = ParseId(experiment, "exp");
+  if (!id) return out;
+  for (const JobRow& j : store.ExperimentJobs(*id)) {
+    if (j.kind != "train") continue;
+    Json t = {{"job", JobName(j.id)},
+              {"policy", j.policies.empty() ? Json() : j.policies[0]},
+              {"seed", j.seed ? Json(*j.seed) : Json()},
+              {"state", j.state},
+              {"attempts", j.attempts},
+              {"started_at", j.started_at ? Json(*j.started_at) : Json()},
+              {"finished_at", j.finished_at ? Json(*j.finished_at) : Json()},
+              {"perf", Json()}};
+    for (const ArtifactRow& a : store.Artifacts(j.id)) {
+      if (a.name != "perf.json") continue;
+      Json perf;
+      if (ReadJson(a.path, &perf).ok()) t["perf"] = perf;
+    }
+    out.push_back(std::move(t));
+  }
+  return out;
 }
 
 // One exported experiment folder (spec.json + results.json).
@@ -165,7 +195,9 @@ int main(int argc, char** argv) {
         if (!export_dir.empty()) {
           const fs::path dir = fs::path(export_dir) / e.id;
           e.source = dir.string();
-          for (const auto& [name, body] : {std::pair{"spec.json", &e.spec}, std::pair{"results.json", &e.results}}) {
+          Json trainings = Trainings(store, e.id);
+          for (const auto& [name, body] : {std::pair{"spec.json", &e.spec}, std::pair{"results.json", &e.results},
+                                           std::pair{"trainings.json", &trainings}}) {
             if (Status s = WriteText((dir / name).string(), body->dump(1) + "\n"); !s.ok()) return Fail(s.message());
           }
         }

@@ -92,6 +92,27 @@ TEST(ServerIntegration, SubmitPollResultsEndToEnd) {
   ASSERT_TRUE(log);
   EXPECT_NE(log->body.find("claimed"), std::string::npos) << log->body;
 
+  // socnav-report's export carries each training's perf summary beside the results.
+  {
+    const std::string out = MakeTempDir("export");
+    const std::string cmd = std::string(SOCNAV_REPORT_PATH) + " --data " + d.data_dir() + "/data --all --export " +
+                            out + " --out " + out + "/r.md 2>" + out + "/err";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    std::ifstream f(out + "/" + exp + "/trainings.json");
+    ASSERT_TRUE(f) << "no trainings.json in the export";
+    const Json trainings = Json::parse(f);
+    ASSERT_EQ(trainings.size(), 1u) << trainings.dump();
+    const Json& t = trainings[0];
+    EXPECT_EQ(t["job"], train["id"]);
+    EXPECT_EQ(t["policy"], "tiny");
+    EXPECT_EQ(t["state"], "succeeded");
+    EXPECT_EQ(t["attempts"], 1);
+    EXPECT_LE(t["started_at"].get<double>(), t["finished_at"].get<double>());
+    ASSERT_TRUE(t["perf"].is_object()) << t.dump();
+    EXPECT_GT(t["perf"]["wall_s"].get<double>(), 0.0);
+    EXPECT_TRUE(t["perf"]["blas_core"].is_string()) << t["perf"].dump();
+  }
+
   auto metrics = d.Get("/metrics");
   ASSERT_TRUE(metrics);
   EXPECT_NE(metrics->body.find("socnav_job_outcomes_total{outcome=\"succeeded\"} 2"), std::string::npos);
