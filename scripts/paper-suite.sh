@@ -30,15 +30,15 @@ read -r -a specs <<<"${SOCNAV_SUITE_SPECS:-t1 table2 table1 table3 courteous con
 
 case $cmd in
   start)
+    blas=()
+    case ${SOCNAV_SUITE_BLAS:-inherit} in
+      inherit) ;;
+      native) blas=(-u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE) ;;
+      *) echo "paper-suite: SOCNAV_SUITE_BLAS must be inherit or native, not \"$SOCNAV_SUITE_BLAS\"" >&2; exit 2 ;;
+    esac
     mkdir -p "$data" "$bin"
     if ! curl -fsS "$url/healthz" >/dev/null 2>&1; then
       cp "$build/server/socnavd" "$build/worker/socnav-worker" "$bin/"
-      blas=()
-      case ${SOCNAV_SUITE_BLAS:-inherit} in
-        inherit) ;;
-        native) blas=(-u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE) ;;
-        *) echo "paper-suite: SOCNAV_SUITE_BLAS must be inherit or native, not \"$SOCNAV_SUITE_BLAS\""; exit 2 ;;
-      esac
       setsid nohup env "${blas[@]}" "$bin/socnavd" --listen "127.0.0.1:$port" --data "$data" --worker "$bin/socnav-worker" \
         --models "$root/models" --max-parallel 2 --lease-timeout 120 --quiet >>"$data/socnavd.out" 2>&1 &
       for _ in $(seq 1 100); do curl -fsS "$url/healthz" >/dev/null 2>&1 && break; sleep 0.2; done
