@@ -382,7 +382,11 @@ TEST(ServerHardening, BodylessCancelAndCancelAfterSuccess) {
 
 TEST(ServerHardening, AnUploadCutOffMidwayStoresNothingAndKeepsTheLastWholeVersion) {
   Daemon d({"--kill-grace", "2"});
+  // What a previous daemon was receiving when it ended is thrown away at start-up.
+  fs::create_directories(d.data_dir() + "/data/uploads");
+  std::ofstream(d.data_dir() + "/data/uploads/job-000009-0123-1") << "half an upload";
   d.Start();
+  EXPECT_FALSE(fs::exists(d.data_dir() + "/data/uploads/job-000009-0123-1")) << "a stale upload survived start-up";
   const std::string exp = Submit(d, TinyExperiment("cut-upload", 1000000, false, 0));
   const auto [job, pid] = RunningWorker(d, exp);
   ASSERT_GT(pid, 0);
