@@ -20,18 +20,13 @@
 #include <string>
 #include <vector>
 
+#include "core/rl/blas_kernels.h"
+
 extern "C" void sgemm_(const char* transa, const char* transb, const int* m, const int* n, const int* k,
                        const float* alpha, const float* a, const int* lda, const float* b, const int* ldb,
                        const float* beta, float* c, const int* ldc);
 
 namespace {
-
-std::string CoreName() {
-  using Fn = char* (*)();
-  const auto fn = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_get_corename"));
-  const char* s = fn ? fn() : nullptr;
-  return s ? s : "";
-}
 
 void SetThreads(int n) {
   using Fn = void (*)(int);
@@ -105,12 +100,12 @@ int main(int argc, char** argv) {
   if (json) {
     std::printf("{\"core\": \"%s\", \"openblas_coretype\": %s%s%s, \"threads\": %d, \"sgemm_calls\": %d, "
                 "\"worst_scaled_error\": %.3g, \"ok\": %s}\n",
-                CoreName().c_str(), env ? "\"" : "", env ? env : "null", env ? "\"" : "", threads, calls, worst,
+                socnav::rl::BlasCore().c_str(), env ? "\"" : "", env ? env : "null", env ? "\"" : "", threads, calls, worst,
                 ok ? "true" : "false");
   } else {
     std::printf("kernels %s (OPENBLAS_CORETYPE %s), %d thread(s): %d sgemm calls, worst |error| / (sqrt(k) + 1) "
                 "= %.3g: %s\n",
-                CoreName().empty() ? "(not OpenBLAS)" : CoreName().c_str(), env ? env : "unset", threads, calls,
+                socnav::rl::BlasCore().empty() ? "(not OpenBLAS)" : socnav::rl::BlasCore().c_str(), env ? env : "unset", threads, calls,
                 worst, ok ? "right" : "WRONG");
   }
   return ok ? 0 : 1;

@@ -548,7 +548,7 @@ void Routes::UploadArtifact(const Request& req, Response& res, const httplib::Co
   const std::string path = dir + "/" + name;
   // The body goes to the uploads folder (emptied at start-up) and is renamed into place once whole, so that a
   // cut-off upload leaves neither a truncated artifact nor a stray file beside the artifacts.
-  const std::string uploads = s_.store->data_dir() + "/uploads";
+  const std::string uploads = s_.store->UploadDir();
   const std::string tmp = uploads + "/" + JobName(j->id) + "-" + lease + "-" + std::to_string(++upload_seq_);
   std::error_code ec;
   fs::create_directories(fs::path(path).parent_path(), ec);

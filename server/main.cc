@@ -130,7 +130,7 @@ int main(int argc, char** argv) {
     // Uploads the previous daemon was receiving when it ended: never renamed into place, nothing refers to them.
     {
       std::error_code ec;
-      std::filesystem::remove_all(store.data_dir() + "/uploads", ec);
+      std::filesystem::remove_all(store.UploadDir(), ec);
     }
 
     Service service;

@@ -279,6 +279,7 @@ Store::~Store() {
 
 std::string Store::ArtifactDir(int64_t job_id) const { return data_dir_ + "/artifacts/" + JobName(job_id); }
 std::string Store::WorkDir(int64_t job_id) const { return data_dir_ + "/work/" + JobName(job_id); }
+std::string Store::UploadDir() const { return data_dir_ + "/uploads"; }
 std::string Store::LogPath(int64_t job_id) const { return data_dir_ + "/logs/" + JobName(job_id) + ".log"; }
 
 CreateResult Store::CreateExperiment(const Json& spec, const Expansion& expansion, const std::string& key,

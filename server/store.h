@@ -125,6 +125,7 @@ class Store {
   const std::string& data_dir() const { return data_dir_; }
   std::string ArtifactDir(int64_t job_id) const;  // DATA/artifacts/job-000001
   std::string WorkDir(int64_t job_id) const;      // DATA/work/job-000001 (a local worker's checkpoints)
+  std::string UploadDir() const;                  // DATA/uploads (artifact bodies being received)
   std::string LogPath(int64_t job_id) const;      // DATA/logs/job-000001.log
 
   // Stores the experiment and its jobs in one transaction. With an idempotency key already used: the same
