@@ -71,10 +71,15 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : gr
   z_.resize(wn_ + 2);
   col_.resize(wn_);
   out_.resize(wn_);
+  marked_col_.resize(wn_);
   // Squared distances between window cells are integers below 2 * wn^2.
   mark_dist_.resize(2 * static_cast<size_t>(wn_) * wn_ + 1);
+  mark_cost_.resize(mark_dist_.size());
   for (size_t e = 0; e < mark_dist_.size(); ++e) {
-    mark_dist_[e] = std::sqrt(static_cast<double>(static_cast<float>(e))) * grid_.resolution;
+    const double md = std::sqrt(static_cast<double>(static_cast<float>(e))) * grid_.resolution;
+    mark_dist_[e] = md;
+    const size_t k = static_cast<size_t>(md / kLutStep + 0.5);
+    mark_cost_[e] = md <= params_.inscribed_radius() ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
   }
   static_lut_cost_.resize(n);
   for (size_t i = 0; i < n; ++i) {
@@ -145,11 +150,13 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
   wy0_ = CellYOf(centre.y()) - wn_ / 2;
   // Squared distance (cells) to the nearest mark inside the window.
   std::fill(edt_.begin(), edt_.end(), kInf);
+  std::fill(marked_col_.begin(), marked_col_.end(), 0);
   bool any = false;
   for (int idx : mark_list_) {
     const int ix = idx % grid_.width - wx0_, iy = idx / grid_.width - wy0_;
     if (ix < 0 || iy < 0 || ix >= wn_ || iy >= wn_) continue;
     edt_[static_cast<size_t>(iy) * wn_ + ix] = 0;
+    marked_col_[ix] = 1;
     any = true;
   }
   const int W = grid_.width, H = grid_.height;
@@ -169,7 +176,9 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
     }
     return;
   }
+  // A column without marks stays all kInf through the column pass (Edt1d of all kInf is all kInf).
   for (int x = 0; x < wn_; ++x) {
+    if (!marked_col_[x]) continue;
     for (int y = 0; y < wn_; ++y) col_[y] = edt_[static_cast<size_t>(y) * wn_ + x];
     Edt1d(col_.data(), wn_, out_.data(), v_.data(), z_.data());
     for (int y = 0; y < wn_; ++y) edt_[static_cast<size_t>(y) * wn_ + x] = out_[y];
@@ -179,7 +188,6 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
     std::copy(row, row + wn_, tmp_.begin());
     Edt1d(tmp_.data(), wn_, row, v_.data(), z_.data());
   }
-  const double inscribed = params_.inscribed_radius();
   for (int y = 0; y < wn_; ++y) {
     uint8_t* crow = &window_cost_[static_cast<size_t>(y) * wn_];
     const float* erow = &edt_[static_cast<size_t>(y) * wn_];
@@ -204,15 +212,9 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
         crow[x] = kLethalCost;
         continue;
       }
-      // e is an integer squared distance; the mark distance comes from the table.
-      const double md = mark_dist_[static_cast<size_t>(e)];
-      const double clear = grid_.clearance[idx];
-      if (clear <= md) {
-        crow[x] = static_lut_cost_[idx];
-        continue;
-      }
-      const size_t k = static_cast<size_t>(md / kLutStep + 0.5);
-      crow[x] = md <= inscribed ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
+      // e is an integer squared distance; the mark distance and its cost come from the tables.
+      const size_t ei = static_cast<size_t>(e);
+      crow[x] = grid_.clearance[idx] <= mark_dist_[ei] ? static_lut_cost_[idx] : mark_cost_[ei];
     }
   }
 }

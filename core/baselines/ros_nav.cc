@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <queue>
 
@@ -126,40 +127,63 @@ bool RosNavPolicy::PlanDijkstraReference(const Costmap& costmap, const Vec2& sta
 
 namespace {
 
-// A monotone priority queue of 64-bit keys (radix heap): Pop returns the smallest key, and every pushed key
-// must be >= the last popped one (Dijkstra's keys are). Equal keys pop in any order.
+// A monotone priority queue of Dijkstra's keys, (distance bits << 32) | cell, popped smallest first: every
+// pushed key's distance must be >= the last popped one's. A radix heap on the distance bits alone (32
+// buckets by the highest bit that differs from the last popped distance, instead of 64 over the whole key):
+// the cell bits then add no bucket moves. Bucket 0 holds the keys of the last popped distance, kept sorted
+// descending, so that equal distances pop in ascending cell order, as the whole key orders them.
 class RadixHeap {
  public:
   void Clear() {
     for (auto& b : buckets_) b.clear();
     last_ = 0;
     size_ = 0;
+    nonempty_ = 0;
   }
   bool Empty() const { return size_ == 0; }
   void Push(uint64_t key) {
-    buckets_[Bucket(key)].push_back(key);
+    const int b = Bucket(key);
+    if (b == 0) {
+      // Not reached by Dijkstra (its edge weights are positive); kept exact for any monotone use.
+      std::vector<uint64_t>& z = buckets_[0];
+      z.insert(std::upper_bound(z.begin(), z.end(), key, std::greater<uint64_t>()), key);
+    } else {
+      buckets_[b].push_back(key);
+    }
+    nonempty_ |= uint64_t{1} << b;
     ++size_;
   }
   uint64_t Pop() {
     if (buckets_[0].empty()) {
-      int i = 1;
-      while (buckets_[i].empty()) ++i;
+      const int i = __builtin_ctzll(nonempty_);  // the first non-empty bucket
       std::vector<uint64_t>& b = buckets_[i];
-      last_ = *std::min_element(b.begin(), b.end());
-      for (uint64_t k : b) buckets_[Bucket(k)].push_back(k);
+      last_ = static_cast<uint32_t>(*std::min_element(b.begin(), b.end()) >> 32);
+      for (uint64_t k : b) {
+        const int to = Bucket(k);
+        buckets_[to].push_back(k);
+        nonempty_ |= uint64_t{1} << to;
+      }
       b.clear();
+      nonempty_ &= ~(uint64_t{1} << i);
+      std::vector<uint64_t>& z = buckets_[0];
+      if (z.size() > 1) std::sort(z.begin(), z.end(), std::greater<uint64_t>());
     }
     const uint64_t k = buckets_[0].back();
     buckets_[0].pop_back();
+    if (buckets_[0].empty()) nonempty_ &= ~uint64_t{1};
     --size_;
     return k;
   }
 
  private:
-  int Bucket(uint64_t key) const { return key == last_ ? 0 : 64 - __builtin_clzll(key ^ last_); }
-  std::vector<uint64_t> buckets_[65];
-  uint64_t last_ = 0;
+  int Bucket(uint64_t key) const {
+    const uint32_t d = static_cast<uint32_t>(key >> 32);
+    return d == last_ ? 0 : 32 - __builtin_clz(d ^ last_);
+  }
+  std::vector<uint64_t> buckets_[33];
+  uint32_t last_ = 0;  // the distance bits of the last redistribution's minimum
   size_t size_ = 0;
+  uint64_t nonempty_ = 0;  // bit b: buckets_[b] holds keys
 };
 
 uint32_t FloatBits(float f) {

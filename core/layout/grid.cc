@@ -7,8 +7,6 @@
 
 namespace socnav::layout {
 
-int Grid::CellX(double x) const { return static_cast<int>(std::floor((x - origin.x()) / resolution)); }
-int Grid::CellY(double y) const { return static_cast<int>(std::floor((y - origin.y()) / resolution)); }
 
 Vec2 Grid::CellCentre(int ix, int iy) const {
   return origin + Vec2((ix + 0.5) * resolution, (iy + 0.5) * resolution);

@@ -7,6 +7,7 @@
 // sampling, planning and pedestrian routing). Loader errors name the file, the field and the reason.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -41,8 +42,8 @@ struct Grid {
 
   bool InBounds(int ix, int iy) const { return ix >= 0 && iy >= 0 && ix < width && iy < height; }
   int Index(int ix, int iy) const { return iy * width + ix; }
-  int CellX(double x) const;
-  int CellY(double y) const;
+  int CellX(double x) const { return static_cast<int>(std::floor((x - origin.x()) / resolution)); }
+  int CellY(double y) const { return static_cast<int>(std::floor((y - origin.y()) / resolution)); }
   Vec2 CellCentre(int ix, int iy) const;
   // Clearance at the cell holding p (0 outside the grid).
   double ClearanceAt(const Vec2& p) const;
