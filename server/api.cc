@@ -1033,7 +1033,7 @@ std::vector<std::string> HealthProblems(Store& store, const ServerOptions& optio
 }
 
 void LoadLayouts(Service& service) {
-  for (const char* set : {"T1", "T2", "T3", "T4", "PROC", "T1+PROC"}) {
+  for (const char* set : {"T1", "T2", "T3", "T4", "PROC", "T1+PROC", "FLAT", "T1+PROC+FLAT"}) {
     service.catalog.training_sets[set] = layout::TrainingSet(set);
   }
   for (const std::string& name : layout::LayoutNames()) {

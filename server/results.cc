@@ -39,15 +39,16 @@ std::string ProfileOf(const Json& env) {
   return "paper";
 }
 
-// The family of a procedural layout (rows name them PROC-<seed>; PROC-TEST-N and PROC-VAL-N are resolved to
-// seeds at submit): "PROC-TEST" for the test seeds, "PROC-VAL" for the validation seeds, "PROC" for the
-// rest; "" for any other layout.
+// The family of a generated layout (rows name them PROC-<seed> or FLAT-<seed>; PROC-TEST-N, FLAT-VAL-N and
+// the like are resolved to seeds at submit): "<prefix>-TEST" for the test seeds, "<prefix>-VAL" for the
+// validation seeds, the prefix alone for the rest; "" for any other layout.
 std::string LayoutFamily(const std::string& layout) {
   uint64_t seed = 0;
-  if (!layout::ParseProcName(layout, &seed)) return "";
-  if (seed >= layout::kProcTestFirst) return "PROC-TEST";
-  if (seed >= layout::kProcValidationFirst) return "PROC-VAL";
-  return "PROC";
+  std::string prefix;
+  if (!layout::ParseGeneratedName(layout, &prefix, &seed)) return "";
+  if (seed >= layout::kProcTestFirst) return prefix + "-TEST";
+  if (seed >= layout::kProcValidationFirst) return prefix + "-VAL";
+  return prefix;
 }
 
 // Per policy, procedural family and pedestrian count with at least two evaluated layouts: the distribution

@@ -169,7 +169,7 @@ std::vector<std::string> TrainLayouts(Checker& c, const Json& train, const std::
   std::vector<std::string> out;
   const bool has_set = train.contains("set"), has_layouts = train.contains("layouts");
   if (has_set == has_layouts) {
-    c.Error(path, "give exactly one of \"set\" (T1..T4, PROC, T1+PROC) or \"layouts\" (a list of layout names)");
+    c.Error(path, "give exactly one of \"set\" (T1..T4, PROC, T1+PROC, FLAT, T1+PROC+FLAT) or \"layouts\" (a list of layout names)");
     return out;
   }
   if (has_set) {

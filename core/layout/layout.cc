@@ -484,6 +484,16 @@ std::vector<std::string> TrainingSet(const std::string& name) {
     for (uint64_t k = 0; k < kProcTrainCount; ++k) out.push_back(ProcName(kProcTrainFirst + k));
     return out;
   }
+  if (name == "FLAT") {
+    std::vector<std::string> out;
+    for (uint64_t k = 0; k < kProcTrainCount; ++k) out.push_back(FlatName(kProcTrainFirst + k));
+    return out;
+  }
+  if (name == "T1+PROC+FLAT") {
+    std::vector<std::string> out = TrainingSet("T1+PROC");
+    for (const std::string& f : TrainingSet("FLAT")) out.push_back(f);
+    return out;
+  }
   return {};
 }
 

@@ -105,13 +105,14 @@ Result<std::shared_ptr<const Layout>> LoadLayoutFile(const std::string& path);
 std::string LayoutDir();
 // Names of the shipped layouts (files LayoutDir()/NAME.json), sorted.
 std::vector<std::string> LayoutNames();
-// A shipped layout by name, or a procedural one ("PROC-<seed>", procedural.h); compiled once per process and
-// shared (thread-safe).
+// A shipped layout by name, or a generated one ("PROC-<seed>", "FLAT-<seed>": procedural.h); compiled once
+// per process and shared (thread-safe).
 Result<std::shared_ptr<const Layout>> LoadNamed(const std::string& name);
 
 // Training sets of the paper: T1 = WALLS-A+B+F, T2 = A+B+D, T3 = A+D+F, T4 = A+D+E; procedural ones: PROC =
-// PROC-1 .. PROC-100 (kProcTrainCount, procedural.h), T1+PROC = T1's three then PROC's hundred (an episode
-// draws uniformly from the list). Empty for other names.
+// PROC-1 .. PROC-100 (kProcTrainCount, procedural.h), T1+PROC = T1's three then PROC's hundred, FLAT =
+// FLAT-1 .. FLAT-100 (apartments), T1+PROC+FLAT = T1+PROC then FLAT's hundred (an episode draws uniformly
+// from the list). Empty for other names.
 std::vector<std::string> TrainingSet(const std::string& name);
 
 // Geometry for drawing (GET /v1/layouts/{name}, docs/api.md).

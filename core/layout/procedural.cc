@@ -123,11 +123,11 @@ Status ProcParams::Validate() const {
            range("max_pedestrians", max_pedestrians, pedestrians, 16, "")}) {
     if (!s.ok()) return s;
   }
-  if (kinds.empty()) return Status::Error("kinds: must name at least one skeleton (L, T, X, U, hall)");
+  if (kinds.empty()) return Status::Error("kinds: must name at least one skeleton (L, T, X, U, hall, flat)");
   for (size_t i = 0; i < kinds.size(); ++i) {
     const std::string& k = kinds[i];
-    if (k != "L" && k != "T" && k != "X" && k != "U" && k != "hall") {
-      return Status::Error(ju::Join("kinds", i) + ": unknown skeleton \"" + k + "\" (L, T, X, U, hall)");
+    if (k != "L" && k != "T" && k != "X" && k != "U" && k != "hall" && k != "flat") {
+      return Status::Error(ju::Join("kinds", i) + ": unknown skeleton \"" + k + "\" (L, T, X, U, hall, flat)");
     }
   }
   return Status::Ok();
@@ -179,7 +179,10 @@ class Builder {
     else if (kind == "T") T();
     else if (kind == "X") X();
     else if (kind == "U") U();
-    else Hall();
+    else if (kind == "flat") {
+      Flat();
+      return "";  // a flat's rooms are its own
+    } else Hall();
     Rooms();
     return "";
   }
@@ -297,6 +300,113 @@ class Builder {
     HallObstacles(hall);
   }
 
+  // An apartment: a hall (a corridor of corridor_width) with a row of rooms along each side, side by side
+  // behind interior walls of wall_thickness, each opening onto the hall through a door of door_width (some
+  // slots stay solid: closets, shafts), sometimes a door between neighbouring rooms, and usually a living
+  // room across the hall's far end, behind a door or an opening the hall's width. Some rooms hold one piece
+  // of furniture against their back wall (at most clutter_max in all).
+  void Flat() {
+    const double wh = Width();
+    const double yc = Round(U(0.4 * W_, 0.6 * W_));
+    const double xa = Round(U(0.5, 2.5));
+    const double len = Round(U(0.5 * W_, 0.75 * W_));
+    const Rect hall{xa, yc - wh / 2, std::min(W_ - 4.0, xa + len), yc + wh / 2};
+    AddArm(hall, true);
+    ArmPlaces(hall, true, true, false);
+    auto door_width = [&](double room) { return Round(std::min(room - 0.4, U(p_.door_width_min, p_.door_width_max))); };
+    auto thickness = [&] { return Round(U(p_.wall_thickness_min, p_.wall_thickness_max)); };
+    int furniture = 0;
+    const int furniture_max = static_cast<int>(rng_.Index(static_cast<size_t>(p_.clutter_max - p_.clutter_min + 1))) + p_.clutter_min;
+    for (int side = 0; side < 2; ++side) {
+      const double t = thickness();
+      // Across-hall coordinate: rooms from the hall wall (qa) outwards, to at most 0.3 m from the border.
+      const double qa = side ? hall.y1 : hall.y0;
+      const double room_max = side ? W_ - 0.3 - (qa + t) : qa - t - 0.3;
+      double x = hall.x0;
+      const Rect* previous = nullptr;
+      Rect last{};
+      while (plan_->features.rooms < p_.max_rooms) {
+        const double rw = Round(U(2.5, 4.5));
+        if (x + rw > hall.x1 + 1e-9) break;
+        const double rd = Round(std::min(room_max, U(2.5, 4.5)));
+        const double ti = thickness();
+        if (rd < 2.2 || rng_.Uniform() < 0.15) {  // a solid slot
+          x = Round(x + rw + ti);
+          previous = nullptr;
+          continue;
+        }
+        const Rect room = side ? Rect{x, qa + t, x + rw, qa + t + rd} : Rect{x, qa - t - rd, x + rw, qa - t};
+        const double d = door_width(rw);
+        if (d < p_.door_width_min) break;
+        const double ds = Round(U(room.x0 + 0.2, room.x1 - 0.2 - d));
+        plan_->free.push_back(room);
+        plan_->free.push_back(side ? Rect{ds, qa, ds + d, qa + t} : Rect{ds, qa - t, ds + d, qa});
+        plan_->features.door_widths.push_back(d);
+        ++plan_->features.rooms;
+        // A door to the previous room of this side through the interior wall, away from the back wall.
+        bool linked = false;
+        if (previous && rng_.Uniform() < 0.3) {
+          const double dl = door_width(std::min(rd, previous->y1 - previous->y0));
+          const double near = side ? room.y0 + 0.2 : room.y1 - 0.2 - dl;
+          const double far = side ? std::min(room.y1, previous->y1) - 1.2 - dl : std::max(room.y0, previous->y0) + 1.2;
+          if (dl >= p_.door_width_min && (side ? far >= near : far <= near)) {
+            const double dy = Round(U(std::min(near, far), std::max(near, far)));
+            plan_->free.push_back({previous->x1, dy, room.x0, dy + dl});
+            plan_->features.door_widths.push_back(dl);
+            linked = true;
+          }
+        }
+        // Furniture against the back wall, leaving at least 2.2 m of the room's depth free.
+        Rect open = room;
+        if (!linked && furniture < furniture_max && rd >= 3.0 && rng_.Uniform() < 0.6) {
+          const double bd = Round(std::min(rd - 2.2, U(0.4, 0.9)));
+          const double bw = Round(U(0.6, std::min(1.8, rw - 1.0)));
+          const double bx = Round(U(room.x0, room.x1 - bw));
+          const Rect box = side ? Rect{bx, room.y1 - bd, bx + bw, room.y1} : Rect{bx, room.y0, bx + bw, room.y0 + bd};
+          plan_->solid.push_back(box);
+          ++plan_->features.clutter;
+          ++furniture;
+          (side ? open.y1 : open.y0) = side ? room.y1 - bd : room.y0 + bd;
+        }
+        RoomPlaces(open);
+        last = room;
+        previous = &last;
+        x = Round(x + rw + ti);
+      }
+    }
+    // The living room across the hall's far end.
+    if (rng_.Uniform() < 0.7) {
+      const double t = thickness();
+      const double lw = Round(std::min(W_ - 0.3 - (hall.x1 + t), U(3.5, 5.5)));
+      const double lh = Round(U(4.0, 7.0));
+      const double ly0 = Round(std::clamp(yc - lh / 2, 0.3, W_ - 0.3 - lh));
+      const Rect living{hall.x1 + t, ly0, hall.x1 + t + lw, ly0 + lh};
+      bool clear = lw >= 3.0;
+      for (const Rect& o : plan_->free) clear = clear && !living.Overlaps(o, p_.wall_thickness_min - 1e-9);
+      if (clear) {
+        plan_->free.push_back(living);
+        if (rng_.Uniform() < 0.4) {
+          plan_->free.push_back({hall.x1, hall.y0, hall.x1 + t, hall.y1});  // an opening, no door
+        } else {
+          const double d = Round(std::min(wh, U(p_.door_width_min, p_.door_width_max)));
+          const double dc = Round(U(yc - (wh - d) / 2, yc + (wh - d) / 2));
+          plan_->free.push_back({hall.x1, dc - d / 2, hall.x1 + t, dc + d / 2});
+          plan_->features.door_widths.push_back(d);
+        }
+        ++plan_->features.rooms;
+        RoomPlaces(living);
+      }
+    }
+  }
+  // A room's robot place at its centre and two pedestrian places towards its far corners.
+  void RoomPlaces(const Rect& room) {
+    const Vec2 centre(0.5 * (room.x0 + room.x1), 0.5 * (room.y0 + room.y1));
+    plan_->places.push_back({centre, true});
+    const Vec2 half(0.5 * (room.x1 - room.x0) - 0.7, 0.5 * (room.y1 - room.y0) - 0.7);
+    plan_->places.push_back({centre + Vec2(half.x(), half.y()), false});
+    plan_->places.push_back({centre - Vec2(half.x(), half.y()), false});
+  }
+
   // Pillars and clutter: boxes inside the hall keeping obstacle_gap to each other and to the hall's walls,
   // and off the places (so areas stay free).
   void HallObstacles(const Rect& hall) {
@@ -363,12 +473,7 @@ class Builder {
         plan_->free.push_back(door);
         plan_->features.door_widths.push_back(d);
         ++plan_->features.rooms;
-        const Vec2 centre(0.5 * (room.x0 + room.x1), 0.5 * (room.y0 + room.y1));
-        plan_->places.push_back({centre, true});
-        // Two pedestrian places towards the room's far corners (kept clear of a robot area at the centre).
-        const Vec2 half(0.5 * (room.x1 - room.x0) - 0.7, 0.5 * (room.y1 - room.y0) - 0.7);
-        plan_->places.push_back({centre + Vec2(half.x(), half.y()), false});
-        plan_->places.push_back({centre - Vec2(half.x(), half.y()), false});
+        RoomPlaces(room);
       }
     }
   }
@@ -523,39 +628,71 @@ Result<ProcLayout> GenerateLayout(uint64_t seed, const ProcParams& params, const
                        " attempts (last: " + last + ")");
 }
 
-bool ParseProcName(const std::string& name, uint64_t* seed) {
-  if (name.size() < 6 || name.compare(0, 5, "PROC-") != 0) return false;
+ProcParams FlatParams() {
+  ProcParams p;
+  p.world = 16.0;
+  p.corridor_width_min = 1.0;
+  p.corridor_width_max = 1.6;
+  p.door_width_min = 0.7;
+  p.door_width_max = 1.0;
+  p.wall_thickness_min = 0.1;
+  p.wall_thickness_max = 0.25;
+  p.max_rooms = 8;
+  p.clutter_min = 0;
+  p.clutter_max = 3;
+  p.route_length_min = 5.0;
+  p.route_length_max = 18.0;
+  p.kinds = {"flat"};
+  return p;
+}
+
+bool ParseGeneratedName(const std::string& name, std::string* prefix, uint64_t* seed) {
+  if (name.size() < 6 || (name.compare(0, 5, "PROC-") != 0 && name.compare(0, 5, "FLAT-") != 0)) return false;
   const std::string digits = name.substr(5);
   if (digits.size() > 10 || (digits.size() > 1 && digits[0] == '0')) return false;
   if (!std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; })) return false;
   const uint64_t v = std::stoull(digits);
   if (v > kProcMaxSeed) return false;
+  *prefix = name.substr(0, 4);
   *seed = v;
   return true;
 }
 
+bool ParseProcName(const std::string& name, uint64_t* seed) {
+  std::string prefix;
+  return ParseGeneratedName(name, &prefix, seed);
+}
+
 std::string ProcName(uint64_t seed) { return "PROC-" + std::to_string(seed); }
+std::string FlatName(uint64_t seed) { return "FLAT-" + std::to_string(seed); }
 
 Result<ProcLayout> GenerateNamed(const std::string& name) {
   uint64_t seed = 0;
-  if (!ParseProcName(name, &seed)) {
-    return Status::Error("layout name '" + name + "': not PROC-<seed> with a seed in [0, 2147483647]");
+  std::string prefix;
+  if (!ParseGeneratedName(name, &prefix, &seed)) {
+    return Status::Error("layout name '" + name + "': not PROC-<seed> or FLAT-<seed> with a seed in [0, 2147483647]");
   }
-  return GenerateLayout(seed, ProcParams{}, name, seed >= kProcTestFirst);
+  return GenerateLayout(seed, prefix == "FLAT" ? FlatParams() : ProcParams{}, name, seed >= kProcTestFirst);
 }
 
 std::vector<std::string> ProcFamily(const std::string& name) {
   uint64_t first = 0;
   std::string rest;
-  if (name.rfind("PROC-TEST-", 0) == 0) first = kProcTestFirst, rest = name.substr(10);
-  else if (name.rfind("PROC-VAL-", 0) == 0) first = kProcValidationFirst, rest = name.substr(9);
+  const bool flat = name.rfind("FLAT-", 0) == 0;
+  if (!flat && name.rfind("PROC-", 0) != 0) return {};
+  const std::string tail = name.substr(5);
+  if (tail.rfind("TEST-", 0) == 0) first = kProcTestFirst, rest = tail.substr(5);
+  else if (tail.rfind("VAL-", 0) == 0) first = kProcValidationFirst, rest = tail.substr(4);
   else return {};
   if (rest.empty() || rest.size() > 4 || rest[0] == '0' ||
       !std::all_of(rest.begin(), rest.end(), [](char c) { return c >= '0' && c <= '9'; })) return {};
   const int n = std::stoi(rest);
   if (n < 1 || n > 1000) return {};
   std::vector<std::string> out;
-  for (int i = 0; i < n; ++i) out.push_back(ProcName(first + static_cast<uint64_t>(i)));
+  for (int i = 0; i < n; ++i) {
+    const uint64_t seed = first + static_cast<uint64_t>(i);
+    out.push_back(flat ? FlatName(seed) : ProcName(seed));
+  }
   return out;
 }
 

@@ -3,9 +3,10 @@
 //
 // A generated layout is a walls world like the shipped ones: free space is a union of axis-aligned
 // rectangles (corridors, rooms, a hall, doors), everything else is solid (emitted as few merged boxes), halls
-// hold pillars and clutter. One of five skeletons is drawn: an L corner, a T junction, an X crossing, a U-turn
-// (two parallel corridors joined at one end round a solid block), or a hall with corridors leaving it; rooms
-// are attached to corridors behind doors, and the whole plan is turned by one of the square's 8 symmetries.
+// hold pillars and clutter. One of the skeletons in ProcParams::kinds is drawn: an L corner, a T junction, an X
+// crossing, a U-turn (two parallel corridors joined at one end round a solid block), or a hall with corridors
+// leaving it, with rooms attached to corridors behind doors; or a flat (an apartment: rooms side by side
+// along a hall, behind narrow doors). The whole plan is turned by one of the square's 8 symmetries.
 // Robot routes and pedestrian areas are placed automatically at dead ends, rooms, the hall and along
 // corridors, then checked: every route joins its start and goal through free space at the robot's clearance
 // with a path length in [route_length_min, route_length_max], every pedestrian area is reachable from every
@@ -54,7 +55,9 @@ struct ProcParams {
   double hall_size_min = 8.0;          // m, [5, world - 2]: side of the hall
   double hall_size_max = 14.0;         // m, [hall_size_min, world - 2]
   int pillars_min = 2, pillars_max = 8;   // [0, 20] each, min <= max: 0.3-0.8 m square pillars in a hall
-  int clutter_min = 1, clutter_max = 4;   // [0, 10] each, min <= max: 0.6-2 m crates and tables in a hall
+  // [0, 10] each, min <= max: 0.6-2 m crates and tables in a hall; in a flat, at most this many pieces of
+  // furniture (one per room)
+  int clutter_min = 1, clutter_max = 4;
   double obstacle_gap = 1.0;           // m, [0.6, 3]: least free gap between hall obstacles and walls
   double route_length_min = 8.0;       // m, [2, 100]: robot route path length (at 0.25 m clearance)
   double route_length_max = 24.0;      // m, [route_length_min, 100]
@@ -71,7 +74,7 @@ struct ProcParams {
 
 // What a generated layout is made of, for reporting results by feature.
 struct ProcFeatures {
-  std::string kind;                  // the skeleton: L, T, X, U or hall
+  std::string kind;                  // the skeleton: L, T, X, U, hall or flat
   std::vector<double> corridor_widths;  // m, of each corridor arm
   std::vector<double> door_widths;   // m, of each door (rooms, hall exits)
   int rooms = 0, pillars = 0, clutter = 0;
@@ -89,15 +92,25 @@ struct ProcLayout {
 // layout's test flag. Fails only for invalid params or when no attempt passes the checks.
 Result<ProcLayout> GenerateLayout(uint64_t seed, const ProcParams& params, const std::string& name, bool test);
 
-// "PROC-<seed>" (decimal, no sign or leading zeros, seed <= kProcMaxSeed): true and the seed.
+// The parameters of the apartment family "FLAT-<seed>": ProcParams with kinds = {"flat"} in a 16 m world,
+// halls of 1-1.6 m, doors of 0.7-1 m, interior walls of 0.1-0.25 m, up to 8 rooms and 3 pieces of furniture,
+// robot routes of 5-18 m (docs/layouts.md, "Apartments").
+ProcParams FlatParams();
+
+// A generated layout's name: "PROC-<seed>" (the default ProcParams) or "FLAT-<seed>" (FlatParams()), the
+// seed decimal, no sign or leading zeros, <= kProcMaxSeed. Both families share the seed ranges above.
+// ParseGeneratedName gives the prefix ("PROC" or "FLAT") and the seed; ParseProcName the seed of either.
+bool ParseGeneratedName(const std::string& name, std::string* prefix, uint64_t* seed);
 bool ParseProcName(const std::string& name, uint64_t* seed);
 std::string ProcName(uint64_t seed);
-// The default-parameter layout of a PROC name (what LoadNamed returns for it, with its features).
+std::string FlatName(uint64_t seed);
+// The layout of a generated name (what LoadNamed returns for it, with its features).
 Result<ProcLayout> GenerateNamed(const std::string& name);
 
 // Evaluation families: "PROC-TEST-<N>" names the first N test layouts (seeds kProcTestFirst ..
-// kProcTestFirst + N - 1), N in [1, 1000]; "PROC-VAL-<N>" the first N validation layouts. Returns the layout
-// names, or an empty list when `name` is no family.
+// kProcTestFirst + N - 1), N in [1, 1000]; "PROC-VAL-<N>" the first N validation layouts; "FLAT-TEST-<N>"
+// and "FLAT-VAL-<N>" the same seeds of the apartment family. Returns the layout names, or an empty list
+// when `name` is no family.
 std::vector<std::string> ProcFamily(const std::string& name);
 
 }  // namespace socnav::layout

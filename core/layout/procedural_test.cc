@@ -109,6 +109,53 @@ TEST(Procedural, LayoutsKeepTheirPromises) {
   EXPECT_GT(doors, 10);
 }
 
+// The apartment family: rooms along a hall behind doors of 0.7-1 m, robot routes from room to room that
+// need those doors, and every promise of the other skeletons.
+TEST(Procedural, FlatsAreApartmentsWhoseRoutesPassNarrowDoors) {
+  const ProcParams p = FlatParams();
+  int routes = 0, through_doors = 0;
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    auto g = GenerateLayout(seed, p, FlatName(seed), false);
+    ASSERT_TRUE(g.ok()) << g.status().message();
+    const Layout& l = *g->layout;
+    const std::string name = l.name;
+    EXPECT_EQ(g->features.kind, "flat") << name;
+    EXPECT_EQ(l.world_max, Vec2(16, 16)) << name;
+    EXPECT_EQ(l.max_pedestrians, kProcMaxPedestrians) << name;
+    EXPECT_GE(g->features.rooms, 2) << name;
+    ASSERT_GE(g->features.door_widths.size(), 2u) << name;
+    for (double d : g->features.door_widths) {
+      EXPECT_GE(d, 0.7 - 1e-9) << name;
+      EXPECT_LE(d, 1.0 + 1e-9) << name;
+    }
+    ASSERT_FALSE(l.robot_routes.empty()) << name;
+    for (const Route& r : l.robot_routes) {
+      EXPECT_GE(FreeFraction(l, r.start, 0.18), 0.9) << name;
+      EXPECT_GE(FreeFraction(l, r.goal, 0.18), 0.9) << name;
+      const double len = PathLength(l.grid, r.start.centre, r.goal.centre, 0.25);
+      EXPECT_GE(len, p.route_length_min - 0.1) << name;
+      EXPECT_LE(len, 1.42 * p.route_length_max) << name;
+      // A door of at most 1 m leaves no 0.55 m clearance: a route that loses its path at that clearance goes
+      // through one (the living room's opening may be as wide as the hall).
+      ++routes;
+      if (PathLength(l.grid, r.start.centre, r.goal.centre, 0.55) < 0) ++through_doors;
+    }
+    double capacity = 0;
+    for (const Area& a : l.pedestrian_starts) {
+      EXPECT_GE(FreeFraction(l, a, 0.3), 0.9) << name;
+      capacity += std::max(1.0, a.radius * a.radius / (0.65 * 0.65));
+    }
+    EXPECT_GE(capacity, kProcMaxPedestrians) << name;
+  }
+  EXPECT_GE(through_doors, routes * 3 / 4) << through_doors << " of " << routes << " routes pass a door";
+  // The other families are untouched by the flat's parameters: the defaults draw no flats.
+  for (uint64_t seed = 100; seed < 110; ++seed) {
+    auto g = GenerateNamed(ProcName(seed));
+    ASSERT_TRUE(g.ok()) << g.status().message();
+    EXPECT_NE(g->features.kind, "flat");
+  }
+}
+
 TEST(Procedural, ParamsAreValidatedWithClearErrors) {
   auto ok = ProcParams::FromJson(Json::parse(R"({"corridor_width_min": 1.5, "kinds": ["U", "hall"]})"));
   ASSERT_TRUE(ok.ok()) << ok.status().message();
@@ -131,7 +178,7 @@ TEST(Procedural, ParamsAreValidatedWithClearErrors) {
 
   auto kind = ProcParams::FromJson(Json::parse(R"({"kinds": ["L", "Z"]})"));
   ASSERT_FALSE(kind.ok());
-  EXPECT_NE(kind.status().message().find("kinds[1]: unknown skeleton \"Z\""), std::string::npos)
+  EXPECT_NE(kind.status().message().find("kinds[1]: unknown skeleton \"Z\" (L, T, X, U, hall, flat)"), std::string::npos)
       << kind.status().message();
 
   auto not_int = ProcParams::FromJson(Json::parse(R"({"routes": 1.5})"));
@@ -190,6 +237,34 @@ TEST(Procedural, NamesSetsAndFamilies) {
   auto test_layout = LoadNamed("PROC-1000000");
   ASSERT_TRUE(test_layout.ok()) << test_layout.status().message();
   EXPECT_TRUE((*test_layout)->test);
+
+  // The apartments: FLAT-<seed> on the same seed ranges, their sets and families.
+  std::string prefix;
+  EXPECT_TRUE(ParseGeneratedName("FLAT-7", &prefix, &seed));
+  EXPECT_EQ(prefix, "FLAT");
+  EXPECT_EQ(seed, 7u);
+  EXPECT_TRUE(ParseGeneratedName("PROC-7", &prefix, &seed));
+  EXPECT_EQ(prefix, "PROC");
+  for (const char* no : {"FLAT-", "FLAT-07", "flat-7", "FLAT-7x"}) EXPECT_FALSE(ParseProcName(no, &seed)) << no;
+  auto flat = LoadNamed("FLAT-7");
+  ASSERT_TRUE(flat.ok()) << flat.status().message();
+  auto direct = GenerateLayout(7, FlatParams(), "FLAT-7", false);
+  ASSERT_TRUE(direct.ok()) << direct.status().message();
+  EXPECT_EQ((*flat)->obstacles.size(), direct->layout->obstacles.size());
+  EXPECT_EQ((*flat)->world_max, Vec2(16, 16));
+  const auto flats = TrainingSet("FLAT");
+  ASSERT_EQ(flats.size(), kProcTrainCount);
+  EXPECT_EQ(flats.front(), "FLAT-1");
+  const auto all = TrainingSet("T1+PROC+FLAT");
+  ASSERT_EQ(all.size(), 2 * kProcTrainCount + 3);
+  EXPECT_EQ(all[3], "PROC-1");
+  EXPECT_EQ(all[3 + kProcTrainCount], "FLAT-1");
+  EXPECT_EQ(ProcFamily("FLAT-VAL-2"), (std::vector<std::string>{"FLAT-500000", "FLAT-500001"}));
+  EXPECT_EQ(ProcFamily("FLAT-TEST-1"), (std::vector<std::string>{"FLAT-1000000"}));
+  EXPECT_TRUE(ProcFamily("FLAT-TEST-0").empty());
+  auto flat_test = LoadNamed("FLAT-1000000");
+  ASSERT_TRUE(flat_test.ok()) << flat_test.status().message();
+  EXPECT_TRUE((*flat_test)->test);
 }
 
 }  // namespace
