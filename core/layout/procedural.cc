@@ -593,7 +593,9 @@ Result<ProcLayout> Attempt(const ProcParams& params, const std::string& kind, Rn
     for (double d : plan.features.door_widths) desc << " " << d;
     desc << " m";
   }
-  if (plan.features.pillars + plan.features.clutter) {
+  if (kind == "flat") {
+    if (plan.features.clutter) desc << ", " << plan.features.clutter << " furniture";
+  } else if (plan.features.pillars + plan.features.clutter) {
     desc << ", " << plan.features.pillars << " pillars, " << plan.features.clutter << " crates";
   }
   doc["description"] = desc.str();

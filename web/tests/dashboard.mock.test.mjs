@@ -6,7 +6,7 @@ import { existsSync, writeFileSync, mkdirSync } from "node:fs";
 import { join } from "node:path";
 import { after, before, describe, test } from "node:test";
 import { kArtifacts, kChromium, launch, shot, shotOf } from "./lib/browser.mjs";
-import { api, checkCurves, checkJobs, checkLayouts, checkList, checkReplay, checkReport, checkResults } from "./lib/checks.mjs";
+import { api, checkCurves, checkGeneratedLayouts, checkJobs, checkLayouts, checkList, checkReplay, checkReport, checkResults } from "./lib/checks.mjs";
 import { startMock } from "./mock-server.mjs";
 
 const dist = new URL("../dist/index.html", import.meta.url);
@@ -126,6 +126,11 @@ describe("dashboard against the mock API", { skip }, () => {
   test("layout gallery draws every layout", async () => {
     const n = await checkLayouts(page, mock.url, "mock");
     assert.ok(n >= 1);
+  });
+
+  test("layout gallery draws the generated samples with their descriptions", async () => {
+    const names = await checkGeneratedLayouts(page, mock.url, ["PROC-1", "PROC-2", "PROC-3", "PROC-4", "FLAT-1", "FLAT-2", "FLAT-3", "FLAT-4"]);
+    assert.equal(names.length, 8);
   });
 
   test("one layout drawn large, with its figures", async () => {

@@ -13,7 +13,7 @@ import { dirname, join, resolve } from "node:path";
 import { fileURLToPath } from "node:url";
 import { after, before, describe, test } from "node:test";
 import { kArtifacts, kChromium, launch, shot } from "./lib/browser.mjs";
-import { api, checkCurves, checkJobs, checkLayouts, checkList, checkReplay, checkReport, checkResults } from "./lib/checks.mjs";
+import { api, checkCurves, checkGeneratedLayouts, checkJobs, checkLayouts, checkList, checkReplay, checkReport, checkResults } from "./lib/checks.mjs";
 
 const here = dirname(fileURLToPath(import.meta.url));
 const repo = resolve(here, "..", "..");
@@ -185,6 +185,14 @@ describe("dashboard against the real socnavd", { skip }, () => {
   test("layout gallery draws every layout the daemon has", async () => {
     const n = await checkLayouts(page, base, "socnavd");
     assert.ok(n >= 1, "the daemon serves layouts");
+  });
+
+  test("layout gallery shows generated samples: procedural layouts and apartments", async () => {
+    const names = await checkGeneratedLayouts(page, base, ["PROC-1", "PROC-2", "PROC-3", "PROC-4", "FLAT-1", "FLAT-2", "FLAT-3", "FLAT-4"]);
+    const text = await page.locator("#generated-gallery").innerText();
+    assert.match(text, /Procedural flat layout/, "the apartments say what they are");
+    console.log(`# generated samples drawn: ${names.join(", ")}`);
+    await shot(page, "socnavd-generated-layouts");
   });
 
   test("reproduction page: the finished ROS-NAV cells judged against the paper, the rest missing", async () => {

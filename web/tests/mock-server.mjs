@@ -39,7 +39,9 @@ export function startMock({ port = 0, host = "127.0.0.1", dist = join(here, ".."
   const curves = load("curves.json");
   const results = load("results.json");
   const layouts = load("layouts.json");
-  const geometry = load("layout-geometry.json");
+  // Shipped layouts from the repository's files; the gallery's generated samples (PROC-1..4, FLAT-1..4) as
+  // the daemon served them (GET /v1/layouts/NAME of socnavd, saved as generated-geometry.json).
+  const geometry = { ...load("layout-geometry.json"), ...load("generated-geometry.json") };
   const episodes = load("episodes.json");
   const logs = load("logs.json");
   // The reproduction report as socnav-report made it from the committed bench/results/paper experiments.

@@ -33,17 +33,24 @@ function key(): HTMLElement {
 
 function card(s: LayoutSummary, ctx: PageContext): HTMLElement {
   const canvas = h("canvas", { "data-layout": s.name });
+  const description = h("div", { class: "muted small" }, s.description ?? "");
+  const pedestrians = (d?: number, m?: number) => `pedestrians: ${d ?? "?"} default, ${m ?? "?"} max`;
+  const counts = h("div", { class: "small" }, pedestrians(s.default_pedestrians, s.max_pedestrians));
   const body = h("div", { class: "card-body" },
     h("div", { class: "card-title" }, h("a", { href: `#/layouts/${encodeURIComponent(s.name)}` }, s.name),
       s.test ? h("span", { class: "badge test" }, "test") : null),
-    h("div", { class: "muted small" }, s.description ?? ""),
-    h("div", { class: "small" }, `pedestrians: ${s.default_pedestrians ?? "?"} default, ${s.max_pedestrians ?? "?"} max`));
+    description, counts);
   const el = h("div", { class: "card layout-card" }, canvas, body);
   layoutGeometry(s.name).then(
     (l) => {
       if (!ctx.alive) return;
       drawLayout(makeView(canvas, l.world, 260), l, true);
       canvas.dataset.drawn = "1";
+      // A generated layout's card learns its description and counts from the geometry.
+      if (s.default_pedestrians === undefined) {
+        description.textContent = l.description ?? "";
+        counts.textContent = pedestrians(l.default_pedestrians, l.max_pedestrians);
+      }
     },
     (e) => el.append(errorBox(e)),
   );
@@ -67,9 +74,23 @@ export async function renderLayouts(root: HTMLElement, ctx: PageContext): Promis
   grid.append(...sorted.map((s) => card(s, ctx)));
   if (!items.length) grid.append(h("p", { class: "muted" }, "The daemon reports no layouts."));
   root.append(grid);
-  await Promise.allSettled(items.map((s) => layoutGeometry(s.name)));
+  // Generated layouts are named, not listed: a few training seeds of each family, drawn as the daemon
+  // generates them (docs/layouts.md, "Procedural layouts" and "Apartments").
+  const generated = h("div", { class: "gallery", id: "generated-gallery" });
+  generated.append(...kGeneratedSamples.map((name) => card({ name, description: "generated" }, ctx)));
+  root.append(
+    h("h2", null, "Generated layouts (samples)"),
+    h("p", { class: "muted small" },
+      "PROC-<seed> (corridors, junctions, U-turns, halls, rooms) and FLAT-<seed> (apartments) work wherever a " +
+      "layout name does; training seeds 1-100, validation from 500000, test from 1000000."),
+    generated,
+  );
+  await Promise.allSettled([...items.map((s) => layoutGeometry(s.name)), ...kGeneratedSamples.map(layoutGeometry)]);
   probe.timings.layouts = performance.now() - t0;
 }
+
+/** The generated layouts the gallery shows: the first training seeds of each family. */
+export const kGeneratedSamples = ["PROC-1", "PROC-2", "PROC-3", "PROC-4", "FLAT-1", "FLAT-2", "FLAT-3", "FLAT-4"];
 
 export async function renderLayout(root: HTMLElement, ctx: PageContext, name: string): Promise<void> {
   root.append(h("p", { class: "crumbs" }, h("a", { href: "#/layouts" }, "Layouts"), " / ", name));

@@ -216,12 +216,32 @@ export async function checkLayouts(page, base, tag) {
   const { items } = await api(base, "/v1/layouts");
   await page.goto(`${base}/#/layouts`);
   if (items.length) {
-    await page.waitForFunction((n) => document.querySelectorAll("canvas[data-drawn]").length === n, items.length);
+    await page.waitForFunction((n) => document.querySelectorAll("#layout-gallery canvas[data-drawn]").length === n, items.length);
   }
-  const names = await page.$$eval("canvas[data-drawn]", (cs) => cs.map((c) => c.dataset.layout));
+  const names = await page.$$eval("#layout-gallery canvas[data-drawn]", (cs) => cs.map((c) => c.dataset.layout));
   assert.deepEqual(names.sort(), items.map((l) => l.name).sort());
   await shot(page, `${tag}-layouts`);
   return items.length;
+}
+
+/**
+ * The gallery's generated samples: each card drawn from the daemon's geometry of that name (walls beyond
+ * the world's border, routes), with the description the generator gave it. Returns the names drawn.
+ */
+export async function checkGeneratedLayouts(page, base, names) {
+  await page.goto(`${base}/#/layouts`);
+  await page.waitForFunction((n) => document.querySelectorAll("#generated-gallery canvas[data-drawn]").length === n, names.length);
+  const cards = await page.$$eval("#generated-gallery .layout-card", (cs) => cs.map((c) => ({
+    name: c.querySelector("canvas").dataset.layout, text: c.innerText,
+  })));
+  assert.deepEqual(cards.map((c) => c.name), names);
+  for (const c of cards) {
+    const geometry = await api(base, `/v1/layouts/${c.name}`);
+    assert.ok(geometry.obstacles.length > 4, `${c.name} has walls`);
+    assert.ok(geometry.robot_routes.length >= 1, `${c.name} has routes`);
+    assert.ok(c.text.includes(geometry.description), `${c.name}'s card shows "${geometry.description}"`);
+  }
+  return cards.map((c) => c.name);
 }
 
 /**
