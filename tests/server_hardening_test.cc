@@ -579,9 +579,17 @@ TEST(ServerHardening, HundredsOfIdleAndSlowConnectionsHoldNoRequestThread) {
 TEST(ServerHardening, ConnectionsOverTheCapAreAnswered503) {
   Daemon d({"--max-connections", "40"});
   d.Start();
+  // Each held connection is answered once and kept alive, so the daemon has taken all 40 before the next
+  // (a bare connect may still wait in the accept queue on a loaded machine).
   std::vector<int> held;
-  for (int i = 0; i < 40; ++i) held.push_back(Connect(d.port()));
-  std::this_thread::sleep_for(300ms);
+  for (int i = 0; i < 40; ++i) {
+    const int fd = Connect(d.port());
+    ASSERT_GE(fd, 0);
+    const std::string get = "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
+    ASSERT_EQ(send(fd, get.data(), get.size(), MSG_NOSIGNAL), static_cast<ssize_t>(get.size()));
+    ASSERT_EQ(StatusOf(ReadAll(fd, 5s)), 200) << "held connection " << i;
+    held.push_back(fd);
+  }
   const int extra = Connect(d.port());
   ASSERT_GE(extra, 0);
   bool closed = false;
