@@ -337,11 +337,12 @@ void FindEdgeNeighbors(const OrcaObstacles& obstacles, const Vec2& pos, double r
     const double along = std::clamp(rel.dot(v.unit_dir), 0.0, v.length);
     const double dist_sq = (rel - along * v.unit_dir).squaredNorm();
     if (dist_sq >= range_sq) continue;
-    const EdgeNeighbor cand{dist_sq, i};
-    auto at = out->end();
-    while (at != out->begin() && ((at - 1)->dist_sq > dist_sq || ((at - 1)->dist_sq == dist_sq && (at - 1)->vertex > i))) --at;
-    out->insert(at, cand);
+    out->push_back({dist_sq, i});
   }
+  // (distance, index) orders every pair: any sort gives the one list.
+  std::sort(out->begin(), out->end(), [](const EdgeNeighbor& a, const EdgeNeighbor& b) {
+    return a.dist_sq < b.dist_sq || (a.dist_sq == b.dist_sq && a.vertex < b.vertex);
+  });
 }
 
 // Half-planes of the velocities that keep agent `a` clear of the given edges for time_horizon_obst.
