@@ -37,6 +37,16 @@ double PathLength(const Grid& g, const Vec2& a, const Vec2& b, double clearance)
   return -1;
 }
 
+// A robot route's areas are free for the robot and its path length is within the parameters' range
+// (4-connected paths are at most sqrt(2) longer than the generator's 8-connected ones).
+void ExpectRouteInRange(const Layout& l, const Route& r, const ProcParams& p) {
+  EXPECT_GE(FreeFraction(l, r.start, 0.18), 0.9) << l.name;
+  EXPECT_GE(FreeFraction(l, r.goal, 0.18), 0.9) << l.name;
+  const double len = PathLength(l.grid, r.start.centre, r.goal.centre, 0.25);
+  EXPECT_GE(len, p.route_length_min - 0.1) << l.name;
+  EXPECT_LE(len, 1.42 * p.route_length_max) << l.name;
+}
+
 TEST(Procedural, SameSeedSameLayoutOtherSeedOther) {
   const ProcParams p;
   auto a = GenerateLayout(42, p, "PROC-42", false);
@@ -83,12 +93,7 @@ TEST(Procedural, LayoutsKeepTheirPromises) {
     }
     ASSERT_FALSE(l.robot_routes.empty()) << name;
     for (const Route& r : l.robot_routes) {
-      EXPECT_GE(FreeFraction(l, r.start, 0.18), 0.9) << name;
-      EXPECT_GE(FreeFraction(l, r.goal, 0.18), 0.9) << name;
-      // Path length within range (4-connected paths are at most sqrt(2) longer than the generator's 8-connected).
-      const double len = PathLength(l.grid, r.start.centre, r.goal.centre, 0.25);
-      EXPECT_GE(len, p.route_length_min - 0.1) << name;
-      EXPECT_LE(len, 1.42 * p.route_length_max) << name;
+      ExpectRouteInRange(l, r, p);
       // The robot's areas are in the pedestrians' world.
       EXPECT_GE(PathLength(l.grid, r.start.centre, l.pedestrian_starts[0].centre, 0.18), 0.0) << name;
     }
@@ -130,11 +135,7 @@ TEST(Procedural, FlatsAreApartmentsWhoseRoutesPassNarrowDoors) {
     }
     ASSERT_FALSE(l.robot_routes.empty()) << name;
     for (const Route& r : l.robot_routes) {
-      EXPECT_GE(FreeFraction(l, r.start, 0.18), 0.9) << name;
-      EXPECT_GE(FreeFraction(l, r.goal, 0.18), 0.9) << name;
-      const double len = PathLength(l.grid, r.start.centre, r.goal.centre, 0.25);
-      EXPECT_GE(len, p.route_length_min - 0.1) << name;
-      EXPECT_LE(len, 1.42 * p.route_length_max) << name;
+      ExpectRouteInRange(l, r, p);
       // A door of at most 1 m leaves no 0.55 m clearance: a route that loses its path at that clearance goes
       // through one (the living room's opening may be as wide as the hall).
       ++routes;
