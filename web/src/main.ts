@@ -35,6 +35,8 @@ function route(): void {
   current = ctx;
   const path = decodeURIComponent(location.hash.replace(/^#/, "").split("?")[0]);
   clear(app);
+  // "ready" belongs to the page that set it: a new route is not ready until its page says so.
+  delete document.body.dataset.ready;
   probe.route = path || "/";
   probe.charts = {};
   probe.plots = {};

@@ -142,7 +142,6 @@ function profileSection(g: ProfileLedger, showMissing: boolean): HTMLElement {
 }
 
 export async function renderReport(root: HTMLElement, ctx: PageContext): Promise<void> {
-  delete document.body.dataset.ready;
   const query = new URLSearchParams(location.hash.split("?")[1] ?? "");
   const ids = query.get("experiments") ?? "";
   const path = `/v1/report${ids ? `?experiments=${encodeURIComponent(ids)}` : ""}`;
