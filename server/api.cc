@@ -1033,9 +1033,7 @@ std::vector<std::string> HealthProblems(Store& store, const ServerOptions& optio
 }
 
 void LoadLayouts(Service& service) {
-  for (const char* set : {"T1", "T2", "T3", "T4", "PROC", "T1+PROC", "FLAT", "T1+PROC+FLAT"}) {
-    service.catalog.training_sets[set] = layout::TrainingSet(set);
-  }
+  for (const std::string& set : layout::TrainingSetNames()) service.catalog.training_sets[set] = layout::TrainingSet(set);
   for (const std::string& name : layout::LayoutNames()) {
     auto l = layout::LoadNamed(name);
     if (!l.ok()) {

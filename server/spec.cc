@@ -167,17 +167,17 @@ const std::set<std::string>& Baselines() {
 std::vector<std::string> TrainLayouts(Checker& c, const Json& train, const std::string& path,
                                       const LayoutCatalog& layouts) {
   std::vector<std::string> out;
+  std::string names;  // the catalog's training sets, for the errors
+  for (const auto& [n, _] : layouts.training_sets) names += (names.empty() ? "" : ", ") + n;
   const bool has_set = train.contains("set"), has_layouts = train.contains("layouts");
   if (has_set == has_layouts) {
-    c.Error(path, "give exactly one of \"set\" (T1..T4, PROC, T1+PROC, FLAT, T1+PROC+FLAT) or \"layouts\" (a list of layout names)");
+    c.Error(path, "give exactly one of \"set\" (" + names + ") or \"layouts\" (a list of layout names)");
     return out;
   }
   if (has_set) {
     const Json& s = train["set"];
     auto it = s.is_string() ? layouts.training_sets.find(s.get<std::string>()) : layouts.training_sets.end();
     if (it == layouts.training_sets.end()) {
-      std::string names;
-      for (const auto& [n, _] : layouts.training_sets) names += (names.empty() ? "" : ", ") + n;
       c.Error(At(path, "set"), "unknown training set (known: " + names + ")");
       return out;
     }

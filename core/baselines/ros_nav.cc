@@ -144,7 +144,8 @@ class RadixHeap {
   void Push(uint64_t key) {
     const int b = Bucket(key);
     if (b == 0) {
-      // Not reached by Dijkstra (its edge weights are positive); kept exact for any monotone use.
+      // The first key (distance 0, the goal) lands here; Dijkstra's later keys never do (its edge weights are
+      // positive), but the bucket stays sorted for any monotone use.
       std::vector<uint64_t>& z = buckets_[0];
       z.insert(std::upper_bound(z.begin(), z.end(), key, std::greater<uint64_t>()), key);
     } else {

@@ -474,6 +474,11 @@ Result<std::shared_ptr<const Layout>> LoadNamed(const std::string& name) {
   return *loaded;
 }
 
+const std::vector<std::string>& TrainingSetNames() {
+  static const std::vector<std::string> names = {"T1", "T2", "T3", "T4", "PROC", "T1+PROC", "FLAT", "T1+PROC+FLAT"};
+  return names;
+}
+
 std::vector<std::string> TrainingSet(const std::string& name) {
   if (name == "T1") return {"WALLS-A", "WALLS-B", "WALLS-F"};
   if (name == "T2") return {"WALLS-A", "WALLS-B", "WALLS-D"};

@@ -114,6 +114,8 @@ Result<std::shared_ptr<const Layout>> LoadNamed(const std::string& name);
 // FLAT-1 .. FLAT-100 (apartments), T1+PROC+FLAT = T1+PROC then FLAT's hundred (an episode draws uniformly
 // from the list). Empty for other names.
 std::vector<std::string> TrainingSet(const std::string& name);
+// The names TrainingSet knows, in the order above.
+const std::vector<std::string>& TrainingSetNames();
 
 // Geometry for drawing (GET /v1/layouts/{name}, docs/api.md).
 nlohmann::json ToDrawingJson(const Layout& layout);

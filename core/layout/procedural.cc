@@ -4,6 +4,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <queue>
 #include <sstream>
 
@@ -179,11 +180,9 @@ class Builder {
     else if (kind == "T") T();
     else if (kind == "X") X();
     else if (kind == "U") U();
-    else if (kind == "flat") {
-      Flat();
-      return "";  // a flat's rooms are its own
-    } else Hall();
-    Rooms();
+    else if (kind == "flat") Flat();
+    else Hall();
+    if (kind != "flat") Rooms();  // a flat places its own rooms
     return "";
   }
 
@@ -323,8 +322,7 @@ class Builder {
       const double qa = side ? hall.y1 : hall.y0;
       const double room_max = side ? W_ - 0.3 - (qa + t) : qa - t - 0.3;
       double x = hall.x0;
-      const Rect* previous = nullptr;
-      Rect last{};
+      std::optional<Rect> previous;  // the room in the slot before, when that slot holds one
       while (plan_->features.rooms < p_.max_rooms) {
         const double rw = Round(U(2.5, 4.5));
         if (x + rw > hall.x1 + 1e-9) break;
@@ -332,7 +330,7 @@ class Builder {
         const double ti = thickness();
         if (rd < 2.2 || rng_.Uniform() < 0.15) {  // a solid slot
           x = Round(x + rw + ti);
-          previous = nullptr;
+          previous.reset();
           continue;
         }
         const Rect room = side ? Rect{x, qa + t, x + rw, qa + t + rd} : Rect{x, qa - t - rd, x + rw, qa - t};
@@ -366,11 +364,11 @@ class Builder {
           plan_->solid.push_back(box);
           ++plan_->features.clutter;
           ++furniture;
-          (side ? open.y1 : open.y0) = side ? room.y1 - bd : room.y0 + bd;
+          if (side) open.y1 = box.y0;
+          else open.y0 = box.y1;
         }
         RoomPlaces(open);
-        last = room;
-        previous = &last;
+        previous = room;
         x = Round(x + rw + ti);
       }
     }

@@ -46,11 +46,9 @@ function card(s: LayoutSummary, ctx: PageContext): HTMLElement {
       if (!ctx.alive) return;
       drawLayout(makeView(canvas, l.world, 260), l, true);
       canvas.dataset.drawn = "1";
-      // A generated layout's card learns its description and counts from the geometry.
-      if (s.default_pedestrians === undefined) {
-        description.textContent = l.description ?? "";
-        counts.textContent = pedestrians(l.default_pedestrians, l.max_pedestrians);
-      }
+      // The geometry carries the same description and counts as the list (and is all a generated layout has).
+      description.textContent = l.description ?? "";
+      counts.textContent = pedestrians(l.default_pedestrians, l.max_pedestrians);
     },
     (e) => el.append(errorBox(e)),
   );
