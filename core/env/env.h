@@ -173,6 +173,11 @@ struct EnvConfig {
   std::string planner = "ompl";     // "ompl" (RRT-Connect + shortcut) or "grid" (A* on the clearance grid)
   double planner_clearance = 0.3;   // m beyond the robot radius kept by the global path where it can (choice:
                                     // less has paths hug door jambs); 0.05 m through narrower passages
+  // Where the preferred clearance fails (a door narrower than it): "tight" (default) keeps the whole path
+  // planned at 0.05 m, which then hugs every corner on its way; "widened" moves that path's points back
+  // towards planner_clearance wherever the free space allows (plan::WidenPath), so it keeps 0.05 m only in the
+  // narrow passages themselves (choice beyond the paper, which says only "collision-free shortest path").
+  std::string planner_narrow = "tight";
   bool record = false;              // keep every step for Recording()
 
   Status Validate() const;

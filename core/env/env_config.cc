@@ -138,6 +138,9 @@ Status EnvConfig::Validate() const {
   if (pedestrians_max < pedestrians_min) return bad("pedestrians_max", pedestrians_max, "must be >= pedestrians_min");
   if (planner != "ompl" && planner != "grid") return Status::Error("planner: '" + planner + "' is not one of ompl, grid");
   if (!(planner_clearance >= 0)) return bad("planner_clearance", planner_clearance, "must be >= 0");
+  if (planner_narrow != "tight" && planner_narrow != "widened") {
+    return Status::Error("planner_narrow: '" + planner_narrow + "' is not one of tight, widened");
+  }
   return Status::Ok();
 }
 
@@ -227,6 +230,9 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
     } else if (k == "planner") {
       if (!it->is_string()) return Status::Error(path + ": expected a string");
       c.planner = it->get<std::string>();
+    } else if (k == "planner_narrow") {
+      if (!it->is_string()) return Status::Error(path + ": expected a string");
+      c.planner_narrow = it->get<std::string>();
     } else {
       Json one = Json::object();
       one[k] = *it;
@@ -238,7 +244,7 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
                                   {"planner_clearance", &c.planner_clearance},
                                   {"record", nullptr, nullptr, &c.record}});
       if (!s.ok() && s.message().find("unknown key") != std::string::npos) {
-        return Status::Error(path + ": unknown key (allowed: robot pedestrians lidar reward planner dt max_steps "
+        return Status::Error(path + ": unknown key (allowed: robot pedestrians lidar reward planner planner_narrow dt max_steps "
                              "goal_tolerance waypoint_spacing waypoint_reached physics_substeps pedestrians_min "
                              "pedestrians_max planner_clearance record)");
       }
@@ -252,7 +258,7 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
 Result<EnvConfig> EnvConfig::FromJson(const Json& j) { return FromJson(j, EnvConfig()); }
 
 Json EnvConfig::ToJson() const {
-  return {{"robot", {{"radius", robot.radius}, {"v_min", robot.v_min}, {"v_max", robot.v_max}, {"w_max", robot.w_max},
+  Json j = {{"robot", {{"radius", robot.radius}, {"v_min", robot.v_min}, {"v_max", robot.v_max}, {"w_max", robot.w_max},
                      {"accel_v", robot.accel_v}, {"accel_w", robot.accel_w}, {"substeps", robot.substeps}}},
           {"pedestrians", {{"profile", pedestrians.profile}, {"radius", pedestrians.radius}, {"pref_speed", pedestrians.pref_speed},
                            {"max_speed", pedestrians.max_speed}, {"personal_space", pedestrians.personal_space},
@@ -278,6 +284,10 @@ Json EnvConfig::ToJson() const {
           {"physics_substeps", physics_substeps}, {"pedestrians_min", pedestrians_min},
           {"pedestrians_max", pedestrians_max}, {"planner", planner}, {"planner_clearance", planner_clearance},
           {"record", record}};
+  // Written only when not the default, so that the configuration of every run before the option reads as it
+  // did (stored specs, policy files).
+  if (planner_narrow != "tight") j["planner_narrow"] = planner_narrow;
+  return j;
 }
 
 }  // namespace socnav::env

@@ -135,6 +135,42 @@ TEST(NavEnv, WaypointWindowAdvancesPastADetour) {
   EXPECT_EQ(env.NextWaypoint(), 6);
 }
 
+// planner_narrow "widened" changes only the paths that fell back to the tight clearance (a start or goal
+// close to a wall, a door narrower than the preferred clearance): a few in WALLS-H, most in the apartments.
+// Their waypoints keep the tight clearance and lie further off walls than before.
+TEST(NavEnv, WidenedNarrowPathsKeepOffWallsWhereTheyFellBack) {
+  EnvConfig widened;
+  widened.planner_narrow = "widened";
+  EXPECT_EQ(EnvConfig().ToJson().count("planner_narrow"), 0u);  // runs before the option read as they did
+  auto round = EnvConfig::FromJson(widened.ToJson());
+  ASSERT_TRUE(round.ok()) << round.status().message();
+  EXPECT_EQ(round->planner_narrow, "widened");
+  // name, fewest and most of 100 paths changed: WALLS-A has no passage narrower than the preferred clearance
+  // and no area closer to a wall; some of WALLS-H's areas are; FLAT-1's doors are.
+  struct Case { const char* name; int min_changed, max_changed; };
+  for (const Case& c : {Case{"WALLS-A", 0, 0}, Case{"WALLS-H", 1, 49}, Case{"FLAT-1", 90, 100}}) {
+    auto scene = SceneOf(c.name);
+    const auto& grid = scene->layout->grid;
+    NavEnv a(scene, EnvConfig()), b(scene, widened);
+    int changed = 0;
+    double sum_a = 0, sum_b = 0;  // waypoint clearances, up to the preferred one
+    for (uint64_t seed = 0; seed < 100; ++seed) {
+      ASSERT_TRUE(a.Reset(seed, 0).ok() && b.Reset(seed, 0).ok());
+      ASSERT_EQ(a.Goal(), b.Goal());
+      if (a.Path() == b.Path()) continue;
+      ++changed;
+      for (const auto& p : a.Path()) sum_a += std::min(grid.ClearanceAt(p), 0.48);
+      for (const auto& p : b.Path()) sum_b += std::min(grid.ClearanceAt(p), 0.48);
+      for (size_t i = 1; i + 1 < b.Path().size(); ++i) {
+        EXPECT_GE(grid.ClearanceAt(b.Path()[i]), 0.18 + 0.05) << c.name << " seed " << seed << " waypoint " << i;
+      }
+    }
+    EXPECT_GE(changed, c.min_changed) << c.name;
+    EXPECT_LE(changed, c.max_changed) << c.name;
+    if (changed > 0) EXPECT_GT(sum_b, sum_a * 1.03) << c.name;
+  }
+}
+
 TEST(NavEnv, TimeoutIsTruncationNotTermination) {
   EnvConfig config;
   config.max_steps = 5;
@@ -428,6 +464,10 @@ TEST(EnvConfig, BadOverridesNameTheField) {
   r = EnvConfig::FromJson(nlohmann::json::parse(R"({"max_step": 3})"));
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("env.max_step"), std::string::npos) << r.status().message();
+  r = EnvConfig::FromJson(nlohmann::json::parse(R"({"planner_narrow": "wide"})"));
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("planner_narrow: 'wide' is not one of tight, widened"), std::string::npos)
+      << r.status().message();
   r = EnvConfig::FromJson(nlohmann::json::parse(R"({"reward": {"potential": 0.5}, "max_steps": 300})"));
   ASSERT_TRUE(r.ok()) << r.status().message();
   EXPECT_EQ(r->max_steps, 300);

@@ -117,6 +117,7 @@ struct NavEnv::Impl {
   // The profile's string choices, read once: the step tests these flags, not the strings.
   const bool centre_collision = config.pedestrians.collision == "centre";
   const bool robot_participates = config.pedestrians.robot_agent == "participant";
+  const bool widen_narrow = config.planner_narrow == "widened";
   Vec2 goal = Vec2::Zero();
   std::vector<Vec2> path;
   int next_wp = 0;
@@ -161,6 +162,10 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
     plan::PlanResult r = main_planner.Plan(s, g, plan_seed);
     if (!r.ok() && config.planner_clearance > kTightClearance) {  // e.g. a start by a wall, a narrow door
       r = (reference_reset ? *ref_tight_planner : *tight_planner).Plan(s, g, plan_seed);
+      if (r.ok() && widen_narrow) {
+        r.path = plan::WidenPath(layout.grid, r.path, config.robot.radius + kTightClearance,
+                                 config.robot.radius + config.planner_clearance);
+      }
     }
     if (!r.ok()) {
       last_error = r.error;

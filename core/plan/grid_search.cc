@@ -109,6 +109,46 @@ std::vector<Vec2> Shortcut(const layout::Grid& grid, const std::vector<Vec2>& pa
   return current;
 }
 
+std::vector<Vec2> WidenPath(const layout::Grid& grid, const std::vector<Vec2>& path, double tight, double preferred) {
+  if (path.size() < 2 || !(preferred > tight)) return path;
+  const std::vector<Vec2> dense = Densify(path, 0.1);
+  const double reach = preferred - tight, step = grid.resolution;
+  auto at = [&](int ix, int iy) {
+    return grid.InBounds(ix, iy) ? static_cast<double>(grid.clearance[grid.Index(ix, iy)]) : 0.0;
+  };
+  std::vector<Vec2> out = dense;
+  for (size_t i = 1; i + 1 < out.size(); ++i) {
+    Vec2 p = dense[i];
+    double c = grid.ClearanceAt(p);
+    while (c < preferred && (p - dense[i]).norm() < reach) {
+      const int ix = grid.CellX(p.x()), iy = grid.CellY(p.y());
+      const Vec2 g((at(ix + 1, iy) - at(ix - 1, iy)) / (2 * step), (at(ix, iy + 1) - at(ix, iy - 1)) / (2 * step));
+      const double norm = g.norm();
+      if (norm < 0.25) break;  // a ridge, or a plateau of equal clearance
+      Vec2 q = p + g * (std::min(step, preferred - c) / norm);
+      if ((q - dense[i]).norm() > reach) q = dense[i] + (q - dense[i]) * (reach / (q - dense[i]).norm());
+      const double cq = grid.ClearanceAt(q);
+      if (cq <= c) break;
+      p = q;
+      c = cq;
+    }
+    out[i] = p;
+  }
+  // Every leg keeps `tight`: a moved point whose leg fails goes back, and so may its neighbour. Each pass
+  // moves a point back or ends, so this ends with at most every point back.
+  for (bool changed = true; changed;) {
+    changed = false;
+    for (size_t i = 1; i < out.size(); ++i) {
+      if (SegmentClear(grid, out[i - 1], out[i], tight)) continue;
+      const size_t j = out[i] != dense[i] ? i : i - 1;
+      if (out[j] == dense[j]) continue;  // both as planned (a start closer to a wall than `tight`)
+      out[j] = dense[j];
+      changed = true;
+    }
+  }
+  return out;
+}
+
 std::vector<int> CellsInDisc(const layout::Grid& grid, const Vec2& centre, double radius) {
   std::vector<int> cells;
   const int x0 = grid.CellX(centre.x() - radius), x1 = grid.CellX(centre.x() + radius);

@@ -142,5 +142,50 @@ TEST(Planner, DistanceFieldIsGeodesic) {
   EXPECT_LT(d, legs * 1.15);
 }
 
+// A 0.7 m door (x 4.65-5.35) in a 1 m wall across a 10 x 10 room: the robot's preferred clearance (0.48 m)
+// does not pass it, the tight one (0.23 m) does, and the tight path then hugs the jambs on its way there.
+TEST(Planner, WidenPathKeepsOffCornersAndCentresTheDoor) {
+  auto doc = nlohmann::json::parse(R"({
+    "name": "door", "world": [10, 10],
+    "walls": [{"box": [0, 4.5, 4.65, 5.5]}, {"box": [5.35, 4.5, 10, 5.5]}],
+    "robot": {"routes": [{"start": {"centre": [2, 2], "radius": 0.2}, "goal": {"centre": [8, 8], "radius": 0.2}}]}
+  })");
+  auto parsed = layout::ParseLayout(doc, "door.json");
+  ASSERT_TRUE(parsed.ok()) << parsed.status().message();
+  std::shared_ptr<const layout::Layout> l = *parsed;
+  const double tight = 0.23, preferred = 0.48;
+  EXPECT_EQ(MakeOmplPlanner(l, preferred)->Plan({2, 2}, {8, 8}, 3).error, PlanError::kNoPath);
+  const PlanResult r = MakeOmplPlanner(l, tight)->Plan({2, 2}, {8, 8}, 3);
+  ASSERT_TRUE(r.ok());
+  const std::vector<Vec2> wide = WidenPath(l->grid, r.path, tight, preferred);
+  EXPECT_EQ(wide, WidenPath(l->grid, r.path, tight, preferred));  // a function of its inputs
+  EXPECT_EQ(wide.front(), r.path.front());
+  EXPECT_EQ(wide.back(), r.path.back());
+  for (size_t i = 1; i < wide.size(); ++i) EXPECT_TRUE(SegmentClear(l->grid, wide[i - 1], wide[i], tight)) << i;
+  // Outside the wall's band the tight path passes a jamb closer than the door's middle is to it; the widened
+  // one does not (the grid's clearance at the door's middle: 0.325 m).
+  auto min_clearance_outside = [&](const std::vector<Vec2>& path) {
+    double m = 1e9;
+    for (const Vec2& p : geom::ResamplePolyline(path, 0.05)) {
+      if (std::abs(p.y() - 5.0) > 0.5) m = std::min(m, l->grid.ClearanceAt(p));
+    }
+    return m;
+  };
+  const double middle = l->grid.ClearanceAt({5.0, 5.0});
+  EXPECT_LT(min_clearance_outside(r.path), middle - 0.05);
+  EXPECT_GE(min_clearance_outside(wide), middle);
+  // In the door the points sit on its middle line, and the path is barely longer.
+  for (const Vec2& p : wide) {
+    if (std::abs(p.y() - 5.0) <= 0.5) EXPECT_NEAR(p.x(), 5.0, 0.06) << p.transpose();
+  }
+  EXPECT_LT(geom::PolylineLength(wide), geom::PolylineLength(r.path) + 0.5);
+  // A path that keeps the preferred clearance already comes back as it was, densified.
+  const PlanResult open = MakeOmplPlanner(l, preferred)->Plan({2, 2}, {8, 2}, 3);
+  ASSERT_TRUE(open.ok());
+  for (const Vec2& p : WidenPath(l->grid, open.path, tight, preferred)) {
+    EXPECT_GE(l->grid.ClearanceAt(p) + 1e-9, preferred) << p.transpose();
+  }
+}
+
 }  // namespace
 }  // namespace socnav::plan

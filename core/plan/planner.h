@@ -58,6 +58,14 @@ bool SegmentClearReference(const layout::Grid& grid, const Vec2& a, const Vec2& 
 std::vector<Vec2> Shortcut(const layout::Grid& grid, const std::vector<Vec2>& path, double clearance,
                            bool reference = false);
 
+// Moves a path planned at clearance `tight` away from walls, towards `preferred`, where the free space allows
+// (for a path that had to fall back to `tight` for one narrow door: the rest of it then hugs every corner).
+// The path is densified every 0.1 m; each inner point climbs the clearance grid's gradient in steps of at
+// most one cell until it keeps `preferred`, reaches a ridge (the middle of a passage: the clearance stops
+// growing) or has moved `preferred` - `tight`. A point whose leg to its neighbour would lose `tight` goes
+// back to where it was. Ends stay put. Deterministic: a function of the grid and the path.
+std::vector<Vec2> WidenPath(const layout::Grid& grid, const std::vector<Vec2>& path, double tight, double preferred);
+
 // Geodesic distance (m) from every cell to the nearest seed cell, through cells with clearance >= `clearance`
 // (8-connected Dijkstra). Unreachable cells hold +infinity.
 std::vector<float> DistanceField(const layout::Grid& grid, const std::vector<int>& seed_cells, double clearance);
