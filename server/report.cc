@@ -163,6 +163,9 @@ std::string PaperPolicyName(const std::string& ours) {
   static const std::set<std::string> kTrained = {"T1",      "T2",      "T3",          "T4",
                                                  "WALLS-B", "WALLS-F", "MESH-MARKET", "MESH-HOME"};
   if (kTrained.count(ours)) return "PI_" + ours;
+  // "T1 (models/t1-tfa)": the paper's name with a note of where the policy came from.
+  const size_t note = ours.find(" (");
+  if (note != std::string::npos && ours.back() == ')') return PaperPolicyName(ours.substr(0, note));
   if (ours == "REAL-MARKET") return "PI_MESH-MARKET";
   if (ours == "REAL-HOME") return "PI_MESH-HOME";
   return "";
@@ -471,6 +474,7 @@ struct Candidate {
   std::string paper_policy;
   std::string paper_layout;
   std::string trained_on;
+  std::string eval_profile;  // the experiment's evaluation profile (EvalProfile)
   const Json* spec_policy = nullptr;
   const Json* row = nullptr;
   long episodes = 0;
@@ -643,6 +647,7 @@ Json BuildReport(const std::vector<PaperRow>& paper, const std::vector<Experimen
       c.paper_layout = PaperLayoutName(row["layout"].get<std::string>());
       c.group = CircleGroup(ProfileGroup(x.spec, *sp), c.paper_layout);
       c.trained_on = TrainedOn(*sp);
+      c.eval_profile = EvalProfile(x.spec);
       c.spec_policy = sp;
       c.row = &row;
       c.episodes = RowEpisodes(row);
@@ -652,6 +657,24 @@ Json BuildReport(const std::vector<PaperRow>& paper, const std::vector<Experimen
   std::vector<std::string> groups = {"paper"};
   for (const auto& c : candidates) {
     if (std::find(groups.begin(), groups.end(), c.group) == groups.end()) groups.push_back(c.group);
+  }
+  // A baseline has no training profile: its figures under an evaluation profile also belong to the groups of
+  // policies trained under another profile and evaluated under that one (the contact-collision ledger of a
+  // T1 trained under the paper's pedestrians compares it with ROS-NAV evaluated the same way).
+  const size_t measured = candidates.size();
+  for (size_t i = 0; i < measured; ++i) {
+    if (candidates[i].spec_policy->contains("train") || candidates[i].spec_policy->contains("model")) continue;
+    const std::string suffix = ", evaluated " + candidates[i].eval_profile;
+    for (const std::string& g : groups) {
+      // (CIRCLE rows keep CircleGroup's placement.)
+      if (g.rfind("trained ", 0) == 0 && g.size() > suffix.size() &&
+          g.compare(g.size() - suffix.size(), suffix.size(), suffix) == 0 &&
+          CircleGroup(g, candidates[i].paper_layout) == g) {
+        Candidate copy = candidates[i];
+        copy.group = g;
+        candidates.push_back(copy);
+      }
+    }
   }
   std::sort(groups.begin() + 1, groups.end(), [](const std::string& a, const std::string& b) {
     if ((a == "courteous") != (b == "courteous")) return a == "courteous";
@@ -783,9 +806,10 @@ std::string Range(const Json& ci, int digits = 1) {
   return "[" + Fixed(ci[0].get<double>(), digits) + ", " + Fixed(ci[1].get<double>(), digits) + "]";
 }
 
-std::string SeedsText(const Json& seeds) {
+// `unseeded`: what a run without a training seed is (a baseline, an exported model).
+std::string SeedsText(const Json& seeds, const std::string& unseeded = "baseline") {
   std::string s;
-  for (const auto& v : seeds) s += (s.empty() ? "" : ",") + (v.is_null() ? std::string("baseline") : Cell(v));
+  for (const auto& v : seeds) s += (s.empty() ? "" : ",") + (v.is_null() ? unseeded : Cell(v));
   return s;
 }
 
@@ -911,7 +935,7 @@ std::string RenderMarkdown(const Json& report) {
           per_seed = " (" + per_seed + ")";
         }
         os << Fixed(m["mean"].get<double>(), digits) << " " << Range(m["ci"], digits) << per_seed << " | "
-           << SeedsText(r["ours"]["seeds"]) << " | " << m["episodes"] << " | " << m["verdict"].get<std::string>()
+           << SeedsText(r["ours"]["seeds"], r["trained_on"] == "none" ? "baseline" : "model") << " | " << m["episodes"] << " | " << m["verdict"].get<std::string>()
            << " |\n";
       }
     }

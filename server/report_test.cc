@@ -148,6 +148,8 @@ TEST(ReportNames, MapOurNamesToThePapersBothWays) {
   EXPECT_EQ(PaperPolicyName("REAL-HOME"), "PI_MESH-HOME");
   EXPECT_EQ(PaperPolicyName("ROS-NAV"), "ROS-NAV");
   EXPECT_EQ(PaperPolicyName("ORCA"), "");
+  EXPECT_EQ(PaperPolicyName("T1 (models/t1-tfa)"), "PI_T1");  // a note of where it came from
+  EXPECT_EQ(PaperPolicyName("T1+PROC (models/t1-proc-tfa)"), "");
   EXPECT_EQ(PaperLayoutName("REAL-MARKET"), "MESH-MARKET");
   EXPECT_EQ(PaperLayoutName("WALLS-H"), "WALLS-H");
   EXPECT_EQ(OurLayoutName("MESH-HOME"), "REAL-HOME");
@@ -444,6 +446,39 @@ TEST(ReportLedger, APolicyTrainedElsewhereIsNotThePapersPolicy) {
   EXPECT_EQ(Metric(g, "II", "PI_T1", "WALLS-H", 6, "S")["verdict"], "missing");
   ASSERT_EQ(g["other_figures"].size(), 1u);
   EXPECT_EQ(g["other_figures"][0]["trained_on"], "WALLS-A");
+}
+
+TEST(ReportLedger, ABaselineJoinsTheLedgerOfAPolicyTrainedUnderAnotherProfile) {
+  // contact.json's shape: an exported T1 trained under the paper's pedestrians and ROS-NAV, both evaluated
+  // with contact collisions. The T1 group is "trained paper, evaluated ..."; ROS-NAV, trained nowhere,
+  // belongs to it as well, so that claim 3 compares the two there.
+  ExperimentData e;
+  e.id = "exp-1";
+  e.source = "hand-made";
+  e.spec = {{"name", "Contact collisions"},
+            {"policies", {{{"name", "T1 (models/t1-tfa)"}, {"model", "t1-tfa"},
+                           {"model_info", {{"layouts", {"WALLS-A", "WALLS-B", "WALLS-F"}}, {"profile", "paper"}}}},
+                          {{"name", "ROS-NAV"}, {"baseline", "ros-nav"}}}},
+            {"evaluate", {{"runs", 1}, {"episodes", 300},
+                          {"env", {{"pedestrians", {{"profile", "paper"}, {"collision", "contact"}}}}}}}};
+  auto rows = Json::array();
+  for (int peds : {4, 12, 16}) {
+    rows.push_back(Row("T1 (models/t1-tfa)", "WALLS-I", peds, {RunJson(std::nullopt, 0, 300, 90, 20, 0)}));
+    rows.push_back(Row("ROS-NAV", "WALLS-I", peds, {RunJson(std::nullopt, 0, 300, 150, 140, 0)}));
+  }
+  e.results = {{"rows", rows}};
+  ASSERT_TRUE(CheckExperiment(e).ok()) << CheckExperiment(e).message();
+  const Json report = BuildReport(Paper(), {e});
+  const std::string contact = R"(paper with env {"pedestrians":{"collision":"contact"}})";
+  const Json& trained = Group(report, "trained paper, evaluated " + contact);
+  EXPECT_NEAR(Metric(trained, "IV", "PI_T1", "WALLS-I", 16, "S")["mean"].get<double>(), 30.0, 1e-9);
+  EXPECT_NEAR(Metric(trained, "IV", "ROS-NAV", "WALLS-I", 16, "S")["mean"].get<double>(), 50.0, 1e-9);
+  // T1 below ROS-NAV at 12 and 16 pedestrians: measured, and the claim fails.
+  EXPECT_EQ(ClaimVerdict(trained, 3), "does not hold") << trained["claims"][2].dump(2);
+  // ROS-NAV keeps its own group too, where T1 is not.
+  const Json& own = Group(report, contact);
+  EXPECT_NEAR(Metric(own, "IV", "ROS-NAV", "WALLS-I", 16, "S")["mean"].get<double>(), 50.0, 1e-9);
+  EXPECT_EQ(Metric(own, "IV", "PI_T1", "WALLS-I", 16, "S")["verdict"], "missing");
 }
 
 TEST(ReportInput, BadInputIsNamed) {
