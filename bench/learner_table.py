@@ -1,12 +1,16 @@
 #!/usr/bin/env python3
 """The table of a learner study, from exported experiments (socnav-report --export DIR).
 
-  bench/learner_table.py DIR [DIR...] [--layouts WALLS-A,WALLS-B,WALLS-F,WALLS-C] [--out FILE.md]
+  bench/learner_table.py DIR [DIR...] [--layouts WALLS-A,WALLS-B,WALLS-F,WALLS-C] [--families FLAT-VAL]
+                         [--out FILE.md]
 
 Every DIR holds spec.json and results.json of one experiment. For each policy (rows merged over the
 experiments, so seeds submitted as separate experiments join) and layout: S % as the mean over seeds, each
 seed's S (the mean of its runs), and PC / OC / TO % over all episodes. Only the layouts asked for are
-shown: a learner study is judged on training layouts and the validation layout.
+shown: a learner study is judged on training layouts and the validation layout. --families adds, for each
+layout family named (results.json "families"), the median and worst-decile mean of S over its layouts.
+When the experiments ran under different profiles (pedestrians, env options), a policy's rows are kept apart
+per profile and its name carries the profile.
 """
 import argparse, json, os, sys
 from collections import defaultdict
@@ -14,24 +18,37 @@ from collections import defaultdict
 ap = argparse.ArgumentParser()
 ap.add_argument('dirs', nargs='+')
 ap.add_argument('--layouts', default='WALLS-A,WALLS-B,WALLS-F,WALLS-C')
+ap.add_argument('--families', default='')
 ap.add_argument('--out')
 a = ap.parse_args()
 layouts = a.layouts.split(',')
+families = [f for f in a.families.split(',') if f]
+
+results = [(d, json.load(open(os.path.join(d, 'results.json'))), json.load(open(os.path.join(d, 'spec.json'))))
+           for d in a.dirs]
+several = len({r.get('profile', '?') for _, res, _ in results for r in res['rows'] if r['layout'] in layouts}) > 1
+
+
+def label(policy, profile):
+    return f'{policy} [{profile}]' if several else policy
+
 
 # (policy, layout, pedestrians) -> seed -> counts
 cells = defaultdict(lambda: defaultdict(lambda: defaultdict(int)))
 profiles, names = set(), []
 source = {}  # (cell, seed) -> the experiment it came from
-for d in a.dirs:
-    res = json.load(open(os.path.join(d, 'results.json')))
-    spec = json.load(open(os.path.join(d, 'spec.json')))
+family_stats = {}  # (policy label, family) -> S statistics over its layouts
+for d, res, spec in results:
+    for f in res.get('families', []):
+        if f['family'] in families:
+            family_stats[(label(f['policy'], res.get('profile', '?')), f['family'])] = f['S']
     names.append(f"{res['experiment']}: {spec.get('name', '')}")
     for r in res['rows']:
         if r['layout'] not in layouts or not r.get('episodes'):
             continue
         profiles.add(r.get('profile', '?'))
         for run in r['per_run']:
-            key = (r['policy'], r['layout'], r['pedestrians'])
+            key = (label(r['policy'], r.get('profile', '?')), r['layout'], r['pedestrians'])
             seed = run.get('seed', 0)
             # Seeds of one policy may come from several experiments, but one seed from one experiment only.
             first = source.setdefault((key, seed), res['experiment'])
@@ -44,8 +61,9 @@ for d in a.dirs:
             c['runs'] += 1
 
 policies = sorted({p for p, _, _ in cells}, key=lambda p: (p != 'T1', p))
-out = ['| policy | ' + ' | '.join(f'{l} S (seeds)' for l in layouts) + ' | mean S | PC / OC / TO over all |',
-       '|---|' + '---|' * (len(layouts) + 2)]
+out = ['| policy | ' + ' | '.join(f'{l} S (seeds)' for l in layouts) +
+       ''.join(f' | {f} S median / worst decile' for f in families) + ' | mean S | PC / OC / TO over all |',
+       '|---|' + '---|' * (len(layouts) + len(families) + 2)]
 for p in policies:
     row, means, tot = [], [], defaultdict(int)
     for l in layouts:
@@ -61,6 +79,9 @@ for p in policies:
             for k, v in c.items():
                 tot[k] += v
         row.append(f"{m:.1f} ({' / '.join(f'{s:.0f}' for s in per_seed)})")
+    for f in families:
+        st = family_stats.get((p, f))
+        row.append(f"{st['median']:.1f} / {st['worst_decile_mean']:.1f}" if st else '-')
     n = max(tot['episodes'], 1)
     mean = f"{sum(means) / len(means):.1f}" if means else '-'
     out.append(f'| {p} | ' + ' | '.join(row) + f' | {mean} | ' +
