@@ -26,7 +26,19 @@ families = [f for f in a.families.split(',') if f]
 
 results = [(d, json.load(open(os.path.join(d, 'results.json'))), json.load(open(os.path.join(d, 'spec.json'))))
            for d in a.dirs]
-several = len({r.get('profile', '?') for _, res, _ in results for r in res['rows'] if r['layout'] in layouts}) > 1
+
+
+def profile_of(spec, row):
+    """The row's pedestrian profile, with the evaluation's other env settings (as socnav-report names them)."""
+    env = json.loads(json.dumps(spec.get('evaluate', {}).get('env', {})))
+    env.get('pedestrians', {}).pop('profile', None)
+    if not env.get('pedestrians', True):
+        env.pop('pedestrians')
+    extra = f" with env {json.dumps(env, separators=(',', ':'), sort_keys=True)}" if env else ''
+    return row.get('profile', '?') + extra
+
+
+several = len({profile_of(spec, r) for _, res, spec in results for r in res['rows'] if r['layout'] in layouts}) > 1
 
 
 def label(policy, profile):
@@ -41,14 +53,14 @@ family_stats = {}  # (policy label, family) -> S statistics over its layouts
 for d, res, spec in results:
     for f in res.get('families', []):
         if f['family'] in families:
-            family_stats[(label(f['policy'], res.get('profile', '?')), f['family'])] = f['S']
+            family_stats[(label(f['policy'], profile_of(spec, res)), f['family'])] = f['S']
     names.append(f"{res['experiment']}: {spec.get('name', '')}")
     for r in res['rows']:
         if r['layout'] not in layouts or not r.get('episodes'):
             continue
-        profiles.add(r.get('profile', '?'))
+        profiles.add(profile_of(spec, r))
         for run in r['per_run']:
-            key = (label(r['policy'], r.get('profile', '?')), r['layout'], r['pedestrians'])
+            key = (label(r['policy'], profile_of(spec, r)), r['layout'], r['pedestrians'])
             seed = run.get('seed', 0)
             # Seeds of one policy may come from several experiments, but one seed from one experiment only.
             first = source.setdefault((key, seed), res['experiment'])
