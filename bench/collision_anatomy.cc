@@ -9,11 +9,13 @@
 // speed, the pedestrian's speed, which of the two closed the gap (the components of their velocities along the
 // line between them) and where the pedestrian was in the robot's frame (ahead, beside, behind: the lidar's
 // 270 degree field of view leaves 90 degrees behind the robot unseen). With --json, every failed episode is
-// listed (outcome, where the robot ended, its goal).
+// listed (outcome, where the robot ended, its goal; for wall collisions and timeouts the distance to the
+// nearest pedestrian).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -98,9 +100,14 @@ int main(int argc, char** argv) {
     }
     outcomes[static_cast<int>(r.outcome)]++;
     if (r.outcome == env::Outcome::kObstacleCollision || r.outcome == env::Outcome::kTimeout) {
+      // How far the nearest pedestrian was (centre to centre) when it ended: a wall hit beside a pedestrian
+      // is a robot making way.
+      double nearest = std::numeric_limits<double>::infinity();
+      for (const Vec2& p : env.PedestrianPositions()) nearest = std::min(nearest, (p - env.RobotPosition()).norm());
       cases.push_back({{"episode", k}, {"outcome", env::OutcomeName(r.outcome)}, {"step", env.Metrics().steps},
                        {"robot", {env.RobotPosition().x(), env.RobotPosition().y()}}, {"robot_v", env.RobotV()},
-                       {"goal", {env.Goal().x(), env.Goal().y()}}});
+                       {"goal", {env.Goal().x(), env.Goal().y()}},
+                       {"nearest_pedestrian", std::isfinite(nearest) ? nlohmann::json(nearest) : nlohmann::json()}});
     }
     if (r.outcome != env::Outcome::kPedestrianCollision) continue;
     // The pedestrian nearest the robot at the end is the one hit.
