@@ -135,8 +135,8 @@ TEST(NavEnv, WaypointWindowAdvancesPastADetour) {
   EXPECT_EQ(env.NextWaypoint(), 6);
 }
 
-// planner_narrow "widened" changes only the paths that fell back to the tight clearance (a start or goal
-// close to a wall, a door narrower than the preferred clearance): a few in WALLS-H, most in the apartments.
+// planner_narrow "widened" changes only the paths that fell back to the tight clearance (the preferred plan
+// timed out at a 1.2 m door, or a door is narrower than it allows): some in WALLS-H, all in the apartments.
 // Their waypoints keep the tight clearance and lie further off walls than before.
 TEST(NavEnv, WidenedNarrowPathsKeepOffWallsWhereTheyFellBack) {
   EnvConfig widened;
@@ -145,8 +145,8 @@ TEST(NavEnv, WidenedNarrowPathsKeepOffWallsWhereTheyFellBack) {
   auto round = EnvConfig::FromJson(widened.ToJson());
   ASSERT_TRUE(round.ok()) << round.status().message();
   EXPECT_EQ(round->planner_narrow, "widened");
-  // name, fewest and most of 100 paths changed: WALLS-A has no passage narrower than the preferred clearance
-  // and no area closer to a wall; some of WALLS-H's areas are; FLAT-1's doors are.
+  // name, fewest and most of 100 paths changed: WALLS-A's preferred plans all succeed; some of WALLS-H's time
+  // out at its doors; FLAT-1's doors are narrower than the preferred clearance passes.
   struct Case { const char* name; int min_changed, max_changed; };
   for (const Case& c : {Case{"WALLS-A", 0, 0}, Case{"WALLS-H", 1, 49}, Case{"FLAT-1", 90, 100}}) {
     auto scene = SceneOf(c.name);
