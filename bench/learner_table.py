@@ -2,7 +2,7 @@
 """The table of a learner study, from exported experiments (socnav-report --export DIR).
 
   bench/learner_table.py DIR [DIR...] [--layouts WALLS-A,WALLS-B,WALLS-F,WALLS-C] [--families FLAT-VAL]
-                         [--out FILE.md]
+                         [--merge 'NAME=POLICY|POLICY...'] [--out FILE.md]
 
 Every DIR holds spec.json and results.json of one experiment. For each policy (rows merged over the
 experiments, so seeds submitted as separate experiments join) and layout: S % as the mean over seeds, each
@@ -10,7 +10,8 @@ seed's S (the mean of its runs), and PC / OC / TO % over all episodes. Only the 
 shown: a learner study is judged on training layouts and the validation layout. --families adds, for each
 layout family named (results.json "families"), the median and worst-decile mean of S over its layouts.
 When the experiments ran under different profiles (pedestrians, env options), a policy's rows are kept apart
-per profile and its name carries the profile.
+per profile and its name carries the profile. --merge shows the policies listed as one, NAME, each as a seed:
+exported models of one training's seeds (a model's runs take the seed its policy file records).
 """
 import argparse, json, os, sys
 from collections import defaultdict
@@ -19,10 +20,18 @@ ap = argparse.ArgumentParser()
 ap.add_argument('dirs', nargs='+')
 ap.add_argument('--layouts', default='WALLS-A,WALLS-B,WALLS-F,WALLS-C')
 ap.add_argument('--families', default='')
+ap.add_argument('--merge', action='append', default=[])
 ap.add_argument('--out')
 a = ap.parse_args()
 layouts = a.layouts.split(',')
 families = [f for f in a.families.split(',') if f]
+merged = {}  # policy name -> the name it is shown under
+for m in a.merge:
+    name, _, members = m.partition('=')
+    if not name or not members:
+        sys.exit(f"learner_table: --merge {m!r}: expected NAME=POLICY|POLICY...")
+    for member in members.split('|'):
+        merged[member] = name
 
 results = [(d, json.load(open(os.path.join(d, 'results.json'))), json.load(open(os.path.join(d, 'spec.json'))))
            for d in a.dirs]
@@ -59,9 +68,13 @@ for d, res, spec in results:
         if r['layout'] not in layouts or not r.get('episodes'):
             continue
         profiles.add(profile_of(spec, r))
+        policy = next((p for p in spec.get('policies', []) if p.get('name') == r['policy']), {})
+        model_seed = policy.get('model_info', {}).get('seed')
         for run in r['per_run']:
-            key = (label(r['policy'], profile_of(spec, r)), r['layout'], r['pedestrians'])
+            key = (label(merged.get(r['policy'], r['policy']), profile_of(spec, r)), r['layout'], r['pedestrians'])
             seed = run.get('seed', 0)
+            if seed is None and model_seed is not None:
+                seed = model_seed
             # Seeds of one policy may come from several experiments, but one seed from one experiment only.
             first = source.setdefault((key, seed), res['experiment'])
             if first != res['experiment']:
