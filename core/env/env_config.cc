@@ -244,9 +244,9 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
                                   {"planner_clearance", &c.planner_clearance},
                                   {"record", nullptr, nullptr, &c.record}});
       if (!s.ok() && s.message().find("unknown key") != std::string::npos) {
-        return Status::Error(path + ": unknown key (allowed: robot pedestrians lidar reward planner planner_narrow dt max_steps "
-                             "goal_tolerance waypoint_spacing waypoint_reached physics_substeps pedestrians_min "
-                             "pedestrians_max planner_clearance record)");
+        return Status::Error(path + ": unknown key (allowed: robot pedestrians lidar reward planner planner_narrow "
+                             "dt max_steps goal_tolerance waypoint_spacing waypoint_reached physics_substeps "
+                             "pedestrians_min pedestrians_max planner_clearance record)");
       }
     }
     if (!s.ok()) return s;

@@ -160,7 +160,9 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
     const uint64_t plan_seed = rng.Next();
     plan::GlobalPlanner& main_planner = reference_reset ? *ref_planner : *planner;
     plan::PlanResult r = main_planner.Plan(s, g, plan_seed);
-    if (!r.ok() && config.planner_clearance > kTightClearance) {  // e.g. a start by a wall, a narrow door
+    // The preferred plan fails at a door narrower than its clearance, or gives up within its budget at one
+    // barely wider (WALLS-B/G/H's 1.2 m doors), or at a start close to a wall.
+    if (!r.ok() && config.planner_clearance > kTightClearance) {
       r = (reference_reset ? *ref_tight_planner : *tight_planner).Plan(s, g, plan_seed);
       if (r.ok() && widen_narrow) {
         r.path = plan::WidenPath(layout.grid, r.path, config.robot.radius + kTightClearance,
