@@ -13,7 +13,7 @@ When the experiments ran under different profiles (pedestrians, env options), a 
 per profile and its name carries the profile. --merge shows the policies listed as one, NAME, each as a seed:
 exported models of one training's seeds (a model's runs take the seed its policy file records).
 """
-import argparse, json, os, sys
+import argparse, copy, json, os, sys
 from collections import defaultdict
 
 ap = argparse.ArgumentParser()
@@ -39,7 +39,7 @@ results = [(d, json.load(open(os.path.join(d, 'results.json'))), json.load(open(
 
 def profile_of(spec, row):
     """The row's pedestrian profile, with the evaluation's other env settings (as socnav-report names them)."""
-    env = json.loads(json.dumps(spec.get('evaluate', {}).get('env', {})))
+    env = copy.deepcopy(spec.get('evaluate', {}).get('env', {}))
     env.get('pedestrians', {}).pop('profile', None)
     if not env.get('pedestrians', True):
         env.pop('pedestrians')
