@@ -398,6 +398,7 @@ void Routes::SubmitExperiment(const Request& req, Response& res) {
   limits.max_job_memory_bytes = s_.options.max_job_memory_gib > 0
                                     ? s_.options.max_job_memory_gib * 1073741824.0
                                     : static_cast<double>(sysconf(_SC_PHYS_PAGES)) * sysconf(_SC_PAGESIZE) / 2;
+  limits.max_checkpoint_bytes = static_cast<double>(s_.options.max_artifact_bytes);
   std::vector<FieldError> errors = ValidateExperiment(spec, s_.catalog, limits);
   if (errors.empty()) {
     const Expansion expansion = Expand(spec, s_.catalog);
@@ -527,6 +528,7 @@ void Routes::Claim(const Request& req, Response& res) {
             {"inputs", inputs},
             {"restore", restore},
             {"lease_timeout_s", s_.options.lease_timeout_s},
+            {"max_artifact_bytes", s_.options.max_artifact_bytes},
             {"heartbeat_interval_s", std::max(0.2, s_.options.lease_timeout_s / 5.0)},
             {"cpus", WorkerCpus()}});
 }

@@ -33,7 +33,7 @@ namespace socnav::server {
 struct ConnectionLimits {
   double header_timeout_s = 10;    // request line + headers, per request
   double body_timeout_s = 60;      // a JSON body (at most max_body bytes)
-  double upload_timeout_s = 1800;  // an artifact upload (up to 1 GiB)
+  double upload_timeout_s = 1800;  // an artifact upload (up to --max-artifact, 4 GiB by default)
   double io_timeout_s = 10;        // any single read or write that makes no progress
   double idle_timeout_s = 5;       // keep-alive: wait for the next request on a connection
   int connection_threads = 64;     // requests handled at once; more complete requests wait in a queue

@@ -62,6 +62,8 @@ std::string ServerOptions::Usage() {
   --kill-grace S          SIGTERM -> SIGKILL delay on cancel (default 10)
   --token-file FILE       read the token from FILE (keeps it out of the process list)
   --max-body BYTES        JSON body size cap, larger bodies get 413 (default 1048576)
+  --max-artifact BYTES    one uploaded artifact, a checkpoint among them (default 4294967296); a training
+                          whose checkpoint would be larger is refused at submit
   --http-threads N        requests handled at once (default 64); idle and slow connections hold none
   --max-connections N     open connections on the API port; more are answered 503 (default 4096)
   --header-timeout S      seconds a request's line and headers may take to arrive (default 10)
@@ -122,6 +124,8 @@ Status ServerOptions::MergeFile(const std::string& path) {
         kill_grace_s = v.get<double>();
       } else if (k == "max_body_bytes") {
         max_body_bytes = v.get<size_t>();
+      } else if (k == "max_artifact_bytes") {
+        max_artifact_bytes = v.get<size_t>();
       } else if (k == "http_threads") {
         http_threads = v.get<int>();
       } else if (k == "max_connections") {
@@ -231,6 +235,8 @@ Status ServerOptions::MergeArgs(int argc, char** argv) {
       s = number(&kill_grace_s);
     } else if (a == "--max-body") {
       if (s = whole(1024, 1 << 30); s.ok()) max_body_bytes = static_cast<size_t>(d);
+    } else if (a == "--max-artifact") {
+      if (s = whole(1 << 20, 1099511627776.0); s.ok()) max_artifact_bytes = static_cast<size_t>(d);
     } else if (a == "--http-threads") {
       if (s = whole(2, 1024); s.ok()) http_threads = static_cast<int>(d);
     } else if (a == "--max-connections") {
@@ -255,6 +261,9 @@ Status ServerOptions::Validate() const {
   if (!(kill_grace_s >= 0)) return Status::Error("kill-grace must be >= 0 s");
   if (max_body_bytes < 1024) return Status::Error("max-body must be at least 1024 bytes");
   if (max_body_bytes > (size_t{1} << 30)) return Status::Error("max-body must be at most 1 GiB");
+  if (max_artifact_bytes < (size_t{1} << 20) || max_artifact_bytes > (size_t{1} << 40)) {
+    return Status::Error("max-artifact must be in [1 MiB, 1 TiB]");
+  }
   if (http_threads < 2 || http_threads > 1024) return Status::Error("http-threads must be in [2, 1024]");
   if (max_connections < 8 || max_connections > (1 << 20)) return Status::Error("max-connections must be in [8, 1048576]");
   if (!(header_timeout_s >= 0.5 && header_timeout_s <= 600)) return Status::Error("header-timeout must be in [0.5, 600] s");

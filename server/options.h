@@ -48,7 +48,8 @@ struct ServerOptions {
   double retry_backoff_s = 5.0;     // delay before retry k: backoff * 2^(k-1), at most 10 minutes
   double kill_grace_s = 10.0;       // SIGTERM -> SIGKILL delay when cancelling
   size_t max_body_bytes = 1 << 20;          // JSON request bodies (specs, metric batches); larger: 413
-  size_t max_artifact_bytes = size_t{1} << 30;  // one uploaded artifact
+  size_t max_artifact_bytes = size_t{4} << 30;  // one uploaded artifact (a checkpoint holds the replay
+                                                // buffer); specs whose checkpoint would not fit are refused
   double header_timeout_s = 10;     // a request's line and headers must arrive within this time
   int http_threads = 64;            // requests handled at once (a connection holds a thread only while one
                                     // of its requests is handled: server/http_server.h)

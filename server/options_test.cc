@@ -24,15 +24,18 @@ TEST(ServerOptions, NumbersMustBeWholeAndInRange) {
                                                                {"--http-threads", "8.5"},
                                                                {"--max-parallel", "-1"},
                                                                {"--lease-timeout", "nan"},
-                                                               {"--max-failures", "0"}}) {
+                                                               {"--max-failures", "0"},
+                                                               {"--max-artifact", "1000"},
+                                                               {"--max-artifact", "2e12"}}) {
     ServerOptions o;
     const Status s = Parse(bad, &o);
     EXPECT_FALSE(s.ok()) << bad[0] << " " << bad[1];
     EXPECT_NE(s.message().find(bad[0].substr(2)), std::string::npos) << s.message();
   }
   ServerOptions o;
-  ASSERT_TRUE(Parse({"--max-body", "4096", "--http-threads", "16"}, &o).ok());
+  ASSERT_TRUE(Parse({"--max-body", "4096", "--http-threads", "16", "--max-artifact", "8000000000"}, &o).ok());
   EXPECT_EQ(o.max_body_bytes, 4096u);
+  EXPECT_EQ(o.max_artifact_bytes, 8000000000u);
   EXPECT_EQ(o.http_threads, 16);
 }
 

@@ -66,7 +66,11 @@ Json LayoutFamilies(const Json& rows) {
     if (family.empty()) continue;
     const auto key = std::make_tuple(r["policy"].get<std::string>(), family, r["pedestrians"].get<int64_t>());
     auto [it, fresh] = index.try_emplace(key, groups.size());
-    if (fresh) groups.push_back({{{"policy", r["policy"]}, {"family", family}, {"pedestrians", r["pedestrians"]}}});
+    if (fresh) {
+      Group g;
+      g.head = {{"policy", r["policy"]}, {"family", family}, {"pedestrians", r["pedestrians"]}};
+      groups.push_back(std::move(g));
+    }
     Group& g = groups[it->second];
     ++g.cells;
     if (r["S"].is_number()) g.s.push_back(r["S"].get<double>());

@@ -260,6 +260,21 @@ void CheckTrain(Checker& c, const Json& train, const std::string& path, const La
       c.Error(buffer ? At(At(path, "sac"), "buffer_size") : At(path, "sac"), msg);
     }
   }
+  if (limits.max_checkpoint_bytes > 0) {
+    // The checkpoint holds the whole filled replay buffer: one over the daemon's upload limit would fail
+    // the job at its first upload after the buffer outgrew it, possibly at the very end of the training.
+    const double bytes = EstimateCheckpointBytes(train);
+    if (bytes > limits.max_checkpoint_bytes) {
+      char msg[320];
+      std::snprintf(msg, sizeof msg,
+                    "the job's checkpoint (its filled replay buffer and networks) would be about %.2f GiB, more "
+                    "than the daemon's limit of %.2f GiB per artifact (socnavd --max-artifact)",
+                    bytes / 1073741824.0, limits.max_checkpoint_bytes / 1073741824.0);
+      const Json* sac = train.contains("sac") && train["sac"].is_object() ? &train["sac"] : nullptr;
+      const bool buffer = sac && sac->contains("buffer_size");
+      c.Error(buffer ? At(At(path, "sac"), "buffer_size") : At(path, "sac"), msg);
+    }
+  }
 }
 
 struct Cell {
@@ -509,7 +524,16 @@ std::vector<FieldError> ValidateJobs(const Expansion& expansion,
   return errors;
 }
 
-double EstimateTrainMemory(const Json& train) {
+namespace {
+
+// What EstimateTrainMemory and EstimateCheckpointBytes share: the replay buffer's bytes per transition and
+// its capacity, the bytes of the five networks with their gradients and Adam moments, and the training's
+// environment steps.
+struct TrainSizes {
+  double transition_bytes, capacity, net_bytes, env_steps;
+};
+
+TrainSizes SizesOf(const Json& train) {
   auto number = [](const Json* obj, const char* key, double fallback) {
     if (!obj || !obj->is_object()) return fallback;
     auto it = obj->find(key);
@@ -517,16 +541,26 @@ double EstimateTrainMemory(const Json& train) {
                                                                                   : fallback;
   };
   const Json* sac = train.is_object() && train.contains("sac") ? &train["sac"] : nullptr;
-  const double buffer = number(sac, "buffer_size", 150000);
   const double hidden = number(sac, "hidden", 128);
   const double layers = std::max(1.0, number(sac, "hidden_layers", 2));
   const double history = number(sac, "lidar_history", 0);  // previous lidar frames in every observation
   const double obs = 128 + 16 + 128 * history, act = 2;
-  const double buffer_bytes = buffer * (2 * obs + act + 2) * 4;
   const double inputs = obs + 128 + act;  // with the near-field lidar features
   const double params = inputs * hidden + (layers - 1) * hidden * hidden + hidden * 4;
-  const double net_bytes = 5 * params * 4 * 4;  // weights, gradients, two Adam moments
-  return buffer_bytes + net_bytes;
+  return {(2 * obs + act + 2) * 4, number(sac, "buffer_size", 150000), 5 * params * 4 * 4,
+          number(&train, "env_steps", 200000)};
+}
+
+}  // namespace
+
+double EstimateTrainMemory(const Json& train) {
+  const TrainSizes z = SizesOf(train);
+  return z.capacity * z.transition_bytes + z.net_bytes;
+}
+
+double EstimateCheckpointBytes(const Json& train) {
+  const TrainSizes z = SizesOf(train);
+  return std::min(z.capacity, z.env_steps) * z.transition_bytes + z.net_bytes;
 }
 
 int JsonNestingDepth(const std::string& text) {

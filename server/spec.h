@@ -51,6 +51,8 @@ struct SpecLimits {
   int max_runs = 100;
   // Memory one job may need (replay buffer and networks, estimated by EstimateTrainMemory); 0: unchecked.
   double max_job_memory_bytes = 0;
+  // Bytes a job's checkpoint may reach (the daemon's artifact upload limit); 0: unchecked.
+  double max_checkpoint_bytes = 0;
 };
 
 // Bytes a training job preallocates: its replay buffer (capacity x (2 observations + action + reward and
@@ -58,6 +60,10 @@ struct SpecLimits {
 // (actor, two critics, two targets) with gradients and Adam moments. An estimate from above, for submit-time
 // limits: `train` is a policy's train section (sac, num_envs), unchecked values fall back to defaults.
 double EstimateTrainMemory(const Json& train);
+
+// Bytes of a training's largest checkpoint: its replay buffer filled to min(buffer_size, env_steps)
+// transitions, and the networks as EstimateTrainMemory counts them (an estimate from above).
+double EstimateCheckpointBytes(const Json& train);
 
 // Adds to every policy of `spec` that evaluates an exported model ("model": NAME) what that model's
 // MODELS_DIR/NAME/policy.json says it was trained on: "model_info": {"layouts", "profile", "env_steps",

@@ -17,7 +17,7 @@ add_dependencies(slurm_integration_test socnavd socnav-worker)
 add_test(NAME SlurmCluster COMMAND slurm_integration_test WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(SlurmCluster PROPERTIES ENVIRONMENT "SOCNAV_ROOT=${PROJECT_SOURCE_DIR}" TIMEOUT 600)
 
-socnav_test(server_hardening_test SOURCES server_hardening_test.cc LIBS socnav_daemon_harness GTest::gtest)
+socnav_test(server_hardening_test SOURCES server_hardening_test.cc LIBS socnav_daemon_harness socnav_server_lib GTest::gtest)
 add_dependencies(server_hardening_test socnavd socnav-worker)
 
 socnav_test(server_faults_test SOURCES server_faults_test.cc LIBS socnav_daemon_harness GTest::gtest)

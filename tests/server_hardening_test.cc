@@ -18,6 +18,7 @@
 
 #include <gtest/gtest.h>
 
+#include "server/spec.h"
 #include "tests/daemon_harness.h"
 
 namespace socnav::test {
@@ -419,7 +420,7 @@ TEST(ServerHardening, AnUploadCutOffMidwayStoresNothingAndKeepsTheLastWholeVersi
   EXPECT_EQ(art->status, 200);
   EXPECT_EQ(art->body, "the whole first version") << "a truncated upload replaced the stored artifact";
   for (const Json& a : d.GetJson("/v1/jobs/" + job)["artifacts"]) {
-    if (a["name"] == "cut.bin") EXPECT_EQ(a["bytes"], 23) << a.dump();
+    if (a["name"] == "cut.bin") { EXPECT_EQ(a["bytes"], 23) << a.dump(); }
   }
   for (const auto& entry : fs::recursive_directory_iterator(d.data_dir() + "/data/artifacts/" + job)) {
     EXPECT_EQ(entry.path().filename().string().find("part"), std::string::npos) << entry.path();
@@ -442,6 +443,41 @@ TEST(ServerHardening, OversizedJobsAreRefusedAtSubmit) {
     EXPECT_NE(r->body.find("GiB"), std::string::npos) << r->body;
   }
   EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 0u);
+}
+
+TEST(ServerHardening, TrainingsWhoseCheckpointWouldExceedTheArtifactLimitAreRefusedAtSubmit) {
+  Daemon d({"--max-artifact", "2000000"});
+  d.Start();
+  const Json fits = TinyExperiment("fits", 400, false, 100);
+  const std::string exp = Submit(d, fits);
+  // 30,000 transitions of 144-value observations: about 35 MB of replay buffer in the checkpoint.
+  Json big = TinyExperiment("big", 30000, false);
+  big["policies"][0]["train"]["sac"]["buffer_size"] = 30000;
+  auto r = d.Post("/v1/experiments", big.dump());
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 422) << r->body;
+  EXPECT_NE(r->body.find("policies[0].train.sac.buffer_size"), std::string::npos) << r->body;
+  EXPECT_NE(r->body.find("checkpoint"), std::string::npos) << r->body;
+  EXPECT_NE(r->body.find("--max-artifact"), std::string::npos) << r->body;
+  // The same buffer in a training too short to fill it fits: the checkpoint holds the filled part only.
+  big["policies"][0]["train"]["env_steps"] = 400;
+  big["name"] = "short";
+  const std::string short_exp = Submit(d, big);
+  for (const std::string& id : {exp, short_exp}) {
+    ASSERT_EQ(d.WaitExperiment(id, {"succeeded", "failed", "cancelled"}, 180s)["status"], "succeeded") << d.LogTail();
+  }
+  // The estimate the daemon refused by is one from above of the checkpoint the worker uploaded, and not far.
+  const Json job = d.GetJson("/v1/jobs/" + d.GetJson("/v1/experiments/" + exp)["jobs"][0]["id"].get<std::string>());
+  const double estimate = server::EstimateCheckpointBytes(fits["policies"][0]["train"]);
+  bool found = false;
+  for (const Json& a : job["artifacts"]) {
+    if (a["name"] != "checkpoint") continue;
+    found = true;
+    EXPECT_LE(a["bytes"].get<double>(), estimate) << a.dump();
+    EXPECT_GE(a["bytes"].get<double>(), estimate / 4) << a.dump();
+  }
+  EXPECT_TRUE(found) << job["artifacts"].dump();
+  EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 2u);
 }
 
 TEST(ServerHardening, SlowClientsNeitherFreezeTheApiNorCostRunningJobsTheirAttempts) {

@@ -189,7 +189,8 @@ int Serve(int argc, char** argv) {
     SetPointer(spec, in["pointer"], file);
   }
 
-  HttpSink sink(client, job, work, claim.value("heartbeat_interval_s", lease_timeout / 5.0), GrantedCpus(claim, 1));
+  HttpSink sink(client, job, work, claim.value("heartbeat_interval_s", lease_timeout / 5.0), GrantedCpus(claim, 1),
+                claim.value("max_artifact_bytes", uint64_t{0}));
   JobOutcome o;
   if (socnav::Status s = ValidateJob(spec); !s.ok()) {
     o = {JobOutcome::kFailed, "invalid job spec: " + s.message(), nullptr};

@@ -232,9 +232,10 @@ int GrantedCpus(const nlohmann::json& reply, int otherwise) {
   return std::max(1, it->get<int>());
 }
 
-HttpSink::HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s, int cpus)
+HttpSink::HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s, int cpus,
+                   uint64_t max_artifact_bytes)
     : client_(client), job_(std::move(job)), work_dir_(std::move(work_dir)), interval_s_(heartbeat_interval_s),
-      cpus_(std::max(1, cpus)) {
+      max_artifact_bytes_(max_artifact_bytes), cpus_(std::max(1, cpus)) {
   heartbeat_ = std::thread([this] { HeartbeatLoop(); });
   // Checkpoint uploads on a thread of their own: one can take minutes (a replay buffer of 600,000 transitions
   // is about 700 MB) and must not hold back the heartbeats that keep the lease.
@@ -303,6 +304,12 @@ Status HttpSink::Metrics(const nlohmann::json& batch) {
 
 Status HttpSink::PutArtifact(const std::string& name, const std::string& local_path) {
   if (lost_) return Status::Error("artifact " + name + ": lease lost");
+  std::error_code ec;
+  const uintmax_t bytes = std::filesystem::file_size(local_path, ec);
+  if (!ec && max_artifact_bytes_ > 0 && bytes > max_artifact_bytes_) {
+    return Status::Error("artifact " + name + ": " + std::to_string(bytes) + " bytes, over the daemon's limit of " +
+                         std::to_string(max_artifact_bytes_) + " bytes an artifact (socnavd --max-artifact)");
+  }
   return Check(client_.PutFile("/v1/jobs/" + job_ + "/artifacts/" + name, local_path, "application/octet-stream"), 201,
                "artifact " + name);
 }

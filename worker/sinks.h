@@ -87,8 +87,10 @@ int GrantedCpus(const nlohmann::json& reply, int otherwise);
 // superseded) makes StopRequested() true and every later call fail.
 class HttpSink : public JobSink {
  public:
-  // `cpus`: the claim's share of the daemon's cores; every heartbeat answer updates it.
-  HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s, int cpus = 1);
+  // `cpus`: the claim's share of the daemon's cores; every heartbeat answer updates it. `max_artifact_bytes`:
+  // the claim's upload limit (0: none known); a larger artifact is not sent, its error names both sizes.
+  HttpSink(DaemonClient& client, std::string job, std::string work_dir, double heartbeat_interval_s, int cpus = 1,
+           uint64_t max_artifact_bytes = 0);
   ~HttpSink() override;
 
   void Progress(double fraction, const std::string& message) override;
@@ -120,6 +122,7 @@ class HttpSink : public JobSink {
   DaemonClient& client_;
   std::string job_, work_dir_;
   double interval_s_;
+  uint64_t max_artifact_bytes_;
   std::mutex mutex_;
   double fraction_ = 0;
   std::string message_;
