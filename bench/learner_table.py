@@ -11,7 +11,8 @@ shown: a learner study is judged on training layouts and the validation layout. 
 layout family named (results.json "families"), the median and worst-decile mean of S over its layouts.
 When the experiments ran under different profiles (pedestrians, env options), a policy's rows are kept apart
 per profile and its name carries the profile. --merge shows the policies listed as one, NAME, each as a seed:
-exported models of one training's seeds (a model's runs take the seed its policy file records).
+exported models of one training's seeds (a model's runs take the seed its policy file records); a merged
+policy's family figures pool each layout's episodes over its members, as the daemon pools a policy's seeds.
 """
 import argparse, copy, json, os, sys
 from collections import defaultdict
@@ -50,6 +51,25 @@ def profile_of(spec, row):
 several = len({profile_of(spec, r) for _, res, spec in results for r in res['rows'] if r['layout'] in layouts}) > 1
 
 
+def family_of(layout):
+    """The family of a generated layout, as the daemon names it (server/results.cc LayoutFamily)."""
+    prefix, _, seed = layout.rpartition('-')
+    if not prefix or not seed.isdigit():
+        return ''
+    seed = int(seed)
+    return prefix + ('-TEST' if seed >= 1000000 else '-VAL' if seed >= 500000 else '')
+
+
+def distribution(values):
+    """Median and worst-decile mean of S over layouts (core/eval/stats.cc LayoutDistribution)."""
+    v = sorted(values)
+    pos = 0.5 * (len(v) - 1)
+    i = int(pos)
+    median = v[i] + (pos - i) * (v[min(len(v) - 1, i + 1)] - v[i])
+    worst = max(1, len(v) // 10)
+    return {'median': median, 'worst_decile_mean': sum(v[:worst]) / worst}
+
+
 def label(policy, profile):
     return f'{policy} [{profile}]' if several else policy
 
@@ -59,12 +79,19 @@ cells = defaultdict(lambda: defaultdict(lambda: defaultdict(int)))
 profiles, names = set(), []
 source = {}  # (cell, seed) -> the experiment it came from
 family_stats = {}  # (policy label, family) -> S statistics over its layouts
+merged_layouts = defaultdict(lambda: defaultdict(lambda: [0, 0]))  # (merged label, family) -> layout -> [S, n]
 for d, res, spec in results:
     for f in res.get('families', []):
         if f['family'] in families:
-            family_stats[(label(f['policy'], profile_of(spec, res)), f['family'])] = f['S']
+            if f['policy'] not in merged:
+                family_stats[(label(f['policy'], profile_of(spec, res)), f['family'])] = f['S']
     names.append(f"{res['experiment']}: {spec.get('name', '')}")
     for r in res['rows']:
+        family = family_of(r['layout'])
+        if r['policy'] in merged and family in families and r.get('episodes'):
+            pooled = merged_layouts[(label(merged[r['policy']], profile_of(spec, r)), family)][r['layout']]
+            pooled[0] += sum(run['success'] for run in r['per_run'])
+            pooled[1] += sum(run['episodes'] for run in r['per_run'])
         if r['layout'] not in layouts or not r.get('episodes'):
             continue
         profiles.add(profile_of(spec, r))
@@ -85,6 +112,9 @@ for d, res, spec in results:
                 c[k] += run[k]
             c['runs'] += 1
 
+for key, per_layout in merged_layouts.items():
+    if len(per_layout) >= 2:
+        family_stats[key] = distribution([100.0 * k / n for k, n in per_layout.values()])
 policies = sorted({p for p, _, _ in cells}, key=lambda p: (p != 'T1', p))
 out = ['| policy | ' + ' | '.join(f'{l} S (seeds)' for l in layouts) +
        ''.join(f' | {f} S median / worst decile' for f in families) + ' | mean S | PC / OC / TO over all |',
