@@ -337,12 +337,16 @@ void FindEdgeNeighbors(const OrcaObstacles& obstacles, const Vec2& pos, double r
     const double along = std::clamp(rel.dot(v.unit_dir), 0.0, v.length);
     const double dist_sq = (rel - along * v.unit_dir).squaredNorm();
     if (dist_sq >= range_sq) continue;
+    // Inserted after every nearer or equally near edge: the candidates come in ascending index, so the list
+    // is in (distance, index) order, the one order whatever the candidates' set.
     out->push_back({dist_sq, i});
+    auto at = out->end() - 1;
+    while (at != out->begin() && (at - 1)->dist_sq > dist_sq) {
+      *at = *(at - 1);
+      --at;
+    }
+    *at = {dist_sq, i};
   }
-  // (distance, index) orders every pair: any sort gives the one list.
-  std::sort(out->begin(), out->end(), [](const EdgeNeighbor& a, const EdgeNeighbor& b) {
-    return a.dist_sq < b.dist_sq || (a.dist_sq == b.dist_sq && a.vertex < b.vertex);
-  });
 }
 
 // Half-planes of the velocities that keep agent `a` clear of the given edges for time_horizon_obst.
