@@ -247,34 +247,23 @@ void CheckTrain(Checker& c, const Json& train, const std::string& path, const La
   c.IntKey(train, "checkpoint_every", path, 0, limits.max_env_steps, false);
   c.ObjectKey(train, "sac", path);
   c.ObjectKey(train, "env", path);
-  if (limits.max_job_memory_bytes > 0) {
-    const double need = EstimateTrainMemory(train);
-    if (need > limits.max_job_memory_bytes) {
-      char msg[256];
-      std::snprintf(msg, sizeof msg,
-                    "the job would need about %.1f GiB of memory (replay buffer and networks), more than the "
-                    "limit of %.1f GiB per job",
-                    need / 1073741824.0, limits.max_job_memory_bytes / 1073741824.0);
-      const Json* sac = train.contains("sac") && train["sac"].is_object() ? &train["sac"] : nullptr;
-      const bool buffer = sac && sac->contains("buffer_size");
-      c.Error(buffer ? At(At(path, "sac"), "buffer_size") : At(path, "sac"), msg);
-    }
-  }
-  if (limits.max_checkpoint_bytes > 0) {
-    // The checkpoint holds the whole filled replay buffer: one over the daemon's upload limit would fail
-    // the job at its first upload after the buffer outgrew it, possibly at the very end of the training.
-    const double bytes = EstimateCheckpointBytes(train);
-    if (bytes > limits.max_checkpoint_bytes) {
-      char msg[320];
-      std::snprintf(msg, sizeof msg,
-                    "the job's checkpoint (its filled replay buffer and networks) would be about %.2f GiB, more "
-                    "than the daemon's limit of %.2f GiB per artifact (socnavd --max-artifact)",
-                    bytes / 1073741824.0, limits.max_checkpoint_bytes / 1073741824.0);
-      const Json* sac = train.contains("sac") && train["sac"].is_object() ? &train["sac"] : nullptr;
-      const bool buffer = sac && sac->contains("buffer_size");
-      c.Error(buffer ? At(At(path, "sac"), "buffer_size") : At(path, "sac"), msg);
-    }
-  }
+  // A size over its limit is named at sac.buffer_size when the spec sets it (the buffer dominates both).
+  auto over = [&](double bytes, double limit, const char* what, const char* limit_name) {
+    if (limit <= 0 || bytes <= limit) return;
+    char msg[320];
+    std::snprintf(msg, sizeof msg, "%s would be about %.2f GiB, more than the %s of %.2f GiB", what,
+                  bytes / 1073741824.0, limit_name, limit / 1073741824.0);
+    const Json* sac = train.contains("sac") && train["sac"].is_object() ? &train["sac"] : nullptr;
+    const bool buffer = sac && sac->contains("buffer_size");
+    c.Error(buffer ? At(At(path, "sac"), "buffer_size") : At(path, "sac"), msg);
+  };
+  over(EstimateTrainMemory(train), limits.max_job_memory_bytes,
+       "the memory the job needs (replay buffer and networks)", "limit per job");
+  // The checkpoint holds the whole filled replay buffer: one over the daemon's upload limit would fail the
+  // job at its first upload after the buffer outgrew it, possibly at the very end of the training.
+  over(EstimateCheckpointBytes(train), limits.max_checkpoint_bytes,
+       "the job's checkpoint (its filled replay buffer and networks)",
+       "daemon's limit per artifact (socnavd --max-artifact)");
 }
 
 struct Cell {
