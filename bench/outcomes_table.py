@@ -1,20 +1,38 @@
 #!/usr/bin/env python3
 """Outcome shares of socnav-worker evaluations, from their episodes.csv files.
 
-  bench/outcomes_table.py NAME=DIR [NAME=DIR...] [--by pedestrians|layout] [--out FILE.md]
+  bench/outcomes_table.py NAME=DIR [NAME=DIR...] [--by pedestrians|layout|family] [--out FILE.md]
 
-Every DIR holds the episodes.csv an `socnav-worker eval SPEC --out DIR` wrote. One row per NAME and value of
---by (default: the pedestrian count): the episodes, and S, wall collisions, pedestrian collisions and
-timeouts as percentages of them.
+Every DIR holds the episodes.csv a `socnav-worker eval SPEC --out DIR` wrote. One row per NAME and value of
+--by (default: the pedestrian count; family: a generated layout's family, as the daemon names it, with the
+pedestrian count, any other layout by its name): the episodes, and S, wall collisions, pedestrian collisions
+and timeouts as percentages of them.
 """
 import argparse, csv, os, sys
 from collections import defaultdict
 
 ap = argparse.ArgumentParser()
 ap.add_argument('runs', nargs='+')
-ap.add_argument('--by', default='pedestrians', choices=['pedestrians', 'layout'])
+ap.add_argument('--by', default='pedestrians', choices=['pedestrians', 'layout', 'family'])
 ap.add_argument('--out')
 a = ap.parse_args()
+
+
+def family_of(layout):
+    """FLAT-500003 -> FLAT-VAL, PROC-1000001 -> PROC-TEST, PROC-7 -> PROC (server/results.cc LayoutFamily)."""
+    prefix, _, seed = layout.rpartition('-')
+    if prefix not in ('PROC', 'FLAT') or not seed.isdigit():
+        return layout
+    seed = int(seed)
+    return prefix + ('-TEST' if seed >= 1000000 else '-VAL' if seed >= 500000 else '')
+
+
+def key_of(row):
+    if a.by == 'family':
+        return f"{family_of(row['layout'])}, {row['pedestrians']} pedestrians"
+    return row[a.by]
+
+
 outcomes = [('success', 'S %'), ('obstacle_collision', 'wall collisions %'),
             ('pedestrian_collision', 'pedestrian collisions %'), ('timeout', 'timeouts %')]
 lines = [f'| policy | {a.by} | episodes | ' + ' | '.join(t for _, t in outcomes) + ' |',
@@ -26,7 +44,7 @@ for run in a.runs:
     counts = defaultdict(lambda: defaultdict(int))
     with open(os.path.join(d, 'episodes.csv')) as f:
         for r in csv.DictReader(f):
-            counts[r[a.by]][r['outcome']] += 1
+            counts[key_of(r)][r['outcome']] += 1
     for key in sorted(counts, key=lambda k: (len(k), k)):
         c = counts[key]
         n = sum(c.values())

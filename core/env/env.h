@@ -178,6 +178,14 @@ struct EnvConfig {
   // towards planner_clearance wherever the free space allows (plan::WidenPath), so it keeps 0.05 m only in the
   // narrow passages themselves (choice beyond the paper, which says only "collision-free shortest path").
   std::string planner_narrow = "tight";
+  // Which waypoints the reference window may skip (beyond the paper, which advances it only at a waypoint
+  // reached within waypoint_reached): "near" (default) skips to a later waypoint of the window reached within
+  // waypoint_reached, or past one the robot is level with and within 1.5 m of, wherever the walls are;
+  // "in_sight" does so only when the waypoint the window then starts at is in sight of the robot (no occupied
+  // cell on the straight line between them). With "near", a robot next to a wall a door's width from a path
+  // that turns back along that wall can be level with the door's waypoints from the other side, and the window
+  // then skips the door: its first waypoint lies behind the wall.
+  std::string waypoint_skip = "near";
   bool record = false;              // keep every step for Recording()
 
   Status Validate() const;

@@ -141,6 +141,9 @@ Status EnvConfig::Validate() const {
   if (planner_narrow != "tight" && planner_narrow != "widened") {
     return Status::Error("planner_narrow: '" + planner_narrow + "' is not one of tight, widened");
   }
+  if (waypoint_skip != "near" && waypoint_skip != "in_sight") {
+    return Status::Error("waypoint_skip: '" + waypoint_skip + "' is not one of near, in_sight");
+  }
   return Status::Ok();
 }
 
@@ -233,6 +236,9 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
     } else if (k == "planner_narrow") {
       if (!it->is_string()) return Status::Error(path + ": expected a string");
       c.planner_narrow = it->get<std::string>();
+    } else if (k == "waypoint_skip") {
+      if (!it->is_string()) return Status::Error(path + ": expected a string");
+      c.waypoint_skip = it->get<std::string>();
     } else {
       Json one = Json::object();
       one[k] = *it;
@@ -245,8 +251,8 @@ Result<EnvConfig> EnvConfig::FromJson(const Json& j, const EnvConfig& base) {
                                   {"record", nullptr, nullptr, &c.record}});
       if (!s.ok() && s.message().find("unknown key") != std::string::npos) {
         return Status::Error(path + ": unknown key (allowed: robot pedestrians lidar reward planner planner_narrow "
-                             "dt max_steps goal_tolerance waypoint_spacing waypoint_reached physics_substeps "
-                             "pedestrians_min pedestrians_max planner_clearance record)");
+                             "waypoint_skip dt max_steps goal_tolerance waypoint_spacing waypoint_reached "
+                             "physics_substeps pedestrians_min pedestrians_max planner_clearance record)");
       }
     }
     if (!s.ok()) return s;
@@ -287,6 +293,7 @@ Json EnvConfig::ToJson() const {
   // Written only when not the default, so that the configuration of every run before the option reads as it
   // did (stored specs, policy files).
   if (planner_narrow != "tight") j["planner_narrow"] = planner_narrow;
+  if (waypoint_skip != "near") j["waypoint_skip"] = waypoint_skip;
   return j;
 }
 

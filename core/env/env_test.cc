@@ -135,6 +135,56 @@ TEST(NavEnv, WaypointWindowAdvancesPastADetour) {
   EXPECT_EQ(env.NextWaypoint(), 6);
 }
 
+// A path that leaves a room through a door and turns back along the room's wall on the other side: from next
+// to the door, inside the room, the robot is within 1.5 m of the door's far waypoint and level with the leg
+// after it. "near" skips the door, so the window's first waypoint lies behind the wall (a timeout of a
+// T1+PROC+FLAT policy in this validation apartment, from this episode seed); "in_sight" keeps the door.
+TEST(NavEnv, WaypointSkipInSightKeepsTheDoorBehindAWall) {
+  EnvConfig near_config, sight_config;
+  sight_config.waypoint_skip = "in_sight";
+  auto near_scene = SceneOf("FLAT-500016", near_config);
+  auto sight_scene = SceneOf("FLAT-500016", sight_config);
+  NavEnv near(near_scene, near_config), sight(sight_scene, sight_config);
+  const uint64_t seed = 12927982624176228812ull;
+  ASSERT_TRUE(near.Reset(seed, 0).ok());
+  ASSERT_TRUE(sight.Reset(seed, 0).ok());
+  ASSERT_EQ(near.Path(), sight.Path());
+  const auto& path = near.Path();
+  ASSERT_GE(path.size(), 5u);
+  // Where the robot stood after three steps of that episode, 0.5 m from the door's near waypoint.
+  const geom::Vec2 pos(9.327, 9.098);
+  const layout::Grid& grid = near_scene->layout->grid;
+  ASSERT_FALSE(plan::SegmentClear(grid, pos, path[3], 1e-3)) << "waypoint 3 is meant to lie behind a wall";
+  ASSERT_TRUE(plan::SegmentClear(grid, pos, path[2], 1e-3)) << "waypoint 2 is meant to be in sight";
+  near.PlaceForTest(pos, 128.2 * M_PI / 180.0, {});
+  sight.PlaceForTest(pos, 128.2 * M_PI / 180.0, {});
+  ASSERT_EQ(near.Step({0.0, 0.0}).outcome, Outcome::kNone);
+  ASSERT_EQ(sight.Step({0.0, 0.0}).outcome, Outcome::kNone);
+  EXPECT_EQ(near.NextWaypoint(), 3);
+  EXPECT_LE(sight.NextWaypoint(), 2);
+  // Through the door, the window moves on under both.
+  for (NavEnv* env : {&near, &sight}) {
+    env->PlaceForTest(path[2], std::atan2(path[3].y() - path[2].y(), path[3].x() - path[2].x()), {});
+    env->Step({0.0, 0.0});
+    EXPECT_EQ(env->NextWaypoint(), 3);
+  }
+}
+
+// The default reads back as before (absent from the configuration JSON); a bad value is named.
+TEST(EnvConfig, WaypointSkipRoundTripsAndNamesBadValues) {
+  EXPECT_EQ(EnvConfig().ToJson().count("waypoint_skip"), 0u);
+  auto r = EnvConfig::FromJson(nlohmann::json::parse(R"({"waypoint_skip": "in_sight"})"));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->waypoint_skip, "in_sight");
+  auto back = EnvConfig::FromJson(r->ToJson());
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->waypoint_skip, "in_sight");
+  auto bad = EnvConfig::FromJson(nlohmann::json::parse(R"({"waypoint_skip": "always"})"));
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("waypoint_skip: 'always' is not one of near, in_sight"), std::string::npos)
+      << bad.status().message();
+}
+
 // planner_narrow "widened" changes only the paths that fell back to the tight clearance (the preferred plan
 // timed out at a 1.2 m door, or a door is narrower than it allows): some in WALLS-H, all in the apartments.
 // Their waypoints keep the tight clearance and lie further off walls than before.
@@ -167,7 +217,7 @@ TEST(NavEnv, WidenedNarrowPathsKeepOffWallsWhereTheyFellBack) {
     }
     EXPECT_GE(changed, c.min_changed) << c.name;
     EXPECT_LE(changed, c.max_changed) << c.name;
-    if (changed > 0) EXPECT_GT(sum_b, sum_a * 1.03) << c.name;
+    if (changed > 0) { EXPECT_GT(sum_b, sum_a * 1.03) << c.name; }
   }
 }
 

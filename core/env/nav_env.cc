@@ -21,6 +21,7 @@ constexpr double kPedRobotSpawnGap = 1.5; // m between a spawned pedestrian and 
 constexpr int kPreferredPlanIterations = 3000;  // the wide-clearance plan gives up early: the tight one follows
 constexpr double kTightClearance = 0.05;  // m beyond the robot radius where the preferred clearance fails
 constexpr double kPassedWaypoint = 1.5;   // m: a waypoint the robot is level with and this near is passed
+constexpr double kSightClearance = 1e-3;  // m: a line of sight passes only cells with clearance (none occupied)
 
 using Clock = std::chrono::steady_clock;
 double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
@@ -118,6 +119,7 @@ struct NavEnv::Impl {
   const bool centre_collision = config.pedestrians.collision == "centre";
   const bool robot_participates = config.pedestrians.robot_agent == "participant";
   const bool widen_narrow = config.planner_narrow == "widened";
+  const bool skip_in_sight = config.waypoint_skip == "in_sight";
   Vec2 goal = Vec2::Zero();
   std::vector<Vec2> path;
   int next_wp = 0;
@@ -344,9 +346,14 @@ StepResult NavEnv::Impl::Step(const Action& action) {
     // The window advances past a waypoint of the window reached within waypoint_reached (with the bonus,
     // skipping any the robot went round, e.g. while giving way), or, without bonus, past a waypoint of the
     // window the robot is near and level with along the path: a detour never leaves the window behind.
+    // With waypoint_skip "in_sight", a skip needs the waypoint the window skips to (reached: that one; passed:
+    // the next) in sight of the robot; the next waypoint itself reached is the paper's rule and always counts.
+    auto in_sight = [&](int k) {
+      return !skip_in_sight || plan::SegmentClear(layout.grid, robot.position, path[k], kSightClearance);
+    };
     int reached = -1;
     for (int k = std::min(last - 1, next_wp + kNumWaypoints - 1); k >= next_wp; --k) {
-      if ((path[k] - robot.position).norm() < config.waypoint_reached) {
+      if ((path[k] - robot.position).norm() < config.waypoint_reached && (k == next_wp || in_sight(k))) {
         reached = k;
         break;
       }
@@ -357,7 +364,7 @@ StepResult NavEnv::Impl::Step(const Action& action) {
     } else {
       for (int k = std::min(last - 1, next_wp + kNumWaypoints - 1); k >= next_wp; --k) {
         const Vec2 rel = robot.position - path[k];
-        if (rel.norm() < kPassedWaypoint && rel.dot(path[k + 1] - path[k]) > 0.0) {
+        if (rel.norm() < kPassedWaypoint && rel.dot(path[k + 1] - path[k]) > 0.0 && in_sight(k + 1)) {
           next_wp = k + 1;
           break;
         }
