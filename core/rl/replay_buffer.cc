@@ -1,6 +1,8 @@
 #include "core/rl/replay_buffer.h"
 
+#include <algorithm>
 #include <cassert>
+#include <cmath>
 #include <cstring>
 #include <istream>
 #include <ostream>
@@ -45,6 +47,18 @@ void ReplayBuffer::Add(const float* obs, const float* action, float reward, cons
   next_ = (next_ + 1) % capacity_;
   if (size_ < capacity_) ++size_;
   ++added_;
+}
+
+void ReplayBuffer::Add(const float* obs, const float* action, float reward, const float* next_obs, bool terminated,
+                       int steps, double gamma) {
+  assert(steps >= 1);
+  if (steps == 1) {
+    Add(obs, action, reward, next_obs, terminated);
+    return;
+  }
+  Add(obs, action, reward, next_obs, false);
+  const long slot = (next_ + capacity_ - 1) % capacity_;
+  terminated_[static_cast<size_t>(slot)] = terminated ? 1.0f : static_cast<float>(1.0 - std::pow(gamma, steps - 1));
 }
 
 void ReplayBuffer::CopyRow(long slot, int row, Batch* out) const {
@@ -119,6 +133,63 @@ Status ReplayBuffer::Load(std::istream& is) {
   next_ = next;
   size_ = size;
   added_ = added;
+  return Status::Ok();
+}
+
+NStepAccumulator::NStepAccumulator(int n, double gamma, int obs_dim, int act_dim)
+    : n_(n), gamma_(gamma), obs_dim_(obs_dim), act_dim_(act_dim) {
+  assert(n >= 1 && obs_dim > 0 && act_dim > 0);
+}
+
+void NStepAccumulator::Emit(const float* next_obs, bool terminated, ReplayBuffer* buffer) {
+  double sum = 0.0, discount = 1.0;
+  for (const Step& s : pending_) {
+    sum += discount * s.reward;
+    discount *= gamma_;
+  }
+  const Step& first = pending_.front();
+  buffer->Add(first.obs.data(), first.action.data(), static_cast<float>(sum), next_obs, terminated,
+              static_cast<int>(pending_.size()), gamma_);
+  pending_.pop_front();
+}
+
+void NStepAccumulator::Push(const float* obs, const float* action, float reward, const float* next_obs,
+                            bool terminated, bool episode_end, ReplayBuffer* buffer) {
+  if (n_ == 1) {
+    buffer->Add(obs, action, reward, next_obs, terminated);
+    return;
+  }
+  pending_.push_back({std::vector<float>(obs, obs + obs_dim_), std::vector<float>(action, action + act_dim_), reward});
+  if (episode_end) {
+    while (!pending_.empty()) Emit(next_obs, terminated, buffer);
+  } else if (static_cast<int>(pending_.size()) == n_) {
+    Emit(next_obs, false, buffer);
+  }
+}
+
+nlohmann::json NStepAccumulator::SaveState() const {
+  nlohmann::json out = nlohmann::json::array();
+  for (const Step& s : pending_) out.push_back({{"obs", s.obs}, {"action", s.action}, {"reward", s.reward}});
+  return out;
+}
+
+Status NStepAccumulator::LoadState(const nlohmann::json& state) {
+  if (!state.is_array() || static_cast<int>(state.size()) >= std::max(n_, 1)) {
+    return Status::Error("n-step state: expected a list of fewer than " + std::to_string(n_) + " steps");
+  }
+  std::deque<Step> steps;
+  try {
+    for (const auto& j : state) {
+      Step s{j.at("obs").get<std::vector<float>>(), j.at("action").get<std::vector<float>>(), j.at("reward").get<float>()};
+      if (static_cast<int>(s.obs.size()) != obs_dim_ || static_cast<int>(s.action.size()) != act_dim_) {
+        return Status::Error("n-step state: a step of other dimensions");
+      }
+      steps.push_back(std::move(s));
+    }
+  } catch (const nlohmann::json::exception& e) {
+    return Status::Error(std::string("n-step state: ") + e.what());
+  }
+  pending_ = std::move(steps);
   return Status::Ok();
 }
 

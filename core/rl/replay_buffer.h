@@ -3,12 +3,18 @@
 // Storage is flat float arrays (struct of arrays), so a sampled batch is copied into contiguous rows that the
 // learner wraps without conversion. Once full, each Add overwrites the oldest transition. `terminated` is 1
 // only for true terminations (success, collision); a time-limit truncation is stored with terminated = 0 and
-// o' = the last observation of the episode, so that the learner bootstraps through it. Not thread-safe.
+// o' = the last observation of the episode, so that the learner bootstraps through it. An n-step transition
+// (NStepAccumulator) over k steps stores r = the discounted sum of its k rewards, o' = the observation k steps
+// on and terminated = 1 - gamma^(k-1) (1 - done), so that the learner's bootstrap factor gamma (1 - terminated)
+// is gamma^k (1 - done); k = 1 stores the one-step transition unchanged. Not thread-safe.
 #pragma once
 
 #include <cstdint>
+#include <deque>
 #include <iosfwd>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "core/base/rng.h"
 #include "core/base/status.h"
@@ -21,7 +27,7 @@ struct Batch {
   std::vector<float> action;      // size x act_dim
   std::vector<float> reward;      // size
   std::vector<float> next_obs;    // size x obs_dim
-  std::vector<float> terminated;  // size, 0 or 1
+  std::vector<float> terminated;  // size: 0 or 1, or 1 - gamma^(k-1) for an n-step transition over k steps
 };
 
 class ReplayBuffer {
@@ -30,6 +36,10 @@ class ReplayBuffer {
   ReplayBuffer(long capacity, int obs_dim, int act_dim);
 
   void Add(const float* obs, const float* action, float reward, const float* next_obs, bool terminated);
+  // A transition over `steps` >= 1 environment steps: `reward` their discounted sum, `next_obs` the
+  // observation after the last, `terminated` whether that last one ended the episode by a true termination.
+  void Add(const float* obs, const float* action, float reward, const float* next_obs, bool terminated, int steps,
+           double gamma);
 
   long size() const { return size_; }
   long capacity() const { return capacity_; }
@@ -58,6 +68,37 @@ class ReplayBuffer {
   long size_ = 0;
   long added_ = 0;
   std::vector<float> obs_, action_, reward_, next_obs_, terminated_;
+};
+
+// Turns one environment's stream of one-step transitions into n-step ones (n >= 1): each transition enters
+// the buffer once the n steps after it are known, with their rewards discounted and summed and the observation
+// n steps on; at an episode's end every pending one enters with the steps it has (fewer than n), bootstrapping
+// from the episode's last observation unless the episode terminated. n = 1 adds each transition as it comes.
+class NStepAccumulator {
+ public:
+  NStepAccumulator(int n, double gamma, int obs_dim, int act_dim);
+
+  // One step of the environment: (obs, action) led to `reward` and `next_obs`; `episode_end` when the episode
+  // ended there (`terminated` when by a true termination, not by the time limit).
+  void Push(const float* obs, const float* action, float reward, const float* next_obs, bool terminated,
+            bool episode_end, ReplayBuffer* buffer);
+  size_t pending() const { return pending_.size(); }
+
+  // The pending steps, for checkpoints: a list of {obs, action, reward}; LoadState requires the same dims.
+  nlohmann::json SaveState() const;
+  Status LoadState(const nlohmann::json& state);
+
+ private:
+  struct Step {
+    std::vector<float> obs, action;
+    float reward;
+  };
+  void Emit(const float* next_obs, bool terminated, ReplayBuffer* buffer);  // the oldest pending step
+
+  int n_;
+  double gamma_;
+  int obs_dim_, act_dim_;
+  std::deque<Step> pending_;
 };
 
 }  // namespace socnav::rl

@@ -12,6 +12,8 @@
 //
 // One update, in this order (CleanRL / SB3 form):
 //   y       = r + gamma (1 - terminated) (min_j Qtarg_j(o', a') - alpha log pi(a'|o')),  a' ~ pi(.|o')
+//             (with sac.n_step > 1 the buffer's r, o' and terminated make gamma (1 - terminated) = gamma^k:
+//             replay_buffer.h)
 //   L_Q     = mean (Q1(o, a) - y)^2 + mean (Q2(o, a) - y)^2                 -> Adam step on Q1, Q2
 //   L_pi    = mean (alpha log pi(a~|o) - min_j Q_j(o, a~)),  a~ ~ pi(.|o)   -> Adam step on the actor
 //   L_alpha = -mean (log_alpha (log pi(a~|o) + target_entropy))             -> Adam step on log_alpha

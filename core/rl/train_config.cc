@@ -24,7 +24,7 @@ Status ReadIntInto(const nlohmann::json& j, const char* key, const std::string& 
 Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (Status s = CheckKeys(j, path,
                            {"batch_size", "hidden", "hidden_layers", "lidar_head", "conv_channels", "conv_features", "lidar_near",
-                            "lidar_history",
+                            "lidar_history", "n_step",
                             "gamma", "tau", "actor_lr", "critic_lr", "alpha_lr", "init_alpha", "target_entropy",
                             "updates_per_step", "warmup_steps", "buffer_size", "threads", "log_std_min",
                             "log_std_max", "engine"});
@@ -41,6 +41,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (!(s = ReadNumber(j, "lidar_near", path, 0.0, 10.0, &c->lidar_near, false)).ok()) return s;
   if (!(s = ReadIntInto(j, "lidar_history", path, 0, 8, &c->lidar_history)).ok()) return s;
   if (!(s = ReadNumber(j, "gamma", path, 0.0, 0.9999999, &c->gamma, false)).ok()) return s;
+  if (!(s = ReadIntInto(j, "n_step", path, 1, 10, &c->n_step)).ok()) return s;
   if (!(s = ReadNumber(j, "tau", path, 1e-9, 1.0, &c->tau, false)).ok()) return s;
   if (!(s = ReadNumber(j, "actor_lr", path, 1e-12, 1.0, &c->actor_lr, false)).ok()) return s;
   if (!(s = ReadNumber(j, "critic_lr", path, 1e-12, 1.0, &c->critic_lr, false)).ok()) return s;
@@ -69,6 +70,7 @@ Status SacConfig::Validate() const {
   if (lidar_near > 0.0 && lidar_head != "mlp") {
     return Status::Error("lidar_near: only with lidar_head \"mlp\", got \"" + lidar_head + "\"");
   }
+  if (n_step < 1 || n_step > 10) return Status::Error("n_step: must be in [1, 10], got " + std::to_string(n_step));
   if (buffer_size < batch_size) {
     return Status::Error("buffer_size: " + std::to_string(buffer_size) + " is below batch_size " +
                          std::to_string(batch_size));
@@ -153,6 +155,7 @@ nlohmann::json TrainConfig::ToJson() const {
                              {"conv_features", sac.conv_features},
                              {"lidar_near", sac.lidar_near},
                              {"lidar_history", sac.lidar_history},
+                             {"n_step", sac.n_step},
                              {"gamma", sac.gamma},
                              {"tau", sac.tau},
                              {"actor_lr", sac.actor_lr},

@@ -34,6 +34,9 @@ struct SacConfig {
   // move. Measured on the paper's task: core/rl/README.md.
   int lidar_history = 0;
   double gamma = 0.99;              // discount, [0, 1)
+  // Steps of reward in each critic target, [1, 10]: y = r_t + ... + gamma^(n-1) r_(t+n-1) + gamma^n (1 - done)
+  // V(o_(t+n)), fewer steps at an episode's end (ReplayBuffer, NStepAccumulator). 1 = the paper's one-step SAC.
+  int n_step = 1;
   double tau = 0.005;               // Polyak factor of the target critics, (0, 1]
   double actor_lr = 3e-4;           // Adam learning rates, (0, 1]
   double critic_lr = 3e-4;

@@ -35,6 +35,8 @@ nlohmann::json Identity(const TrainConfig& c) {
   j["sac"].erase("engine");  // both engines write and read the same checkpoint
   // Checkpoints from before the key existed carry no lidar_history: 0 is what they ran with.
   if (j["sac"].value("lidar_history", 0) == 0) j["sac"].erase("lidar_history");
+  // Nor n_step: 1 is what they ran with.
+  if (j["sac"].value("n_step", 1) == 1) j["sac"].erase("n_step");
   // Nor layout_sampling: "uniform" is what they ran with.
   if (j.value("layout_sampling", "uniform") == "uniform") j.erase("layout_sampling");
   return j;
@@ -72,6 +74,7 @@ struct Trainer::Impl {
   long total_updates_run = 0, total_steps_run = 0;  // in this attempt
   double last_alpha = 0;
   std::vector<env::LidarHistory> history;  // one per environment
+  std::vector<NStepAccumulator> n_step;    // one per environment: its transitions on their way to the buffer
   int obs_dim = env::kObsDim;              // the agent's observation: the env's and the lidar history
   std::vector<float> obs;     // num_envs x obs_dim, the agent's observations
   std::vector<float> next;    // obs_dim, o' of one transition
@@ -146,8 +149,10 @@ struct Trainer::Impl {
       float* o = &obs[static_cast<size_t>(i) * d];
       history[i].Advance(o);  // o starts with the env's observation at which the action was taken
       history[i].Compose(vec->FinalObservation(i), next.data());
-      buffer->Add(o, &action[i * kActDim], static_cast<float>(r.reward), next.data(), r.terminated);
-      if (const env::EpisodeMetrics* m = vec->Finished(i)) {
+      const env::EpisodeMetrics* finished = vec->Finished(i);
+      n_step[i].Push(o, &action[i * kActDim], static_cast<float>(r.reward), next.data(), r.terminated,
+                     finished != nullptr, buffer.get());
+      if (const env::EpisodeMetrics* m = finished) {
         ++episodes;
         ++window.episodes;
         window.returns += m->episode_return;
@@ -240,6 +245,7 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
   m.obs.resize(static_cast<size_t>(config.num_envs) * m.obs_dim);
   m.next.resize(m.obs_dim);
   for (int i = 0; i < config.num_envs; ++i) {
+    m.n_step.emplace_back(config.sac.n_step, config.sac.gamma, m.obs_dim, kActDim);
     m.history.emplace_back(config.sac.lidar_history);
     m.history[i].Start(m.vec->Observation(i));
     m.history[i].Compose(m.vec->Observation(i), &m.obs[static_cast<size_t>(i) * m.obs_dim]);
@@ -376,6 +382,11 @@ Status Trainer::SaveCheckpoint(const std::string& path) {
     for (const env::LidarHistory& h : m.history) past.push_back(h.SaveState());
     state["lidar_history"] = past;
   }
+  if (m.config.sac.n_step > 1) {
+    nlohmann::json pending = nlohmann::json::array();
+    for (const NStepAccumulator& q : m.n_step) pending.push_back(q.SaveState());
+    state["n_step_pending"] = pending;
+  }
   const std::string header = state.dump();
   const std::string tmp = path + ".tmp";
   {
@@ -427,6 +438,11 @@ Status Trainer::LoadCheckpoint(const std::string& path) {
         }
       }
       m.history[i].Compose(m.vec->Observation(i), &m.obs[static_cast<size_t>(i) * m.obs_dim]);
+      if (m.config.sac.n_step > 1) {
+        if (Status s = m.n_step[i].LoadState(state.at("n_step_pending").at(i)); !s.ok()) {
+          return s.Context("checkpoint " + path);
+        }
+      }
     }
     Rng::State a, l;
     for (int k = 0; k < 4; ++k) {

@@ -68,7 +68,8 @@ void ExpectExactResume(const nlohmann::json& spec) {
   const int history = spec["sac"].value("lidar_history", 0);
   auto config = TrainConfig::FromJson(spec);
   ASSERT_TRUE(config.ok()) << config.status().message();
-  const std::string tag = std::to_string(history) + spec.value("layout_sampling", "uniform");
+  const std::string tag = std::to_string(history) + spec.value("layout_sampling", "uniform") +
+                          std::to_string(spec["sac"].value("n_step", 1));
 
   TestSink sink_a(TempDir("a" + tag));
   auto a = Trainer::Create(*config, &sink_a);
@@ -156,6 +157,31 @@ TEST(Trainer, ResumeIsExactWithALidarHistory) {
   nlohmann::json spec = SmallSpec();
   spec["sac"]["lidar_history"] = 2;
   ExpectExactResume(spec);
+}
+
+// n-step targets: the steps still on their way to the buffer are part of the checkpoint, and a checkpoint of
+// another n is refused.
+TEST(Trainer, ResumeIsExactWithNStepTargets) {
+  nlohmann::json spec = SmallSpec();
+  spec["sac"]["n_step"] = 3;
+  ExpectExactResume(spec);
+  TestSink sink(TempDir("nstep"));
+  sink.stop_after = 150;
+  ASSERT_FALSE(RunTrainJob(spec, sink).ok());
+  for (int n : {1, 2}) {
+    nlohmann::json other = spec;
+    other["sac"]["n_step"] = n;
+    auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
+    ASSERT_TRUE(c.ok());
+    Status refused = (*c)->LoadCheckpoint(sink.WorkDir() + "/checkpoint");
+    EXPECT_FALSE(refused.ok()) << n;
+    EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
+  }
+  nlohmann::json bad = spec;
+  bad["sac"]["n_step"] = 11;
+  auto r = TrainConfig::FromJson(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("n_step"), std::string::npos) << r.status().message();
 }
 
 // Layouts drawn by their failure rates: the rates are part of the checkpoint, the run resumes exactly, and the
