@@ -10,7 +10,8 @@
 // line between them) and where the pedestrian was in the robot's frame (ahead, beside, behind: the lidar's
 // 270 degree field of view leaves 90 degrees behind the robot unseen). With --json, every failed episode is
 // listed (outcome, where the robot ended, its goal; for wall collisions and timeouts the distance to the
-// nearest pedestrian).
+// nearest pedestrian and its bearing in the robot's frame), and the wall collisions with a pedestrian within
+// 0.8 m are summed up: where it was (ahead, beside, behind), whether the robot was reversing, its speed.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -82,6 +83,10 @@ int main(int argc, char** argv) {
   int outcomes[5] = {0, 0, 0, 0, 0};
   int pc = 0, robot_slow = 0, robot_closing_more = 0, behind = 0, beside = 0, ahead = 0, reversing = 0;
   double sum_v = 0, sum_ped_speed = 0, sum_robot_close = 0, sum_ped_close = 0;
+  // Wall collisions, and those with a pedestrian within kMakingWay of the robot: where that pedestrian was.
+  constexpr double kMakingWay = 0.8;  // m, centre to centre (they touch at 0.48 m)
+  int wc = 0, wc_near = 0, wc_ahead = 0, wc_beside = 0, wc_behind = 0, wc_near_reversing = 0;
+  double wc_near_v = 0;
   nlohmann::json cases = nlohmann::json::array();
   for (int k = 0; k < episodes; ++k) {
     if (Status s = env.Reset(eval::EpisodeSeed(seed, layout_name, peds, 0, k), peds); !s.ok()) {
@@ -102,12 +107,30 @@ int main(int argc, char** argv) {
     if (r.outcome == env::Outcome::kObstacleCollision || r.outcome == env::Outcome::kTimeout) {
       // How far the nearest pedestrian was (centre to centre) when it ended: a wall hit beside a pedestrian
       // is a robot making way.
-      double nearest = std::numeric_limits<double>::infinity();
-      for (const Vec2& p : env.PedestrianPositions()) nearest = std::min(nearest, (p - env.RobotPosition()).norm());
+      // and where it was in the robot's frame (degrees, 0 ahead, positive to the left, +-180 behind).
+      double nearest = std::numeric_limits<double>::infinity(), bearing = 0.0;
+      for (const Vec2& p : env.PedestrianPositions()) {
+        const Vec2 d = p - env.RobotPosition();
+        if (d.norm() < nearest) {
+          nearest = d.norm();
+          bearing = std::remainder(std::atan2(d.y(), d.x()) - env.RobotHeading(), 2 * M_PI) * 180.0 / M_PI;
+        }
+      }
+      if (r.outcome == env::Outcome::kObstacleCollision) {
+        ++wc;
+        if (nearest < kMakingWay) {
+          ++wc_near;
+          wc_near_v += env.RobotV();
+          if (env.RobotV() < -0.01) ++wc_near_reversing;
+          const double deg = std::abs(bearing);
+          ++(deg > 135 ? wc_behind : deg > 45 ? wc_beside : wc_ahead);
+        }
+      }
       cases.push_back({{"episode", k}, {"outcome", env::OutcomeName(r.outcome)}, {"step", env.Metrics().steps},
                        {"robot", {env.RobotPosition().x(), env.RobotPosition().y()}}, {"robot_v", env.RobotV()},
                        {"goal", {env.Goal().x(), env.Goal().y()}},
-                       {"nearest_pedestrian", std::isfinite(nearest) ? nlohmann::json(nearest) : nlohmann::json()}});
+                       {"nearest_pedestrian", std::isfinite(nearest) ? nlohmann::json(nearest) : nlohmann::json()},
+                       {"nearest_pedestrian_bearing", std::isfinite(nearest) ? nlohmann::json(bearing) : nlohmann::json()}});
     }
     if (r.outcome != env::Outcome::kPedestrianCollision) continue;
     // The pedestrian nearest the robot at the end is the one hit.
@@ -151,6 +174,10 @@ int main(int argc, char** argv) {
         {"robot_closed_more", robot_closing_more}, {"ahead", ahead}, {"beside", beside}, {"behind", behind},
         {"mean_robot_v", sum_v / n}, {"mean_ped_speed", sum_ped_speed / n},
         {"mean_robot_closing", sum_robot_close / n}, {"mean_ped_closing", sum_ped_close / n}}},
+      {"wall_collisions",
+       {{"total", wc}, {"pedestrian_within_0_8_m", wc_near}, {"ahead", wc_ahead}, {"beside", wc_beside},
+        {"behind", wc_behind}, {"reversing", wc_near_reversing},
+        {"mean_robot_v", wc_near > 0 ? nlohmann::json(wc_near_v / wc_near) : nlohmann::json()}}},
       {"cases", cases}};
   if (json) {
     std::printf("%s\n", out.dump(2).c_str());
@@ -162,6 +189,10 @@ int main(int argc, char** argv) {
                 robot_slow, reversing, robot_closing_more, ahead, beside, behind);
     std::printf("  mean robot v %.2f m/s, pedestrian speed %.2f m/s, closing: robot %.2f, pedestrian %.2f m/s\n",
                 sum_v / n, sum_ped_speed / n, sum_robot_close / n, sum_ped_close / n);
+    std::printf("  of the %d wall collisions, %d with a pedestrian within %.1f m: it was ahead %d, beside %d, behind %d; "
+                "robot reversing %d, mean robot v %.2f m/s\n",
+                wc, wc_near, kMakingWay, wc_ahead, wc_beside, wc_behind, wc_near_reversing,
+                wc_near > 0 ? wc_near_v / wc_near : 0.0);
   }
   return 0;
 }
