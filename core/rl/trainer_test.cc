@@ -103,9 +103,11 @@ void ExpectExactResume(const nlohmann::json& spec) {
   ASSERT_EQ(resumed.size(), uninterrupted.size());
   EXPECT_TRUE(resumed == uninterrupted) << "resumed weights differ from the uninterrupted run";
 
-  // A checkpoint of another config (another width, another lidar history) is refused with a message,
+  // A checkpoint of another config (another width, lidar history or n-step) is refused with a message,
   // never silently used.
-  for (auto [key, value] : {std::pair{"hidden", 16}, std::pair{"lidar_history", history == 0 ? 1 : 0}}) {
+  const int n_step = spec["sac"].value("n_step", 1);
+  for (auto [key, value] : {std::pair{"hidden", 16}, std::pair{"lidar_history", history == 0 ? 1 : 0},
+                            std::pair{"n_step", n_step == 1 ? 2 : 1}}) {
     nlohmann::json other = spec;
     other["sac"][key] = value;
     auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
@@ -160,23 +162,11 @@ TEST(Trainer, ResumeIsExactWithALidarHistory) {
 }
 
 // n-step targets: the steps still on their way to the buffer are part of the checkpoint, and a checkpoint of
-// another n is refused.
+// another n is refused (ExpectExactResume tries one); an n out of range is named.
 TEST(Trainer, ResumeIsExactWithNStepTargets) {
   nlohmann::json spec = SmallSpec();
   spec["sac"]["n_step"] = 3;
   ExpectExactResume(spec);
-  TestSink sink(TempDir("nstep"));
-  sink.stop_after = 150;
-  ASSERT_FALSE(RunTrainJob(spec, sink).ok());
-  for (int n : {1, 2}) {
-    nlohmann::json other = spec;
-    other["sac"]["n_step"] = n;
-    auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
-    ASSERT_TRUE(c.ok());
-    Status refused = (*c)->LoadCheckpoint(sink.WorkDir() + "/checkpoint");
-    EXPECT_FALSE(refused.ok()) << n;
-    EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
-  }
   nlohmann::json bad = spec;
   bad["sac"]["n_step"] = 11;
   auto r = TrainConfig::FromJson(bad);
