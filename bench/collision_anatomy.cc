@@ -37,6 +37,9 @@ int Usage() {
   return 2;
 }
 
+// Where a pedestrian |deg| degrees off the robot's heading is: 0 ahead (within 45), 1 beside, 2 behind (beyond 135).
+int Side(double deg) { return deg > 135 ? 2 : deg > 45 ? 1 : 0; }
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -122,8 +125,8 @@ int main(int argc, char** argv) {
           ++wc_near;
           wc_near_v += env.RobotV();
           if (env.RobotV() < -0.01) ++wc_near_reversing;
-          const double deg = std::abs(bearing);
-          ++(deg > 135 ? wc_behind : deg > 45 ? wc_beside : wc_ahead);
+          int* side[] = {&wc_ahead, &wc_beside, &wc_behind};
+          ++*side[Side(std::abs(bearing))];
         }
       }
       cases.push_back({{"episode", k}, {"outcome", env::OutcomeName(r.outcome)}, {"step", env.Metrics().steps},
@@ -157,9 +160,8 @@ int main(int argc, char** argv) {
     if (std::abs(env.RobotV()) < 0.1) ++robot_slow;
     if (env.RobotV() < -0.01) ++reversing;
     if (robot_close > ped_close) ++robot_closing_more;
-    if (deg > 135) ++behind;
-    else if (deg > 45) ++beside;
-    else ++ahead;
+    int* side[] = {&ahead, &beside, &behind};
+    ++*side[Side(deg)];
     cases.push_back({{"episode", k}, {"outcome", env::OutcomeName(r.outcome)}, {"step", env.Metrics().steps}, {"robot", {env.RobotPosition().x(), env.RobotPosition().y()}},
                      {"robot_v", env.RobotV()}, {"ped_speed", ped_vel.norm()}, {"robot_closing", robot_close},
                      {"ped_closing", ped_close}, {"bearing_deg", bearing * 180.0 / M_PI}});

@@ -17,6 +17,8 @@ policy's family figures pool each layout's episodes over its members, as the dae
 import argparse, copy, json, os, sys
 from collections import defaultdict
 
+from layout_family import family_of
+
 ap = argparse.ArgumentParser()
 ap.add_argument('dirs', nargs='+')
 ap.add_argument('--layouts', default='WALLS-A,WALLS-B,WALLS-F,WALLS-C')
@@ -49,15 +51,6 @@ def profile_of(spec, row):
 
 
 several = len({profile_of(spec, r) for _, res, spec in results for r in res['rows'] if r['layout'] in layouts}) > 1
-
-
-def family_of(layout):
-    """The family of a generated layout, as the daemon names it (server/results.cc LayoutFamily)."""
-    prefix, _, seed = layout.rpartition('-')
-    if not prefix or not seed.isdigit():
-        return ''
-    seed = int(seed)
-    return prefix + ('-TEST' if seed >= 1000000 else '-VAL' if seed >= 500000 else '')
 
 
 def distribution(values):

@@ -11,6 +11,8 @@ and timeouts as percentages of them.
 import argparse, csv, os, sys
 from collections import defaultdict
 
+from layout_family import family_of
+
 ap = argparse.ArgumentParser()
 ap.add_argument('runs', nargs='+')
 ap.add_argument('--by', default='pedestrians', choices=['pedestrians', 'layout', 'family'])
@@ -18,18 +20,9 @@ ap.add_argument('--out')
 a = ap.parse_args()
 
 
-def family_of(layout):
-    """FLAT-500003 -> FLAT-VAL, PROC-1000001 -> PROC-TEST, PROC-7 -> PROC (server/results.cc LayoutFamily)."""
-    prefix, _, seed = layout.rpartition('-')
-    if prefix not in ('PROC', 'FLAT') or not seed.isdigit():
-        return layout
-    seed = int(seed)
-    return prefix + ('-TEST' if seed >= 1000000 else '-VAL' if seed >= 500000 else '')
-
-
 def key_of(row):
     if a.by == 'family':
-        return f"{family_of(row['layout'])}, {row['pedestrians']} pedestrians"
+        return f"{family_of(row['layout']) or row['layout']}, {row['pedestrians']} pedestrians"
     return row[a.by]
 
 

@@ -139,18 +139,22 @@ Status ReplayBuffer::Load(std::istream& is) {
 NStepAccumulator::NStepAccumulator(int n, double gamma, int obs_dim, int act_dim)
     : n_(n), gamma_(gamma), obs_dim_(obs_dim), act_dim_(act_dim) {
   assert(n >= 1 && obs_dim > 0 && act_dim > 0);
+  if (n > 1) {
+    obs_.resize(static_cast<size_t>(n) * obs_dim);
+    action_.resize(static_cast<size_t>(n) * act_dim);
+    reward_.resize(n);
+  }
 }
 
 void NStepAccumulator::Emit(const float* next_obs, bool terminated, ReplayBuffer* buffer) {
   double sum = 0.0, discount = 1.0;
-  for (const Step& s : pending_) {
-    sum += discount * s.reward;
+  for (int k = 0; k < count_; ++k) {
+    sum += discount * reward_[(head_ + k) % n_];
     discount *= gamma_;
   }
-  const Step& first = pending_.front();
-  buffer->Add(first.obs.data(), first.action.data(), static_cast<float>(sum), next_obs, terminated,
-              static_cast<int>(pending_.size()), gamma_);
-  pending_.pop_front();
+  buffer->Add(ObsAt(0), ActionAt(0), static_cast<float>(sum), next_obs, terminated, count_, gamma_);
+  head_ = (head_ + 1) % n_;
+  --count_;
 }
 
 void NStepAccumulator::Push(const float* obs, const float* action, float reward, const float* next_obs,
@@ -159,37 +163,52 @@ void NStepAccumulator::Push(const float* obs, const float* action, float reward,
     buffer->Add(obs, action, reward, next_obs, terminated);
     return;
   }
-  pending_.push_back({std::vector<float>(obs, obs + obs_dim_), std::vector<float>(action, action + act_dim_), reward});
+  std::memcpy(ObsAt(count_), obs, sizeof(float) * obs_dim_);
+  std::memcpy(ActionAt(count_), action, sizeof(float) * act_dim_);
+  reward_[(head_ + count_) % n_] = reward;
+  ++count_;
   if (episode_end) {
-    while (!pending_.empty()) Emit(next_obs, terminated, buffer);
-  } else if (static_cast<int>(pending_.size()) == n_) {
+    while (count_ > 0) Emit(next_obs, terminated, buffer);
+  } else if (count_ == n_) {
     Emit(next_obs, false, buffer);
   }
 }
 
 nlohmann::json NStepAccumulator::SaveState() const {
   nlohmann::json out = nlohmann::json::array();
-  for (const Step& s : pending_) out.push_back({{"obs", s.obs}, {"action", s.action}, {"reward", s.reward}});
+  for (int k = 0; k < count_; ++k) {
+    const size_t slot = static_cast<size_t>((head_ + k) % n_);
+    out.push_back({{"obs", std::vector<float>(obs_.begin() + slot * obs_dim_, obs_.begin() + (slot + 1) * obs_dim_)},
+                   {"action", std::vector<float>(action_.begin() + slot * act_dim_,
+                                                 action_.begin() + (slot + 1) * act_dim_)},
+                   {"reward", reward_[slot]}});
+  }
   return out;
 }
 
 Status NStepAccumulator::LoadState(const nlohmann::json& state) {
-  if (!state.is_array() || static_cast<int>(state.size()) >= std::max(n_, 1)) {
+  if (!state.is_array() || static_cast<int>(state.size()) >= n_) {
     return Status::Error("n-step state: expected a list of fewer than " + std::to_string(n_) + " steps");
   }
-  std::deque<Step> steps;
   try {
     for (const auto& j : state) {
-      Step s{j.at("obs").get<std::vector<float>>(), j.at("action").get<std::vector<float>>(), j.at("reward").get<float>()};
-      if (static_cast<int>(s.obs.size()) != obs_dim_ || static_cast<int>(s.action.size()) != act_dim_) {
+      const auto o = j.at("obs").get<std::vector<float>>(), a = j.at("action").get<std::vector<float>>();
+      if (static_cast<int>(o.size()) != obs_dim_ || static_cast<int>(a.size()) != act_dim_) {
         return Status::Error("n-step state: a step of other dimensions");
       }
-      steps.push_back(std::move(s));
+      j.at("reward").get<float>();
     }
   } catch (const nlohmann::json::exception& e) {
     return Status::Error(std::string("n-step state: ") + e.what());
   }
-  pending_ = std::move(steps);
+  head_ = 0;
+  count_ = static_cast<int>(state.size());
+  for (int k = 0; k < count_; ++k) {
+    const auto o = state[k]["obs"].get<std::vector<float>>(), a = state[k]["action"].get<std::vector<float>>();
+    std::copy(o.begin(), o.end(), ObsAt(k));
+    std::copy(a.begin(), a.end(), ActionAt(k));
+    reward_[k] = state[k]["reward"].get<float>();
+  }
   return Status::Ok();
 }
 

@@ -10,7 +10,6 @@
 #pragma once
 
 #include <cstdint>
-#include <deque>
 #include <iosfwd>
 #include <vector>
 
@@ -82,23 +81,23 @@ class NStepAccumulator {
   // ended there (`terminated` when by a true termination, not by the time limit).
   void Push(const float* obs, const float* action, float reward, const float* next_obs, bool terminated,
             bool episode_end, ReplayBuffer* buffer);
-  size_t pending() const { return pending_.size(); }
+  size_t pending() const { return static_cast<size_t>(count_); }
 
   // The pending steps, for checkpoints: a list of {obs, action, reward}; LoadState requires the same dims.
   nlohmann::json SaveState() const;
   Status LoadState(const nlohmann::json& state);
 
  private:
-  struct Step {
-    std::vector<float> obs, action;
-    float reward;
-  };
   void Emit(const float* next_obs, bool terminated, ReplayBuffer* buffer);  // the oldest pending step
+  float* ObsAt(int k) { return &obs_[static_cast<size_t>((head_ + k) % n_) * obs_dim_]; }
+  float* ActionAt(int k) { return &action_[static_cast<size_t>((head_ + k) % n_) * act_dim_]; }
 
   int n_;
   double gamma_;
   int obs_dim_, act_dim_;
-  std::deque<Step> pending_;
+  // The pending steps, a ring of n slots allocated once: slot (head_ + k) % n holds the k-th oldest.
+  std::vector<float> obs_, action_, reward_;
+  int head_ = 0, count_ = 0;
 };
 
 }  // namespace socnav::rl
