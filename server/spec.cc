@@ -533,7 +533,8 @@ TrainSizes SizesOf(const Json& train) {
   const double hidden = number(sac, "hidden", 128);
   const double layers = std::max(1.0, number(sac, "hidden_layers", 2));
   const double history = number(sac, "lidar_history", 0);  // previous lidar frames in every observation
-  const double obs = 128 + 16 + 128 * history, act = 2;
+  const double critic_peds = number(sac, "critic_pedestrians", 0);  // the critics' state: 2 + 5 per pedestrian
+  const double obs = 128 + 16 + 128 * history + (critic_peds > 0 ? 2 + 5 * critic_peds : 0), act = 2;
   const double inputs = obs + 128 + act;  // with the near-field lidar features
   const double params = inputs * hidden + (layers - 1) * hidden * hidden + hidden * 4;
   return {(2 * obs + act + 2) * 4, number(sac, "buffer_size", 150000), 5 * params * 4 * 4,

@@ -1,4 +1,4 @@
-add_library(socnav_env env_config.cc lidar_history.cc nav_env.cc vector_env.cc)
+add_library(socnav_env critic_state.cc env_config.cc lidar_history.cc nav_env.cc vector_env.cc)
 target_include_directories(socnav_env PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(socnav_env PUBLIC socnav_base socnav_layout socnav_ped_orca socnav_ped_router
                       PRIVATE socnav_sim socnav_plan)

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "core/env/critic_state.h"
 #include "core/env/nav_env.h"
 #include "core/env/scene.h"
 #include "core/env/vector_env.h"
@@ -588,6 +589,106 @@ TEST(NavEnv, TooManyPedestriansIsAClearError) {
   Status s = env.Reset(1, 60);
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.message().find("pedestrians"), std::string::npos) << s.message();
+}
+
+// The critics' state (sac.critic_pedestrians): the nearest pedestrians first, in the robot's frame, the slots
+// beyond the crowd zero; once the crowd walks, their velocities turned into that frame.
+TEST(CriticState, NearestPedestriansFirstInTheRobotFrame) {
+  EnvConfig config;
+  auto scene = SceneOf("WALLS-A", config);
+  NavEnv env(scene, config);
+  ASSERT_TRUE(env.Reset(3, 0).ok());
+  const geom::Vec2 p = env.RobotPosition();
+  // Heading +90 deg: the robot's x axis is the world's +y, its y axis (left) the world's -x.
+  env.PlaceForTest(p, M_PI / 2, {p + geom::Vec2(0.0, 2.0), p + geom::Vec2(-1.0, 0.0), p + geom::Vec2(30.0, 0.0)});
+  ASSERT_EQ(CriticState::Dim(4), 22);
+  std::array<float, 22> c;
+  c.fill(-7.0f);
+  CriticState::Write(env, 4, c.data());
+  EXPECT_FLOAT_EQ(c[0], 0.0f);  // standing still
+  EXPECT_FLOAT_EQ(c[1], 0.0f);
+  // Nearest: 1 m to the world's -x, i.e. 1 m to the robot's left.
+  EXPECT_FLOAT_EQ(c[2], 1.0f);
+  EXPECT_NEAR(c[3], 0.0f, 1e-6);
+  EXPECT_NEAR(c[4], 1.0f / 5.0f, 1e-6);
+  // Next: 2 m ahead.
+  EXPECT_FLOAT_EQ(c[7], 1.0f);
+  EXPECT_NEAR(c[8], 2.0f / 5.0f, 1e-6);
+  EXPECT_NEAR(c[9], 0.0f, 1e-6);
+  // 30 m to the world's +x is 30 m to the robot's right, clipped at 10 m.
+  EXPECT_FLOAT_EQ(c[12], 1.0f);
+  EXPECT_NEAR(c[13], 0.0f, 1e-6);
+  EXPECT_FLOAT_EQ(c[14], -2.0f);
+  // Pedestrians placed for a test stand still; the fourth slot is empty.
+  for (int k : {5, 6, 10, 11, 15, 16, 17, 18, 19, 20, 21}) EXPECT_FLOAT_EQ(c[k], 0.0f) << k;
+  // Two slots take the two nearest.
+  std::array<float, 12> two;
+  CriticState::Write(env, 2, two.data());
+  EXPECT_TRUE(std::equal(two.begin(), two.end(), c.begin()));
+
+  // A walking crowd and a moving robot.
+  ASSERT_TRUE(env.Reset(5, 3).ok());
+  for (int t = 0; t < 8; ++t) env.Step({0.6, 0.3});
+  std::array<float, 17> w;
+  CriticState::Write(env, 3, w.data());
+  EXPECT_NEAR(w[0], env.RobotV() / config.robot.v_max, 1e-6);
+  EXPECT_NEAR(w[1], env.RobotW() / config.robot.w_max, 1e-6);
+  EXPECT_GT(w[0], 0.3f);
+  const double h = env.RobotHeading();
+  double last = -1.0;
+  bool moving = false;
+  int matched = 0;
+  for (int j = 0; j < 3; ++j) {
+    const float* slot = &w[2 + 5 * j];
+    ASSERT_EQ(slot[0], 1.0f);
+    if (std::abs(slot[1]) == 2.0f || std::abs(slot[2]) == 2.0f) continue;  // clipped: over 10 m away
+    ++matched;
+    // Turn the slot back into the world: it is one of the pedestrians, with its velocity.
+    const geom::Vec2 rel(slot[1] * 5.0, slot[2] * 5.0), vel(slot[3] * 2.0, slot[4] * 2.0);
+    const geom::Vec2 world = env.RobotPosition() + geom::Vec2(std::cos(h) * rel.x() - std::sin(h) * rel.y(),
+                                                               std::sin(h) * rel.x() + std::cos(h) * rel.y());
+    const geom::Vec2 wvel(std::cos(h) * vel.x() - std::sin(h) * vel.y(), std::sin(h) * vel.x() + std::cos(h) * vel.y());
+    int match = -1;
+    for (size_t i = 0; i < env.PedestrianPositions().size(); ++i) {
+      if ((env.PedestrianPositions()[i] - world).norm() < 1e-4) match = static_cast<int>(i);
+    }
+    ASSERT_GE(match, 0) << "slot " << j;
+    EXPECT_LT((env.PedestrianVelocities()[match] - wvel).norm(), 1e-4) << "slot " << j;
+    moving = moving || wvel.norm() > 0.1;
+    EXPECT_GE(rel.norm(), last) << "slot " << j << " is nearer than the one before";
+    last = rel.norm();
+  }
+  EXPECT_GE(matched, 1);
+  EXPECT_TRUE(moving);
+}
+
+// VectorEnv keeps the critics' state of the state an episode ended in, before its auto-reset.
+TEST(CriticState, VectorEnvKeepsTheFinalStateOfAnEndedEpisode) {
+  EnvConfig config;
+  auto scene = SceneOf("WALLS-A", config);
+  VectorEnv vec({scene}, 1, config, 21);
+  ASSERT_TRUE(vec.Reset().ok());
+  EXPECT_EQ(vec.FinalCriticState(0), nullptr);
+  vec.SetCriticPedestrians(2);
+  std::array<float, 12> before;
+  for (int t = 0; t < 400; ++t) {
+    CriticState::Write(vec.Env(0), 2, before.data());
+    ASSERT_TRUE(vec.Step({{1.0, 0.0}}).ok());
+    std::array<float, 12> now;
+    CriticState::Write(vec.Env(0), 2, now.data());
+    const float* final_state = vec.FinalCriticState(0);
+    ASSERT_NE(final_state, nullptr);
+    if (vec.Finished(0) == nullptr) {
+      EXPECT_TRUE(std::equal(now.begin(), now.end(), final_state)) << "step " << t;
+      continue;
+    }
+    // The episode ended (driving straight on): the final state is not the new episode's first one.
+    EXPECT_FALSE(std::equal(now.begin(), now.end(), final_state));
+    EXPECT_FLOAT_EQ(now[0], 0.0f);  // a new episode starts at rest
+    EXPECT_GT(final_state[0], 0.5f);  // the ended one was driving at speed
+    return;
+  }
+  FAIL() << "no episode ended in 400 steps";
 }
 
 }  // namespace

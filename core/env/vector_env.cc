@@ -1,6 +1,9 @@
 #include "core/env/vector_env.h"
 
+#include <algorithm>
 #include <cstring>
+
+#include "core/env/critic_state.h"
 
 namespace socnav::env {
 
@@ -39,12 +42,14 @@ struct VectorEnv::Impl {
     uint64_t episode_seed = 0;
     std::vector<Action> actions;  // since the episode began: the state is (seed, actions), replayable
     std::vector<float> final_obs;
+    std::vector<float> final_critic;  // CriticState, when critic_pedestrians > 0
     StepResult last;
     EpisodeMetrics finished;
     bool has_finished = false;
   };
   std::vector<Slot> slots;
   uint64_t seed = 0;
+  int critic_pedestrians = 0;
   LayoutSampler sampler{1, LayoutSampling::kUniform};
 
   Status Begin(Slot& s) {
@@ -90,6 +95,7 @@ Status VectorEnv::Step(const std::vector<Action>& actions) {
     s.last = env.Step(actions[i]);
     s.actions.push_back(actions[i]);
     std::memcpy(s.final_obs.data(), env.Observation(), sizeof(float) * kObsDim);
+    if (impl_->critic_pedestrians > 0) CriticState::Write(env, impl_->critic_pedestrians, s.final_critic.data());
     s.has_finished = env.Done();
     if (s.has_finished) {
       s.finished = env.Metrics();
@@ -106,6 +112,13 @@ const float* VectorEnv::Observation(int i) const {
   return s.envs[s.current]->Observation();
 }
 const float* VectorEnv::FinalObservation(int i) const { return impl_->slots[i].final_obs.data(); }
+void VectorEnv::SetCriticPedestrians(int k) {
+  impl_->critic_pedestrians = std::max(k, 0);
+  for (auto& s : impl_->slots) s.final_critic.assign(CriticState::Dim(impl_->critic_pedestrians), 0.0f);
+}
+const float* VectorEnv::FinalCriticState(int i) const {
+  return impl_->critic_pedestrians > 0 ? impl_->slots[i].final_critic.data() : nullptr;
+}
 const StepResult& VectorEnv::LastResult(int i) const { return impl_->slots[i].last; }
 const EpisodeMetrics* VectorEnv::Finished(int i) const {
   const auto& s = impl_->slots[i];

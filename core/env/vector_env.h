@@ -59,6 +59,10 @@ class VectorEnv {
   int size() const;
   const float* Observation(int i) const;
   const float* FinalObservation(int i) const;
+  // With SetCriticPedestrians(k > 0): CriticState (core/env/critic_state.h) of the state FinalObservation(i)
+  // was taken in (before any auto-reset), CriticState::Dim(k) floats; nullptr otherwise.
+  void SetCriticPedestrians(int k);
+  const float* FinalCriticState(int i) const;
   const StepResult& LastResult(int i) const;
   // Metrics of the episode slot i finished in the last Step, or nullptr.
   const EpisodeMetrics* Finished(int i) const;

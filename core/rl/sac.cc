@@ -15,15 +15,20 @@ namespace {
 
 namespace nn = torch::nn;
 
-// The lidar featurising head. "mlp": identity (the trunk reads the whole observation), with lidar_near > 0
-// followed by exp(-x / near_scale) of every lidar value x (near_scale = lidar_near / lidar_range, in
-// observation units). "conv": two 1D convolutions (kernel 5 stride 2, kernel 3 stride 2, ReLU) and a linear
-// layer with ReLU over the lidar slice; output [observation without the lidar slice, lidar features].
+// The lidar featurising head, over the actor's part of a row (its first in_dim = obs_dim - critic_state floats).
+// "mlp": identity (the trunk reads that whole part), with lidar_near > 0 followed by exp(-x / near_scale) of
+// every lidar value x (near_scale = lidar_near / lidar_range, in observation units). "conv": two 1D convolutions
+// (kernel 5 stride 2, kernel 3 stride 2, ReLU) and a linear layer with ReLU over the lidar slice; output
+// [observation without the lidar slice, lidar features]. A critic's features end with the row's critic state.
 struct FeaturesImpl : nn::Module {
-  FeaturesImpl(const SacConfig& c, const NetSpec& s)
-      : spec(s), conv(c.lidar_head == "conv"), near_scale(c.lidar_near / s.lidar_range) {
+  FeaturesImpl(const SacConfig& c, const NetSpec& s, bool critic)
+      : spec(s),
+        conv(c.lidar_head == "conv"),
+        near_scale(c.lidar_near / s.lidar_range),
+        in_dim(s.actor_dim()),
+        extra(critic ? s.critic_state : 0) {
     if (!conv) {
-      out_dim = s.obs_dim + (near_scale > 0.0 ? s.lidar_beams : 0);
+      out_dim = in_dim + (near_scale > 0.0 ? s.lidar_beams : 0) + extra;
       return;
     }
     conv1 = register_module("conv1", nn::Conv1d(nn::Conv1dOptions(1, c.conv_channels, 5).stride(2)));
@@ -32,23 +37,31 @@ struct FeaturesImpl : nn::Module {
     const int l2 = (l1 - 3) / 2 + 1;
     flat = c.conv_channels * l2;
     linear = register_module("linear", nn::Linear(flat, c.conv_features));
-    out_dim = s.obs_dim - s.lidar_beams + c.conv_features;
+    out_dim = in_dim - s.lidar_beams + c.conv_features + extra;
   }
-  torch::Tensor forward(const torch::Tensor& obs) {
+  torch::Tensor forward(const torch::Tensor& rows) {
+    const bool whole = rows.size(1) == in_dim;  // no critic state in the rows (always so without one)
+    torch::Tensor obs = whole ? rows : rows.narrow(1, 0, in_dim);
+    torch::Tensor f;
     if (!conv) {
-      if (near_scale <= 0.0) return obs;
-      return torch::cat({obs, torch::exp(obs.narrow(1, spec.lidar_offset, spec.lidar_beams) * (-1.0 / near_scale))}, 1);
+      f = near_scale <= 0.0
+              ? obs
+              : torch::cat({obs, torch::exp(obs.narrow(1, spec.lidar_offset, spec.lidar_beams) * (-1.0 / near_scale))}, 1);
+    } else {
+      const int64_t rest = in_dim - spec.lidar_offset - spec.lidar_beams;
+      torch::Tensor lidar = obs.narrow(1, spec.lidar_offset, spec.lidar_beams).unsqueeze(1);
+      torch::Tensor h = torch::relu(conv2(torch::relu(conv1(lidar))));
+      h = torch::relu(linear(h.flatten(1)));
+      f = torch::cat({obs.narrow(1, 0, spec.lidar_offset), obs.narrow(1, spec.lidar_offset + spec.lidar_beams, rest), h},
+                     1);
     }
-    const int64_t rest = spec.obs_dim - spec.lidar_offset - spec.lidar_beams;
-    torch::Tensor lidar = obs.narrow(1, spec.lidar_offset, spec.lidar_beams).unsqueeze(1);
-    torch::Tensor h = torch::relu(conv2(torch::relu(conv1(lidar))));
-    h = torch::relu(linear(h.flatten(1)));
-    return torch::cat({obs.narrow(1, 0, spec.lidar_offset), obs.narrow(1, spec.lidar_offset + spec.lidar_beams, rest), h},
-                      1);
+    return extra > 0 ? torch::cat({f, rows.narrow(1, in_dim, extra)}, 1) : f;
   }
   NetSpec spec;
   bool conv;
   double near_scale = 0.0;  // observation units; 0: no near-field features
+  int in_dim = 0;           // the actor's part of a row
+  int extra = 0;            // critic state floats appended (critics only)
   int out_dim = 0, flat = 0;
   nn::Conv1d conv1{nullptr}, conv2{nullptr};
   nn::Linear linear{nullptr};
@@ -66,7 +79,7 @@ nn::Sequential Trunk(int in, const SacConfig& c) {
 
 struct ActorImpl : nn::Module {
   ActorImpl(const SacConfig& c, const NetSpec& s) {
-    features = register_module("features", Features(c, s));
+    features = register_module("features", Features(c, s, false));
     trunk = register_module("trunk", Trunk(features->out_dim, c));
     mean = register_module("mean", nn::Linear(c.hidden, kActDim));
     log_std = register_module("log_std", nn::Linear(c.hidden, kActDim));
@@ -89,7 +102,7 @@ TORCH_MODULE(Actor);
 
 struct CriticImpl : nn::Module {
   CriticImpl(const SacConfig& c, const NetSpec& s) {
-    features = register_module("features", Features(c, s));
+    features = register_module("features", Features(c, s, true));
     trunk = register_module("trunk", Trunk(features->out_dim + kActDim, c));
     out = register_module("out", nn::Linear(c.hidden, 1));
   }
@@ -520,7 +533,7 @@ Status SacAgent::Load(std::istream& is) {
 nlohmann::json SacAgent::ExportPolicyJson(const nlohmann::json& info) const {
   const Impl& m = *impl_;
   nlohmann::json doc = {{"format", "socnav-policy/1"},
-                        {"obs_dim", m.spec.obs_dim},
+                        {"obs_dim", m.spec.actor_dim()},
                         {"lidar_offset", m.spec.lidar_offset},
                         {"lidar_beams", m.spec.lidar_beams},
                         {"lidar_history", m.spec.lidar_history},
@@ -572,7 +585,7 @@ Status SacAgent::ExportTorchScript(const std::string& path) const {
       add("conv2_bias", f->conv2->bias);
       add("lidar_weight", f->linear->weight);
       add("lidar_bias", f->linear->bias);
-      const int off = m.spec.lidar_offset, beams = m.spec.lidar_beams, rest = m.spec.obs_dim - off - beams;
+      const int off = m.spec.lidar_offset, beams = m.spec.lidar_beams, rest = m.spec.actor_dim() - off - beams;
       src << "    lidar = obs.narrow(1, " << off << ", " << beams << ").unsqueeze(1)\n"
           << "    h = torch.relu(torch.conv1d(lidar, self.conv1_weight, self.conv1_bias, [2]))\n"
           << "    h = torch.relu(torch.conv1d(h, self.conv2_weight, self.conv2_bias, [2]))\n"

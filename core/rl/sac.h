@@ -3,10 +3,12 @@
 //
 // Networks (each with its own lidar head; none shared, so no gradient of one loss moves another's features):
 //   features(o) = o ("mlp"), [o, exp(-lidar(o) * lidar_range / lidar_near)] ("mlp" with lidar_near > 0), or
-//          [o without the lidar, conv(lidar(o))] ("conv");
+//          [o without the lidar, conv(lidar(o))] ("conv"), of the actor's part o of a row;
+//   a critic's features are [features(o), c] with c the row's critic state (NetSpec::critic_state, empty
+//          unless sac.critic_pedestrians > 0);
 //   actor  pi(a|o): features(o) -> hidden x hidden_layers (ReLU) -> mean, log_std (2 each);
 //          log_std = min + (max - min) (tanh(raw) + 1) / 2; a = tanh(mean + std * eps), eps ~ N(0, I);
-//   critics Q1, Q2(o, a): [features(o), a] -> hidden x hidden_layers (ReLU) -> 1; target copies by Polyak.
+//   critics Q1, Q2(o, a): [features(o), c, a] -> hidden x hidden_layers (ReLU) -> 1; target copies by Polyak.
 // Actions live in the normalised box [-1, 1]^2 everywhere inside (buffer, critics, entropy); the env gets
 // low + (a + 1) / 2 (high - low) (ToEnvAction).
 //
@@ -50,6 +52,10 @@ struct NetSpec {
   int lidar_beams = 0;                     // > 0 for the conv head and lidar_near
   double lidar_range = 10.0;               // m: the range an observation's lidar value 1 stands for
   int lidar_history = 0;                   // previous lidar frames at the end of the observation (exported)
+  // Floats at the end of every row that only the critics read (sac.critic_pedestrians); the actor reads
+  // the first actor_dim() and is exported with that width.
+  int critic_state = 0;
+  int actor_dim() const { return obs_dim - critic_state; }
   std::array<double, kActDim> action_low = {-1, -1};   // env units
   std::array<double, kActDim> action_high = {1, 1};
 };
@@ -74,7 +80,8 @@ class SacAgent {
   SacAgent& operator=(const SacAgent&) = delete;
 
   const NetSpec& spec() const;
-  // n observations (n x obs_dim, row-major) -> n normalised actions (n x 2) in [-1, 1].
+  // n rows (n x obs_dim, row-major; the actor reads the first actor_dim of each) -> n normalised actions
+  // (n x 2) in [-1, 1].
   void ActStochastic(const float* obs, int n, Rng& rng, float* actions);
   void ActDeterministic(const float* obs, int n, float* actions);
   std::array<double, kActDim> ToEnvAction(const float* normalised) const;

@@ -93,11 +93,16 @@ void Adam::Step(float* params, const float* grads) {
 }
 
 FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
-    : config_(c), obs_dim_(s.obs_dim), lidar_offset_(s.lidar_offset), lidar_beams_(s.lidar_beams) {
+    : config_(c),
+      obs_dim_(s.obs_dim),
+      actor_in_(s.actor_dim()),
+      lidar_offset_(s.lidar_offset),
+      lidar_beams_(s.lidar_beams) {
   assert(c.lidar_head == "mlp");
   const double near_scale = c.lidar_near / s.lidar_range;
   near_inv_ = near_scale > 0.0 ? static_cast<float>(-1.0 / near_scale) : 0.0f;
-  feat_dim_ = obs_dim_ + (near_scale > 0.0 ? lidar_beams_ : 0);
+  feat_actor_ = actor_in_ + (near_scale > 0.0 ? lidar_beams_ : 0);
+  feat_dim_ = feat_actor_ + (obs_dim_ - actor_in_);
   auto layout = [&](Net& net, int in, const std::vector<int>& heads) {
     size_t off = 0;
     auto add = [&](int i, int o) {
@@ -109,7 +114,7 @@ FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
     for (int h : heads) net.heads.push_back(add(c.hidden, h));
     return off;
   };
-  actor_size_ = layout(actor_net_, feat_dim_, {kActDim, kActDim});
+  actor_size_ = layout(actor_net_, feat_actor_, {kActDim, kActDim});
   critic_size_ = layout(critic_net_, feat_dim_ + kActDim, {1});
   actor_grad_.assign(actor_size_, 0.0f);
   critic_grad_.assign(2 * critic_size_, 0.0f);
@@ -127,15 +132,16 @@ void FusedSac::Bind(float* actor, float* critics, float* targets, float* log_alp
 }
 
 void FusedSac::Features(const float* obs, int n, float* feat) const {
-  const int d = obs_dim_, f = feat_dim_;
+  const int d = obs_dim_, a = actor_in_, f = feat_dim_;
   for (int r = 0; r < n; ++r) {
     const float* o = obs + static_cast<size_t>(r) * d;
     float* x = feat + static_cast<size_t>(r) * f;
-    std::copy(o, o + d, x);
-    if (f > d) {
+    std::copy(o, o + a, x);
+    if (feat_actor_ > a) {
       const float* lidar = o + lidar_offset_;
-      for (int i = 0; i < lidar_beams_; ++i) x[d + i] = std::exp(lidar[i] * near_inv_);
+      for (int i = 0; i < lidar_beams_; ++i) x[a + i] = std::exp(lidar[i] * near_inv_);
     }
+    std::copy(o + a, o + d, x + feat_actor_);  // the critic state (none without sac.critic_pedestrians)
   }
 }
 
@@ -147,8 +153,10 @@ void FusedSac::TrunkForward(const Net& net, const float* p, const float* feat, c
     const Dense& d = net.trunk[l];
     hs[l].resize(static_cast<size_t>(n) * h);
     if (l == 0) {
-      // The first layer reads [features, action] without building it: the weight's column blocks.
-      Gemm(false, true, n, h, f, 1.0f, feat, f, p + d.w, d.in, 0.0f, hs[0].data(), h);
+      // The first layer reads [features, action] without building it: the weight's column blocks. The actor
+      // reads the first feat_actor_ columns of the features (all but the critic state).
+      const int k = act ? f : feat_actor_;
+      Gemm(false, true, n, h, k, 1.0f, feat, f, p + d.w, d.in, 0.0f, hs[0].data(), h);
       if (act) Gemm(false, true, n, h, kActDim, 1.0f, act, kActDim, p + d.w + f, d.in, 1.0f, hs[0].data(), h);
     } else {
       Gemm(false, true, n, h, h, 1.0f, hs[l - 1].data(), h, p + d.w, h, 0.0f, hs[l].data(), h);
@@ -403,7 +411,7 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
     for (size_t l = actor_net_.trunk.size(); l-- > 0;) {
       const Dense& d = actor_net_.trunk[l];
       const float* x = l > 0 ? hs_a_[l - 1].data() : feat_o_.data();
-      Gemm(true, false, h, d.in, n, 1.0f, dh_.data(), h, x, d.in, 0.0f, g + d.w, d.in);
+      Gemm(true, false, h, d.in, n, 1.0f, dh_.data(), h, x, l > 0 ? h : feat_dim_, 0.0f, g + d.w, d.in);
       ColSum(dh_.data(), n, h, g + d.b);
       if (l > 0) {
         Gemm(false, false, n, h, h, 1.0f, dh_.data(), h, actor_ + d.w, h, 0.0f, dh2_.data(), h);

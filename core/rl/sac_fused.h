@@ -126,7 +126,9 @@ class FusedSac {
   void Both(TaskRef a, TaskRef b);
 
   SacConfig config_;
-  int obs_dim_, lidar_offset_, lidar_beams_, feat_dim_;
+  // A row is obs_dim_ floats: the actor's observation (actor_in_) then the critic state. Features are
+  // [actor features (feat_actor_), critic state] (feat_dim_): the actor's first layer reads the first part.
+  int obs_dim_, actor_in_, lidar_offset_, lidar_beams_, feat_actor_ = 0, feat_dim_ = 0;
   float near_inv_ = 0;  // 1 / near_scale (observation units); 0: no near features
   Net actor_net_, critic_net_;
   size_t actor_size_ = 0, critic_size_ = 0;

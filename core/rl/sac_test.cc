@@ -260,13 +260,15 @@ struct EnginePair {
   SacConfig c;
   NetSpec s;
   std::unique_ptr<SacAgent> torch_agent, fused_agent;
-  ReplayBuffer buf{256, 24, 2};
-  EnginePair(int layers) {
+  ReplayBuffer buf;
+  // critic_state: floats at the end of every row that only the critics read.
+  explicit EnginePair(int layers, int critic_state = 0) : buf(256, 24 + critic_state, 2) {
     c.hidden = 32;
     c.hidden_layers = layers;
     c.batch_size = 16;
     c.buffer_size = 256;
-    s.obs_dim = 24;
+    s.obs_dim = 24 + critic_state;
+    s.critic_state = critic_state;
     s.lidar_offset = 3;
     s.lidar_beams = 16;
     s.action_low = {-0.2, -0.5};
@@ -295,8 +297,8 @@ struct EnginePair {
 // gradient term (the entropy term of the actor, min's routing, a bias) or a wrong Adam step moves parameters
 // by ~lr = 3e-4 per update, far beyond the tolerance.
 TEST(SacAgent, FusedEngineMatchesTorchEngine) {
-  for (int layers : {1, 2, 3}) {
-    EnginePair p(layers);
+  for (auto [layers, critic_state] : {std::pair{1, 0}, std::pair{2, 0}, std::pair{3, 0}, std::pair{2, 7}}) {
+    EnginePair p(layers, critic_state);
     EXPECT_EQ(p.MaxDiff(), 0.0);
     Rng rt(3), rf(3);
     Batch b;
@@ -312,13 +314,74 @@ TEST(SacAgent, FusedEngineMatchesTorchEngine) {
       EXPECT_NEAR(sf.q_mean, st.q_mean, 1e-5) << i;
       EXPECT_NEAR(sf.entropy, st.entropy, 1e-4) << i;
     }
-    EXPECT_LT(p.MaxDiff(), 1e-4) << layers << " layers";
+    EXPECT_LT(p.MaxDiff(), 1e-4) << layers << " layers, critic state " << critic_state;
     float at[2], af[2];
-    std::vector<float> o(24, 0.2f);
+    std::vector<float> o(p.s.obs_dim, 0.2f);
     p.torch_agent->ActDeterministic(o.data(), 1, at);
     p.fused_agent->ActDeterministic(o.data(), 1, af);
     EXPECT_NEAR(at[0], af[0], 1e-5);
     EXPECT_NEAR(at[1], af[1], 1e-5);
+  }
+}
+
+// An asymmetric actor-critic (sac.critic_pedestrians): the last critic_state floats of every row reach the
+// critics and never the actor, in both engines; the exported actor takes the actor's part alone.
+TEST(SacAgent, CriticStateReachesTheCriticsOnly) {
+  for (const char* engine : {"fused", "torch"}) {
+    SacConfig c;
+    c.hidden = 16;
+    c.batch_size = 8;
+    c.buffer_size = 64;
+    c.engine = engine;
+    NetSpec s;
+    s.obs_dim = 31;
+    s.critic_state = 7;
+    s.lidar_offset = 3;
+    s.lidar_beams = 16;
+    SacAgent agent(c, s, 4);
+    // The actor's first layer reads 24 observation floats and 16 near features; a critic's also the 7 and a.
+    EXPECT_EQ(agent.Parameters("actor")[0].size(), 16u * (24 + 16)) << engine;
+    EXPECT_EQ(agent.Parameters("q1")[0].size(), 16u * (24 + 16 + 7 + 2)) << engine;
+
+    ReplayBuffer buf(64, s.obs_dim, 2);
+    FillRandom(buf, 40, s.obs_dim, 6, -1.0, 5);
+    Rng rng(2);
+    Batch b;
+    for (int i = 0; i < 4; ++i) {
+      buf.Sample(8, rng, &b);
+      agent.Update(b, rng);
+    }
+    // Two rows that differ only in the critic state: the same actions.
+    std::vector<float> rows(2 * 31, 0.4f);
+    for (int k = 24; k < 31; ++k) rows[31 + k] = -3.0f + k;
+    float a[4];
+    agent.ActDeterministic(rows.data(), 2, a);
+    EXPECT_EQ(a[0], a[2]) << engine;
+    EXPECT_EQ(a[1], a[3]) << engine;
+    // The same batch with another critic state: the critics' loss moves.
+    buf.Sample(8, rng, &b);
+    std::vector<float> eps(16, 0.3f);
+    const Losses before = agent.ComputeLosses(b, eps, eps);
+    Batch other = b;
+    for (int r = 0; r < 8; ++r)
+      for (int k = 24; k < 31; ++k) {
+        other.obs[r * 31 + k] += 1.0f;
+        other.next_obs[r * 31 + k] -= 1.0f;
+      }
+    const Losses after = agent.ComputeLosses(other, eps, eps);
+    EXPECT_GT(std::abs(after.critic - before.critic), 1e-6) << engine;
+
+    // Exports take 24-float observations and agree with the agent.
+    const nlohmann::json doc = agent.ExportPolicyJson({});
+    EXPECT_EQ(doc["obs_dim"], 24) << engine;
+    const std::string path = ::testing::TempDir() + "/sac_test_critic_state_" + engine + ".pt";
+    ASSERT_TRUE(agent.ExportTorchScript(path).ok());
+    auto ts = RunTorchScriptActor(path, std::vector<float>(rows.begin(), rows.begin() + 24));
+    ASSERT_TRUE(ts.ok()) << ts.status().message();
+    const auto env_a = agent.ToEnvAction(a);
+    EXPECT_NEAR((*ts)[0], env_a[0], 1e-5) << engine;
+    EXPECT_NEAR((*ts)[1], env_a[1], 1e-5) << engine;
+    std::remove(path.c_str());
   }
 }
 

@@ -37,6 +37,12 @@ struct SacConfig {
   // Steps of reward in each critic target, [1, 10]: y = r_t + ... + gamma^(n-1) r_(t+n-1) + gamma^n (1 - done)
   // V(o_(t+n)), fewer steps at an episode's end (ReplayBuffer, NStepAccumulator). 1 = the paper's one-step SAC.
   int n_step = 1;
+  // Pedestrians the critics see exactly, [0, 16] (an asymmetric actor-critic): every observation row the
+  // critics read ends with core/env/critic_state.h's state of the robot's velocity and the nearest
+  // critic_pedestrians pedestrians (robot-frame positions and velocities), which the actor never reads; the
+  // exported policy is the actor alone and takes the same observation as with 0. 0 = the paper's critics,
+  // trained bit for bit as before the key existed.
+  int critic_pedestrians = 0;
   double tau = 0.005;               // Polyak factor of the target critics, (0, 1]
   double actor_lr = 3e-4;           // Adam learning rates, (0, 1]
   double critic_lr = 3e-4;

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "core/base/rng.h"
+#include "core/env/critic_state.h"
 #include "core/env/lidar_history.h"
 #include "core/env/nav_env.h"
 #include "core/env/vector_env.h"
@@ -37,6 +38,8 @@ nlohmann::json Identity(const TrainConfig& c) {
   if (j["sac"].value("lidar_history", 0) == 0) j["sac"].erase("lidar_history");
   // Nor n_step: 1 is what they ran with.
   if (j["sac"].value("n_step", 1) == 1) j["sac"].erase("n_step");
+  // Nor critic_pedestrians: 0.
+  if (j["sac"].value("critic_pedestrians", 0) == 0) j["sac"].erase("critic_pedestrians");
   // Nor layout_sampling: "uniform" is what they ran with.
   if (j.value("layout_sampling", "uniform") == "uniform") j.erase("layout_sampling");
   return j;
@@ -75,12 +78,22 @@ struct Trainer::Impl {
   double last_alpha = 0;
   std::vector<env::LidarHistory> history;  // one per environment
   std::vector<NStepAccumulator> n_step;    // one per environment: its transitions on their way to the buffer
-  int obs_dim = env::kObsDim;              // the agent's observation: the env's and the lidar history
+  int obs_dim = env::kObsDim;              // a row the learner stores: the actor's observation (the env's
+                                           // and the lidar history), then the critics' state
+  int actor_dim = env::kObsDim;            // the actor's observation
+  int critic_pedestrians = 0;              // sac.critic_pedestrians
   std::vector<float> obs;     // num_envs x obs_dim, the agent's observations
   std::vector<float> next;    // obs_dim, o' of one transition
   std::vector<float> action;  // num_envs x 2, normalised
 
   double WallTime() const { return wall_offset + Since(start); }
+
+  // Slot i's current row: its actor observation, then the critics' state of its environment.
+  void ComposeCurrent(int i) {
+    float* o = &obs[static_cast<size_t>(i) * obs_dim];
+    history[i].Compose(vec->Observation(i), o);
+    env::CriticState::Write(vec->Env(i), critic_pedestrians, o + actor_dim);
+  }
 
   void Log(const std::string& line) {
     if (sink) sink->Log(line);
@@ -149,6 +162,9 @@ struct Trainer::Impl {
       float* o = &obs[static_cast<size_t>(i) * d];
       history[i].Advance(o);  // o starts with the env's observation at which the action was taken
       history[i].Compose(vec->FinalObservation(i), next.data());
+      if (critic_pedestrians > 0) {
+        std::copy(vec->FinalCriticState(i), vec->FinalCriticState(i) + (obs_dim - actor_dim), next.data() + actor_dim);
+      }
       const env::EpisodeMetrics* finished = vec->Finished(i);
       n_step[i].Push(o, &action[i * kActDim], static_cast<float>(r.reward), next.data(), r.terminated,
                      finished != nullptr, buffer.get());
@@ -160,7 +176,7 @@ struct Trainer::Impl {
         window.successes += m->outcome == env::Outcome::kSuccess;
         history[i].Start(vec->Observation(i));
       }
-      history[i].Compose(vec->Observation(i), o);
+      ComposeCurrent(i);
     }
     steps += n;
     window.steps += n;
@@ -227,9 +243,13 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
   m.vec = std::make_unique<env::VectorEnv>(m.scenes, config.num_envs, m.env_config, config.seed, sampling);
   if (Status s = m.vec->Reset(); !s.ok()) return s;
 
-  m.obs_dim = env::LidarHistory::Dim(config.sac.lidar_history);
+  m.actor_dim = env::LidarHistory::Dim(config.sac.lidar_history);
+  m.critic_pedestrians = config.sac.critic_pedestrians;
+  m.vec->SetCriticPedestrians(m.critic_pedestrians);
+  m.obs_dim = m.actor_dim + env::CriticState::Dim(m.critic_pedestrians);
   NetSpec spec;
   spec.obs_dim = m.obs_dim;
+  spec.critic_state = m.obs_dim - m.actor_dim;
   spec.lidar_history = config.sac.lidar_history;
   spec.lidar_offset = env::kLidarOffset;
   spec.lidar_beams = env::kLidarBeams;
@@ -248,7 +268,7 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
     m.n_step.emplace_back(config.sac.n_step, config.sac.gamma, m.obs_dim, kActDim);
     m.history.emplace_back(config.sac.lidar_history);
     m.history[i].Start(m.vec->Observation(i));
-    m.history[i].Compose(m.vec->Observation(i), &m.obs[static_cast<size_t>(i) * m.obs_dim]);
+    m.ComposeCurrent(i);
   }
   m.action.resize(static_cast<size_t>(config.num_envs) * kActDim);
   return t;
@@ -336,7 +356,7 @@ nlohmann::json Trainer::Evaluate() {
   const int n = m.config.eval_episodes;
   float a[kActDim];
   env::LidarHistory history(m.config.sac.lidar_history);
-  std::vector<float> o(m.obs_dim);
+  std::vector<float> o(m.obs_dim);  // the critics' part stays zero: the actor does not read it
   for (int k = 0; k < n; ++k) {
     env::NavEnv& e = *m.eval_envs[k % m.eval_envs.size()];
     if (Status s = e.Reset(DeriveSeed(m.config.seed ^ kEvalSalt, static_cast<uint64_t>(k)), m.config.eval_pedestrians);
@@ -437,7 +457,7 @@ Status Trainer::LoadCheckpoint(const std::string& path) {
           return s.Context("checkpoint " + path);
         }
       }
-      m.history[i].Compose(m.vec->Observation(i), &m.obs[static_cast<size_t>(i) * m.obs_dim]);
+      m.ComposeCurrent(i);
       if (m.config.sac.n_step > 1) {
         if (Status s = m.n_step[i].LoadState(state.at("n_step_pending").at(i)); !s.ok()) {
           return s.Context("checkpoint " + path);

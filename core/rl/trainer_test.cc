@@ -68,8 +68,9 @@ void ExpectExactResume(const nlohmann::json& spec) {
   const int history = spec["sac"].value("lidar_history", 0);
   auto config = TrainConfig::FromJson(spec);
   ASSERT_TRUE(config.ok()) << config.status().message();
+  const int critic_pedestrians = spec["sac"].value("critic_pedestrians", 0);
   const std::string tag = std::to_string(history) + spec.value("layout_sampling", "uniform") +
-                          std::to_string(spec["sac"].value("n_step", 1));
+                          std::to_string(spec["sac"].value("n_step", 1)) + "c" + std::to_string(critic_pedestrians);
 
   TestSink sink_a(TempDir("a" + tag));
   auto a = Trainer::Create(*config, &sink_a);
@@ -103,11 +104,12 @@ void ExpectExactResume(const nlohmann::json& spec) {
   ASSERT_EQ(resumed.size(), uninterrupted.size());
   EXPECT_TRUE(resumed == uninterrupted) << "resumed weights differ from the uninterrupted run";
 
-  // A checkpoint of another config (another width, lidar history or n-step) is refused with a message,
-  // never silently used.
+  // A checkpoint of another config (another width, lidar history, n-step or critic state) is refused with a
+  // message, never silently used.
   const int n_step = spec["sac"].value("n_step", 1);
   for (auto [key, value] : {std::pair{"hidden", 16}, std::pair{"lidar_history", history == 0 ? 1 : 0},
-                            std::pair{"n_step", n_step == 1 ? 2 : 1}}) {
+                            std::pair{"n_step", n_step == 1 ? 2 : 1},
+                            std::pair{"critic_pedestrians", critic_pedestrians == 0 ? 2 : 0}}) {
     nlohmann::json other = spec;
     other["sac"][key] = value;
     auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
@@ -172,6 +174,29 @@ TEST(Trainer, ResumeIsExactWithNStepTargets) {
   auto r = TrainConfig::FromJson(bad);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("n_step"), std::string::npos) << r.status().message();
+}
+
+// Critics that see the pedestrians: the critics' state is part of every stored row, the run resumes exactly,
+// and the exported actor (ExpectExactResume evaluates it) takes the observation of a policy without it.
+TEST(Trainer, ResumeIsExactWithACriticThatSeesPedestrians) {
+  nlohmann::json spec = SmallSpec();
+  spec["sac"]["critic_pedestrians"] = 2;
+  spec["sac"]["lidar_history"] = 1;
+  ExpectExactResume(spec);
+  TestSink sink(TempDir("critic-export"));
+  auto t = Trainer::Create(*TrainConfig::FromJson(spec), &sink);
+  ASSERT_TRUE(t.ok());
+  ASSERT_TRUE((*t)->Run(300).ok());
+  ASSERT_TRUE((*t)->Export(sink.WorkDir()).ok());
+  std::ifstream is(sink.WorkDir() + "/policy.json");
+  const nlohmann::json doc = nlohmann::json::parse(is);
+  EXPECT_EQ(doc["obs_dim"], 143 + 128);  // the env's observation and one lidar frame; no critic state
+  EXPECT_EQ(doc["info"]["sac"]["critic_pedestrians"], 2);
+  nlohmann::json bad = spec;
+  bad["sac"]["critic_pedestrians"] = 17;
+  auto r = TrainConfig::FromJson(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("critic_pedestrians"), std::string::npos) << r.status().message();
 }
 
 // Layouts drawn by their failure rates: the rates are part of the checkpoint, the run resumes exactly, and the

@@ -1,0 +1,54 @@
+#include "core/env/critic_state.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <vector>
+
+#include "core/env/nav_env.h"
+
+namespace socnav::env {
+
+void CriticState::Write(const NavEnv& env, int pedestrians, float* out) {
+  if (pedestrians <= 0) return;
+  const RobotConfig& robot = env.Config().robot;
+  out[0] = static_cast<float>(env.RobotV() / robot.v_max);
+  out[1] = static_cast<float>(env.RobotW() / robot.w_max);
+  std::fill(out + 2, out + Dim(pedestrians), 0.0f);
+
+  const geom::Vec2 p = env.RobotPosition();
+  const double c = std::cos(env.RobotHeading()), s = std::sin(env.RobotHeading());
+  const std::vector<geom::Vec2>& pos = env.PedestrianPositions();
+  const std::vector<geom::Vec2>& vel = env.PedestrianVelocities();
+  const int n = static_cast<int>(pos.size());
+  // The nearest `pedestrians` of them, by distance then index (a partial sort: a crowd is a few dozen).
+  int order_buf[64];
+  std::vector<int> order_heap;
+  int* order = order_buf;
+  if (n > 64) {
+    order_heap.resize(n);
+    order = order_heap.data();
+  }
+  std::iota(order, order + n, 0);
+  const int take = std::min(n, pedestrians);
+  std::partial_sort(order, order + take, order + n, [&](int a, int b) {
+    const double da = (pos[a] - p).squaredNorm(), db = (pos[b] - p).squaredNorm();
+    return da != db ? da < db : a < b;
+  });
+  auto clip = [](double x) {
+    return static_cast<float>(std::clamp(x, -kMaxPosition, kMaxPosition));
+  };
+  for (int j = 0; j < take; ++j) {
+    const int i = order[j];
+    const geom::Vec2 d = pos[i] - p;
+    const geom::Vec2& v = vel[i];
+    float* slot = out + 2 + 5 * j;
+    slot[0] = 1.0f;
+    slot[1] = clip((c * d.x() + s * d.y()) / kPositionScale);
+    slot[2] = clip((-s * d.x() + c * d.y()) / kPositionScale);
+    slot[3] = static_cast<float>((c * v.x() + s * v.y()) / kVelocityScale);
+    slot[4] = static_cast<float>((-s * v.x() + c * v.y()) / kVelocityScale);
+  }
+}
+
+}  // namespace socnav::env
