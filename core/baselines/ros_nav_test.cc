@@ -7,6 +7,7 @@
 #include "core/baselines/baselines.h"
 #include "core/baselines/orca_policy.h"
 #include "core/env/nav_env.h"
+#include "core/layout/layout.h"
 
 namespace socnav::baselines {
 namespace {
@@ -102,6 +103,27 @@ TEST(OrcaRobot, ReachesTheGoalInAnEmptyLayout) {
   Episode e = Start(l);
   OrcaPolicy policy;
   EXPECT_EQ(RunEpisode(policy, *e.env), env::Outcome::kSuccess);
+}
+
+// Both baselines run whole episodes in generated layouts, whose outlines the ORCA robot reads as given (rooms
+// seen from inside, thin interior walls, furniture), with and without pedestrians.
+TEST(Baselines, RunEpisodesInGeneratedLayouts) {
+  for (const char* name : {"FLAT-500000", "FLAT-500001", "PROC-1000000"}) {
+    auto lay = layout::LoadNamed(name);
+    ASSERT_TRUE(lay.ok()) << lay.status().message();
+    auto scene = env::BuildScene(*lay, env::EnvConfig());
+    ASSERT_TRUE(scene.ok()) << scene.status().message();
+    for (int peds : {0, 3}) {
+      env::NavEnv e(*scene, env::EnvConfig());
+      OrcaPolicy orca;
+      RosNavPolicy ros;
+      for (eval::Policy* policy : std::initializer_list<eval::Policy*>{&orca, &ros}) {
+        ASSERT_TRUE(e.Reset(7, peds).ok()) << name;
+        const env::Outcome o = RunEpisode(*policy, e);
+        EXPECT_NE(o, env::Outcome::kNone) << name << " " << policy->Name() << " " << peds;
+      }
+    }
+  }
 }
 
 TEST(Baselines, RegisteredByName) {

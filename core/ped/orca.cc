@@ -306,6 +306,7 @@ bool NeighborBefore(const AgentNeighbor& a, const AgentNeighbor& b, const std::v
 void FindAgentNeighbors(const std::vector<OrcaAgent>& agents, int self, const OrcaParams& params,
                         std::vector<AgentNeighbor>* out) {
   out->clear();
+  if (params.max_neighbors <= 0) return;  // invalid (Validate refuses it); no neighbour rather than a bad read
   const size_t cap = static_cast<size_t>(params.max_neighbors);
   const double range_sq = params.neighbor_dist * params.neighbor_dist;
   const Vec2& pos = agents[self].position;
