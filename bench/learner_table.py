@@ -24,10 +24,16 @@ ap.add_argument('dirs', nargs='+')
 ap.add_argument('--layouts', default='WALLS-A,WALLS-B,WALLS-F,WALLS-C')
 ap.add_argument('--families', default='')
 ap.add_argument('--merge', action='append', default=[])
+ap.add_argument('--skip', action='append', default=[],
+                help="EXPERIMENT:POLICY, a policy's rows of one experiment left out (the same policy run in two)")
 ap.add_argument('--out')
 a = ap.parse_args()
 layouts = a.layouts.split(',')
 families = [f for f in a.families.split(',') if f]
+skipped = set(a.skip)
+for k in skipped:
+    if ':' not in k:
+        sys.exit(f"learner_table: --skip {k!r}: expected EXPERIMENT:POLICY")
 merged = {}  # policy name -> the name it is shown under
 for m in a.merge:
     name, _, members = m.partition('=')
@@ -75,11 +81,15 @@ family_stats = {}  # (policy label, family) -> S statistics over its layouts
 merged_layouts = defaultdict(lambda: defaultdict(lambda: [0, 0]))  # (merged label, family) -> layout -> [S, n]
 for d, res, spec in results:
     for f in res.get('families', []):
+        if f"{res['experiment']}:{f['policy']}" in skipped:
+            continue
         if f['family'] in families:
             if f['policy'] not in merged:
                 family_stats[(label(f['policy'], profile_of(spec, res)), f['family'])] = f['S']
     names.append(f"{res['experiment']}: {spec.get('name', '')}")
     for r in res['rows']:
+        if f"{res['experiment']}:{r['policy']}" in skipped:
+            continue
         family = family_of(r['layout'])
         if r['policy'] in merged and family in families and r.get('episodes'):
             pooled = merged_layouts[(label(merged[r['policy']], profile_of(spec, r)), family)][r['layout']]
