@@ -10,6 +10,7 @@
 #include <set>
 
 #include "core/base/json_util.h"
+#include "core/env/critic_state.h"
 #include "core/layout/procedural.h"
 
 namespace socnav::server {
@@ -533,8 +534,9 @@ TrainSizes SizesOf(const Json& train) {
   const double hidden = number(sac, "hidden", 128);
   const double layers = std::max(1.0, number(sac, "hidden_layers", 2));
   const double history = number(sac, "lidar_history", 0);  // previous lidar frames in every observation
-  const double critic_peds = number(sac, "critic_pedestrians", 0);  // the critics' state: 2 + 5 per pedestrian
-  const double obs = 128 + 16 + 128 * history + (critic_peds > 0 ? 2 + 5 * critic_peds : 0), act = 2;
+  // The critics' state (core/env/critic_state.h), at the end of every stored row.
+  const double critic = env::CriticState::Dim(static_cast<int>(std::min(16.0, number(sac, "critic_pedestrians", 0))));
+  const double obs = 128 + 16 + 128 * history + critic, act = 2;
   const double inputs = obs + 128 + act;  // with the near-field lidar features
   const double params = inputs * hidden + (layers - 1) * hidden * hidden + hidden * 4;
   return {(2 * obs + act + 2) * 4, number(sac, "buffer_size", 150000), 5 * params * 4 * 4,

@@ -79,9 +79,7 @@ env::Action OrcaPolicy::Act(const env::NavEnv& env) {
   }
   ped::OrcaParams op;
   op.neighbor_dist = config.pedestrians.neighbor_dist;
-  // 0 in the pedestrians' config means every pedestrian (the paper profile); ORCA needs the count itself.
-  op.max_neighbors = config.pedestrians.max_neighbors > 0 ? config.pedestrians.max_neighbors
-                                                          : std::max(1, static_cast<int>(ped_pos.size()));
+  op.max_neighbors = ped::MaxNeighborsFor(config.pedestrians.max_neighbors, static_cast<int>(ped_pos.size()));
   op.time_horizon = params_.time_horizon;
   op.time_horizon_obst = params_.time_horizon_obst;
   std::vector<Vec2> out;

@@ -106,7 +106,9 @@ TEST(OrcaRobot, ReachesTheGoalInAnEmptyLayout) {
 }
 
 // Both baselines run whole episodes in generated layouts, whose outlines the ORCA robot reads as given (rooms
-// seen from inside, thin interior walls, furniture), with and without pedestrians.
+// seen from inside, thin interior walls, furniture), with and without pedestrians. What this guards is that the
+// episodes run at all under the default (paper) profile: its max_neighbors 0 once handed ORCA an empty
+// neighbour cap, corrupting the heap (the binary aborted; ORCA's assert fires in debug builds).
 TEST(Baselines, RunEpisodesInGeneratedLayouts) {
   for (const char* name : {"FLAT-500000", "FLAT-500001", "PROC-1000000"}) {
     auto lay = layout::LoadNamed(name);

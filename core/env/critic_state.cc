@@ -22,16 +22,11 @@ void CriticState::Write(const NavEnv& env, int pedestrians, float* out) {
   const std::vector<geom::Vec2>& vel = env.PedestrianVelocities();
   const int n = static_cast<int>(pos.size());
   // The nearest `pedestrians` of them, by distance then index (a partial sort: a crowd is a few dozen).
-  int order_buf[64];
-  std::vector<int> order_heap;
-  int* order = order_buf;
-  if (n > 64) {
-    order_heap.resize(n);
-    order = order_heap.data();
-  }
-  std::iota(order, order + n, 0);
+  thread_local std::vector<int> order;
+  order.resize(n);
+  std::iota(order.begin(), order.end(), 0);
   const int take = std::min(n, pedestrians);
-  std::partial_sort(order, order + take, order + n, [&](int a, int b) {
+  std::partial_sort(order.begin(), order.begin() + take, order.end(), [&](int a, int b) {
     const double da = (pos[a] - p).squaredNorm(), db = (pos[b] - p).squaredNorm();
     return da != db ? da < db : a < b;
   });

@@ -670,9 +670,7 @@ TEST(CriticState, VectorEnvKeepsTheFinalStateOfAnEndedEpisode) {
   ASSERT_TRUE(vec.Reset().ok());
   EXPECT_EQ(vec.FinalCriticState(0), nullptr);
   vec.SetCriticPedestrians(2);
-  std::array<float, 12> before;
   for (int t = 0; t < 400; ++t) {
-    CriticState::Write(vec.Env(0), 2, before.data());
     ASSERT_TRUE(vec.Step({{1.0, 0.0}}).ok());
     std::array<float, 12> now;
     CriticState::Write(vec.Env(0), 2, now.data());

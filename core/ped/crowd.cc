@@ -205,7 +205,7 @@ void Crowd::ComputeVelocities(const OrcaAgent* robot, double dt, Rng& rng, Vec2*
   }
   if (robot) agents_[n] = *robot;
   OrcaParams orca = params_.orca;
-  if (orca.max_neighbors == 0) orca.max_neighbors = std::max(1, n);
+  orca.max_neighbors = MaxNeighborsFor(orca.max_neighbors, n);
   ComputeOrcaVelocities(agents_, obstacles_, orca, dt, &new_vel_);
   for (int i = 0; i < n; ++i) vel_[i] = new_vel_[i];
   if (robot && robot_velocity) *robot_velocity = new_vel_[n];

@@ -42,6 +42,12 @@ struct OrcaParams {
   Status Validate() const;
 };
 
+// ORCA's max_neighbors for a pedestrian config's `configured` count, where 0 means every pedestrian (the paper
+// profile: pedestrians.max_neighbors 0, CrowdParams::orca): `pedestrians`, at least 1.
+inline int MaxNeighborsFor(int configured, int pedestrians) {
+  return configured > 0 ? configured : (pedestrians > 1 ? pedestrians : 1);
+}
+
 struct OrcaAgent {
   geom::Vec2 position = geom::Vec2::Zero();       // m
   geom::Vec2 velocity = geom::Vec2::Zero();       // m/s, the current one

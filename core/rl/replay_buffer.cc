@@ -190,25 +190,26 @@ Status NStepAccumulator::LoadState(const nlohmann::json& state) {
   if (!state.is_array() || static_cast<int>(state.size()) >= n_) {
     return Status::Error("n-step state: expected a list of fewer than " + std::to_string(n_) + " steps");
   }
+  // Read into copies of the ring, so that a bad state leaves the accumulator as it was.
+  std::vector<float> obs(obs_.size()), action(action_.size()), reward(reward_.size());
   try {
-    for (const auto& j : state) {
-      const auto o = j.at("obs").get<std::vector<float>>(), a = j.at("action").get<std::vector<float>>();
+    for (size_t k = 0; k < state.size(); ++k) {
+      const auto o = state[k].at("obs").get<std::vector<float>>(), a = state[k].at("action").get<std::vector<float>>();
       if (static_cast<int>(o.size()) != obs_dim_ || static_cast<int>(a.size()) != act_dim_) {
         return Status::Error("n-step state: a step of other dimensions");
       }
-      j.at("reward").get<float>();
+      std::copy(o.begin(), o.end(), obs.begin() + static_cast<std::ptrdiff_t>(k * obs_dim_));
+      std::copy(a.begin(), a.end(), action.begin() + static_cast<std::ptrdiff_t>(k * act_dim_));
+      reward[k] = state[k].at("reward").get<float>();
     }
   } catch (const nlohmann::json::exception& e) {
     return Status::Error(std::string("n-step state: ") + e.what());
   }
+  obs_.swap(obs);
+  action_.swap(action);
+  reward_.swap(reward);
   head_ = 0;
   count_ = static_cast<int>(state.size());
-  for (int k = 0; k < count_; ++k) {
-    const auto o = state[k]["obs"].get<std::vector<float>>(), a = state[k]["action"].get<std::vector<float>>();
-    std::copy(o.begin(), o.end(), ObsAt(k));
-    std::copy(a.begin(), a.end(), ActionAt(k));
-    reward_[k] = state[k]["reward"].get<float>();
-  }
   return Status::Ok();
 }
 

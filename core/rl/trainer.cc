@@ -81,18 +81,22 @@ struct Trainer::Impl {
   int obs_dim = env::kObsDim;              // a row the learner stores: the actor's observation (the env's
                                            // and the lidar history), then the critics' state
   int actor_dim = env::kObsDim;            // the actor's observation
-  int critic_pedestrians = 0;              // sac.critic_pedestrians
   std::vector<float> obs;     // num_envs x obs_dim, the agent's observations
   std::vector<float> next;    // obs_dim, o' of one transition
   std::vector<float> action;  // num_envs x 2, normalised
 
   double WallTime() const { return wall_offset + Since(start); }
 
-  // Slot i's current row: its actor observation, then the critics' state of its environment.
-  void ComposeCurrent(int i) {
+  // Slot i's current row: its actor observation, then the critics' state of its environment, copied from
+  // `critic` where the caller has it (the state a step ended in, when no reset followed), else computed.
+  void ComposeCurrent(int i, const float* critic = nullptr) {
     float* o = &obs[static_cast<size_t>(i) * obs_dim];
     history[i].Compose(vec->Observation(i), o);
-    env::CriticState::Write(vec->Env(i), critic_pedestrians, o + actor_dim);
+    if (critic) {
+      std::copy(critic, critic + (obs_dim - actor_dim), o + actor_dim);
+    } else {
+      env::CriticState::Write(vec->Env(i), config.sac.critic_pedestrians, o + actor_dim);
+    }
   }
 
   void Log(const std::string& line) {
@@ -162,9 +166,8 @@ struct Trainer::Impl {
       float* o = &obs[static_cast<size_t>(i) * d];
       history[i].Advance(o);  // o starts with the env's observation at which the action was taken
       history[i].Compose(vec->FinalObservation(i), next.data());
-      if (critic_pedestrians > 0) {
-        std::copy(vec->FinalCriticState(i), vec->FinalCriticState(i) + (obs_dim - actor_dim), next.data() + actor_dim);
-      }
+      const float* final_critic = vec->FinalCriticState(i);  // nullptr without sac.critic_pedestrians
+      if (final_critic) std::copy(final_critic, final_critic + (obs_dim - actor_dim), next.data() + actor_dim);
       const env::EpisodeMetrics* finished = vec->Finished(i);
       n_step[i].Push(o, &action[i * kActDim], static_cast<float>(r.reward), next.data(), r.terminated,
                      finished != nullptr, buffer.get());
@@ -176,7 +179,7 @@ struct Trainer::Impl {
         window.successes += m->outcome == env::Outcome::kSuccess;
         history[i].Start(vec->Observation(i));
       }
-      ComposeCurrent(i);
+      ComposeCurrent(i, finished ? nullptr : final_critic);
     }
     steps += n;
     window.steps += n;
@@ -244,9 +247,8 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
   if (Status s = m.vec->Reset(); !s.ok()) return s;
 
   m.actor_dim = env::LidarHistory::Dim(config.sac.lidar_history);
-  m.critic_pedestrians = config.sac.critic_pedestrians;
-  m.vec->SetCriticPedestrians(m.critic_pedestrians);
-  m.obs_dim = m.actor_dim + env::CriticState::Dim(m.critic_pedestrians);
+  m.vec->SetCriticPedestrians(config.sac.critic_pedestrians);
+  m.obs_dim = m.actor_dim + env::CriticState::Dim(config.sac.critic_pedestrians);
   NetSpec spec;
   spec.obs_dim = m.obs_dim;
   spec.critic_state = m.obs_dim - m.actor_dim;
