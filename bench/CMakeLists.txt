@@ -2,6 +2,10 @@
 add_executable(bench_sim bench_sim.cc)
 target_link_libraries(bench_sim PRIVATE socnav_env socnav_layout)
 
+# bench_reset: env resets per second through each RRT-Connect implementation.
+add_executable(bench_reset bench_reset.cc)
+target_link_libraries(bench_reset PRIVATE socnav_env socnav_layout)
+
 # Other benchmarks, each in its own file set.
 file(GLOB SOCNAV_BENCH_PARTS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(part ${SOCNAV_BENCH_PARTS})

@@ -558,19 +558,24 @@ void Routes::UploadArtifact(const Request& req, Response& res, const httplib::Co
   int64_t bytes = 0;
   bool too_big = false, whole = false;
   {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    whole = reader([&](const char* data, size_t len) {
+    // Close-on-exec ("e"): a worker or validator started meanwhile must not keep the file.
+    std::FILE* out = std::fopen(tmp.c_str(), "wbe");
+    int err = out == nullptr ? errno : 0;  // the first failure's
+    whole = out != nullptr && reader([&](const char* data, size_t len) {
       bytes += static_cast<int64_t>(len);
       if (static_cast<size_t>(bytes) > s_.options.max_artifact_bytes) {
         too_big = true;
         return false;
       }
-      out.write(data, static_cast<std::streamsize>(len));
-      return static_cast<bool>(out);
+      if (std::fwrite(data, 1, len, out) == len) return true;
+      err = errno != 0 ? errno : EIO;
+      return false;
     });
-    out.flush();
-    if (!out || too_big) {
-      const int err = errno;
+    if (out != nullptr) {
+      if (std::fflush(out) != 0 && err == 0) err = errno != 0 ? errno : EIO;
+      if (std::fclose(out) != 0 && err == 0) err = errno != 0 ? errno : EIO;
+    }
+    if (err != 0 || too_big) {
       fs::remove(tmp, ec);
       if (too_big) {
         Problem(res, 413, "artifact over " + std::to_string(s_.options.max_artifact_bytes) + " bytes");
@@ -591,7 +596,7 @@ void Routes::UploadArtifact(const Request& req, Response& res, const httplib::Co
     return;
   }
   // Make the file durable before the database says it exists.
-  if (FILE* f = std::fopen(tmp.c_str(), "rb")) {
+  if (FILE* f = std::fopen(tmp.c_str(), "rbe")) {
     fsync(fileno(f));
     std::fclose(f);
   }

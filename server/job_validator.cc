@@ -39,6 +39,9 @@ bool JobValidator::StartLocked() {
     prctl(PR_SET_PDEATHSIG, SIGKILL);
     dup2(in[0], 0);
     dup2(out[1], 1);
+    // The validator lives as long as the daemon: an inherited descriptor (an upload being written) would keep
+    // a replaced checkpoint's disk space for that long.
+    close_range(3, ~0U, 0);
     execv(argv[0], argv);
     _exit(127);
   }

@@ -96,6 +96,9 @@ Status LocalExecutor::Launch(const LaunchRequest& r, int64_t* pid_out) {
     sigemptyset(&none);
     sigprocmask(SIG_SETMASK, &none, nullptr);
     signal(SIGPIPE, SIG_DFL);
+    // Nothing else the daemon holds open reaches the worker (an upload being written, the database, the
+    // request log, another worker's pipes), whether or not it was opened close-on-exec.
+    close_range(3, ~0U, 0);
     execve(argv[0], argv.data(), envp.data());
     _exit(127);
   }

@@ -41,7 +41,7 @@ RotatingLog::~RotatingLog() {
 }
 
 void RotatingLog::Open() {
-  file_ = std::fopen(path_.c_str(), "a");
+  file_ = std::fopen(path_.c_str(), "ae");  // close-on-exec: workers write their own logs
   size_ = 0;
   if (file_) {
     std::fseek(file_, 0, SEEK_END);
@@ -77,7 +77,7 @@ void AppendJobLog(const std::string& path, const std::string& text, int64_t max_
   if (stat(path.c_str(), &st) == 0 && st.st_size > 0 && st.st_size + static_cast<int64_t>(text.size()) > max_bytes) {
     std::rename(path.c_str(), (path + ".1").c_str());
   }
-  std::FILE* f = std::fopen(path.c_str(), "a");
+  std::FILE* f = std::fopen(path.c_str(), "ae");
   if (!f) return;
   std::fwrite(text.data(), 1, text.size(), f);
   std::fclose(f);
@@ -86,7 +86,7 @@ void AppendJobLog(const std::string& path, const std::string& text, int64_t max_
 std::string ReadJobLog(const std::string& path) {
   std::string out;
   for (const std::string& p : {path + ".1", path}) {
-    std::FILE* f = std::fopen(p.c_str(), "rb");
+    std::FILE* f = std::fopen(p.c_str(), "rbe");
     if (!f) continue;
     char buf[65536];
     size_t n;

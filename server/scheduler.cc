@@ -27,7 +27,7 @@ std::string Scheduler::NewLease() {
   // result), so it must not be guessable: 128 bits from the kernel's generator.
   unsigned char bytes[16];
   size_t got = 0;
-  if (FILE* f = std::fopen("/dev/urandom", "rb")) {
+  if (FILE* f = std::fopen("/dev/urandom", "rbe")) {
     got = std::fread(bytes, 1, sizeof bytes, f);
     std::fclose(f);
   }

@@ -124,6 +124,7 @@ ToolRun SlurmExecutor::RunTool(const std::string& tool, const std::vector<std::s
     sigemptyset(&none);
     sigprocmask(SIG_SETMASK, &none, nullptr);
     signal(SIGPIPE, SIG_DFL);
+    close_range(3, ~0U, 0);  // only the three pipes reach the command (local_executor.cc says why)
     execve(argv[0], argv.data(), envp.data());
     _exit(127);
   }

@@ -104,8 +104,9 @@ struct NavEnv::Impl {
   EnvConfig config;
   std::unique_ptr<plan::GlobalPlanner> planner;        // keeps planner_clearance
   std::unique_ptr<plan::GlobalPlanner> tight_planner;  // where that is too wide (narrow doors)
-  bool reference_reset = false;
-  std::unique_ptr<plan::GlobalPlanner> ref_planner, ref_tight_planner;  // SetReferenceReset's, made on demand
+  // SetResetPlanner's pair for another RRT-Connect implementation (made on demand); null: the default pair.
+  std::unique_ptr<plan::GlobalPlanner> alt_planner, alt_tight_planner;
+  plan::RrtPath alt_path = plan::RrtPath::kOwn;
   sim::Lidar lidar;
   sim::ContactWorld contacts;
   sim::DiffDriveLimits limits;
@@ -160,12 +161,12 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
       continue;
     }
     const uint64_t plan_seed = rng.Next();
-    plan::GlobalPlanner& main_planner = reference_reset ? *ref_planner : *planner;
+    plan::GlobalPlanner& main_planner = alt_planner ? *alt_planner : *planner;
     plan::PlanResult r = main_planner.Plan(s, g, plan_seed);
     // The preferred plan fails at a door narrower than its clearance, or gives up within its budget at one
     // barely wider (WALLS-B/G/H's 1.2 m doors), or at a start close to a wall.
     if (!r.ok() && config.planner_clearance > kTightClearance) {
-      r = (reference_reset ? *ref_tight_planner : *tight_planner).Plan(s, g, plan_seed);
+      r = (alt_planner ? *alt_tight_planner : *tight_planner).Plan(s, g, plan_seed);
       if (r.ok() && widen_narrow) {
         r.path = plan::WidenPath(layout.grid, r.path, config.robot.radius + kTightClearance,
                                  config.robot.radius + config.planner_clearance);
@@ -427,15 +428,20 @@ const EnvConfig& NavEnv::Config() const { return impl_->config; }
 uint64_t NavEnv::EpisodeSeed() const { return impl_->seed; }
 const NavEnv::Profile& NavEnv::GetProfile() const { return impl_->profile; }
 void NavEnv::EnableProfile(bool on) { impl_->profiling = on; }
-void NavEnv::SetReferenceReset(bool on) {
+void NavEnv::SetReferenceReset(bool on) { SetResetPlanner(on ? plan::RrtPath::kReference : plan::RrtPath::kOwn); }
+void NavEnv::SetResetPlanner(plan::RrtPath path) {
   Impl& m = *impl_;
-  m.reference_reset = on;
-  if (on && !m.ref_planner) {
-    m.ref_planner = plan::MakePlanner(m.config.planner, m.scene->layout, m.config.robot.radius + m.config.planner_clearance,
-                                      kPreferredPlanIterations, /*reference=*/true);
-    m.ref_tight_planner = plan::MakePlanner(m.config.planner, m.scene->layout, m.config.robot.radius + kTightClearance,
-                                            20000, /*reference=*/true);
+  if (path == plan::RrtPath::kOwn) {
+    m.alt_planner.reset();
+    m.alt_tight_planner.reset();
+    return;
   }
+  if (m.alt_planner && m.alt_path == path) return;
+  m.alt_path = path;
+  m.alt_planner = plan::MakePlanner(m.config.planner, m.scene->layout, m.config.robot.radius + m.config.planner_clearance,
+                                    kPreferredPlanIterations, path);
+  m.alt_tight_planner = plan::MakePlanner(m.config.planner, m.scene->layout, m.config.robot.radius + kTightClearance,
+                                          20000, path);
 }
 
 void NavEnv::PlaceForTest(const Vec2& robot, double heading, const std::vector<Vec2>& pedestrians) {

@@ -6,6 +6,7 @@
 
 #include "core/env/env.h"
 #include "core/ped/crowd.h"
+#include "core/plan/planner.h"
 
 namespace socnav::env {
 
@@ -62,6 +63,9 @@ class NavEnv {
   // Resets through the original, uncached path (OMPL's stock planner set-up): the same episodes, slower.
   // For bench_eval / bench_sim's side-by-side figures and the equivalence tests.
   void SetReferenceReset(bool on);
+  // Plans the robot's path through another RRT-Connect implementation (plan::RrtPath; kOwn is the default):
+  // the same episodes. For bench_reset's side-by-side figures.
+  void SetResetPlanner(plan::RrtPath path);
 
   // For tests: places the robot and the pedestrians (positions, velocities zero) and recomputes the
   // observation; the episode continues from there.

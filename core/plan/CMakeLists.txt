@@ -1,4 +1,4 @@
-add_library(socnav_plan grid_search.cc ompl_planner.cc)
+add_library(socnav_plan grid_search.cc ompl_planner.cc rrt_connect.cc)
 target_include_directories(socnav_plan PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(socnav_plan SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
 target_link_libraries(socnav_plan PUBLIC socnav_layout PRIVATE ${OMPL_LIBRARIES} socnav_base)

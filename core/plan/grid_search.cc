@@ -279,8 +279,8 @@ std::unique_ptr<GlobalPlanner> MakeGridPlanner(std::shared_ptr<const layout::Lay
 }
 
 std::unique_ptr<GlobalPlanner> MakePlanner(const std::string& name, std::shared_ptr<const layout::Layout> layout,
-                                           double clearance, int iterations, bool reference) {
-  if (name == "ompl") return MakeOmplPlanner(std::move(layout), clearance, iterations, reference);
+                                           double clearance, int iterations, RrtPath path) {
+  if (name == "ompl") return MakeOmplPlanner(std::move(layout), clearance, iterations, path);
   if (name == "grid") return MakeGridPlanner(std::move(layout), clearance);
   return nullptr;
 }

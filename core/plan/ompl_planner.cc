@@ -1,7 +1,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <map>
 #include <mutex>
 
 #include <ompl/base/DiscreteMotionValidator.h>
@@ -18,6 +17,7 @@
 
 #include "core/base/rng.h"
 #include "core/plan/planner.h"
+#include "core/plan/rrt_internal.h"
 
 namespace socnav::plan {
 
@@ -215,56 +215,6 @@ class ClearanceMotionValidator : public ob::MotionValidator {
   mutable std::vector<std::pair<int, int>> stack_;
 };
 
-// Labels of the 8-connected components of the cells whose clearance is at least `clearance` (0 elsewhere,
-// components from 1). Every state RRT-Connect keeps, and every state its motion checks test, lies in such a
-// cell, and the states of one motion are at most half a cell apart, so consecutive ones sit in the same or
-// 8-adjacent cells: a path it can find never leaves the component of its start. Empty when there are more
-// components than 16-bit labels hold (the check is then skipped).
-std::vector<uint16_t> ClearComponents(const layout::Grid& g, double clearance) {
-  std::vector<uint16_t> label(static_cast<size_t>(g.width) * g.height, 0);
-  std::vector<int> stack;
-  int next = 1;
-  for (int seed = 0; seed < static_cast<int>(label.size()); ++seed) {
-    if (label[seed] != 0 || !(g.clearance[seed] >= clearance)) continue;
-    if (next > 65535) return {};
-    label[seed] = static_cast<uint16_t>(next);
-    stack.assign(1, seed);
-    while (!stack.empty()) {
-      const int c = stack.back();
-      stack.pop_back();
-      const int cx = c % g.width, cy = c / g.width;
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int x = cx + dx, y = cy + dy;
-          if (!g.InBounds(x, y)) continue;
-          const int k = g.Index(x, y);
-          if (label[k] != 0 || !(g.clearance[k] >= clearance)) continue;
-          label[k] = static_cast<uint16_t>(next);
-          stack.push_back(k);
-        }
-      }
-    }
-    ++next;
-  }
-  return label;
-}
-
-// ClearComponents shared by every planner of one layout and clearance (a training set builds a planner pair
-// per environment slot and layout). An entry is live only while a planner holds its labels, and that planner
-// holds the layout, so a live entry's address is never that of another layout.
-std::shared_ptr<const std::vector<uint16_t>> SharedComponents(const std::shared_ptr<const layout::Layout>& layout,
-                                                              double clearance) {
-  static std::mutex mu;
-  static std::map<std::pair<const layout::Layout*, double>, std::weak_ptr<const std::vector<uint16_t>>> cache;
-  std::lock_guard<std::mutex> lock(mu);
-  auto& slot = cache[{layout.get(), clearance}];
-  if (auto labels = slot.lock()) return labels;
-  auto labels = std::make_shared<const std::vector<uint16_t>>(ClearComponents(layout->grid, clearance));
-  slot = labels;
-  for (auto it = cache.begin(); it != cache.end();) it = it->second.expired() ? cache.erase(it) : std::next(it);
-  return labels;
-}
-
 class OmplPlanner : public GlobalPlanner {
  public:
   // `iterations`: termination-condition checks allowed, about one per RRT-Connect iteration.
@@ -306,7 +256,7 @@ class OmplPlanner : public GlobalPlanner {
     setup_->setup();
     if (!reference_) {
       rrt->setNearestNeighbors<FlatNearest>();
-      components_ = SharedComponents(layout_, c);
+      components_ = internal::SharedComponents(layout_, c);
     }
   }
 
@@ -323,9 +273,7 @@ class OmplPlanner : public GlobalPlanner {
     }
     // Start and goal in different components: RRT-Connect would spend its whole budget and fail, so the
     // answer is the same without it (the reference path runs it).
-    if (components_ && !components_->empty() &&
-        (*components_)[g.Index(g.CellX(start.x()), g.CellY(start.y()))] !=
-            (*components_)[g.Index(g.CellX(goal.x()), g.CellY(goal.y()))]) {
+    if (components_ && internal::ApartOnGrid(*components_, g, start, goal)) {
       result.error = PlanError::kNoPath;
       return result;
     }
@@ -367,9 +315,19 @@ class OmplPlanner : public GlobalPlanner {
 
 }  // namespace
 
+const char* RrtPathName(RrtPath path) {
+  switch (path) {
+    case RrtPath::kOwn: return "own";
+    case RrtPath::kOmpl: return "ompl";
+    case RrtPath::kReference: return "reference";
+  }
+  return "?";
+}
+
 std::unique_ptr<GlobalPlanner> MakeOmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance,
-                                               int iterations, bool reference) {
-  return std::make_unique<OmplPlanner>(std::move(layout), clearance, iterations, reference);
+                                               int iterations, RrtPath path) {
+  if (path == RrtPath::kOwn) return internal::MakeOwnRrtConnect(std::move(layout), clearance, iterations);
+  return std::make_unique<OmplPlanner>(std::move(layout), clearance, iterations, path == RrtPath::kReference);
 }
 
 }  // namespace socnav::plan

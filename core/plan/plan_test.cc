@@ -1,6 +1,9 @@
 #include "core/plan/planner.h"
 
+#include <algorithm>
 #include <cmath>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -55,7 +58,7 @@ TEST(Planner, NamesEachFailure) {
   // spends its budget and times out).
   auto ompl = MakeOmplPlanner(l, 1.2);
   EXPECT_EQ(ompl->Plan({2, 2}, {2, 8.6}, 1).error, PlanError::kNoPath);
-  auto ref = MakeOmplPlanner(l, 1.2, 20000, /*reference=*/true);
+  auto ref = MakeOmplPlanner(l, 1.2, 20000, RrtPath::kReference);
   EXPECT_EQ(ref->Plan({2, 2}, {2, 8.6}, 1).error, PlanError::kTimeout);
 }
 
@@ -68,40 +71,59 @@ TEST(Planner, OmplIsDeterministicPerSeed) {
   EXPECT_EQ(ra.path, rb.path);
 }
 
-// The default OMPL set-up (flat nearest-neighbour search, inline clearance checks) against OMPL's stock one:
-// the same paths for the same seeds, on the shipped layouts, at the env's two clearances.
-TEST(Planner, FastOmplSetUpGivesTheReferencePaths) {
-  for (const char* name : {"WALLS-H", "WALLS-I"}) {
+// The three RRT-Connect implementations (socnav's own, OMPL's with socnav's nearest-node search and clearance
+// checks, OMPL's stock set-up) give the same paths and errors for the same seeds: on every shipped layout and
+// a generated corridor world and apartment, at the env's two clearances, with the budget the env gives and
+// with budgets small enough that many plans end at the budget (the last iteration counts the same).
+TEST(Planner, RrtConnectImplementationsGiveTheReferencePaths) {
+  std::vector<std::string> names = layout::LayoutNames();
+  names.push_back("PROC-1");
+  names.push_back("FLAT-1");
+  int planned = 0, timed_out = 0;
+  for (const std::string& name : names) {
     auto l = layout::LoadNamed(name);
     ASSERT_TRUE(l.ok()) << l.status().message();
     for (double clearance : {0.48, 0.23}) {
-      auto ref = MakeOmplPlanner(*l, clearance, 3000, /*reference=*/true);
-      auto fast = MakeOmplPlanner(*l, clearance, 3000);
-      Rng rng(11);
-      int planned = 0;
-      for (int trial = 0; trial < 60; ++trial) {
-        auto free_point = [&] {
-          Vec2 p;
-          do {
-            p = Vec2(rng.Uniform((*l)->world_min.x(), (*l)->world_max.x()),
-                     rng.Uniform((*l)->world_min.y(), (*l)->world_max.y()));
-          } while ((*l)->grid.ClearanceAt(p) < clearance);
-          return p;
-        };
-        const Vec2 a = free_point(), b = free_point();
-        const uint64_t seed = rng.Next();
-        const PlanResult r = ref->Plan(a, b, seed), f = fast->Plan(a, b, seed);
-        // Where the two points are apart on the grid the reference set-up times out and the default says
-        // no_path at once; every other outcome is the same.
-        if (!(r.error == PlanError::kTimeout && f.error == PlanError::kNoPath)) {
-          ASSERT_EQ(r.error, f.error) << name << " trial " << trial;
-        }
-        ASSERT_EQ(r.path, f.path) << name << " trial " << trial;
-        planned += r.ok();
+      if (!std::any_of((*l)->grid.clearance.begin(), (*l)->grid.clearance.end(),
+                       [&](float c) { return c >= clearance; })) {
+        continue;
       }
-      EXPECT_GT(planned, 30) << name;
+      for (int budget : {3000, 7, 40}) {
+        auto ref = MakeOmplPlanner(*l, clearance, budget, RrtPath::kReference);
+        auto hosted = MakeOmplPlanner(*l, clearance, budget, RrtPath::kOmpl);
+        auto own = MakeOmplPlanner(*l, clearance, budget, RrtPath::kOwn);
+        Rng rng(11 + budget);
+        const int trials = budget == 3000 ? 40 : 15;
+        for (int trial = 0; trial < trials; ++trial) {
+          auto free_point = [&] {
+            Vec2 p;
+            do {
+              p = Vec2(rng.Uniform((*l)->world_min.x(), (*l)->world_max.x()),
+                       rng.Uniform((*l)->world_min.y(), (*l)->world_max.y()));
+            } while ((*l)->grid.ClearanceAt(p) < clearance);
+            return p;
+          };
+          const Vec2 a = free_point(), b = free_point();
+          const uint64_t seed = rng.Next();
+          const PlanResult r = ref->Plan(a, b, seed), h = hosted->Plan(a, b, seed), o = own->Plan(a, b, seed);
+          const std::string where = name + " clearance " + std::to_string(clearance) + " budget " +
+                                    std::to_string(budget) + " trial " + std::to_string(trial);
+          // Where the two points are apart on the grid the stock set-up times out and the others say
+          // no_path at once; every other outcome is the same.
+          if (!(r.error == PlanError::kTimeout && h.error == PlanError::kNoPath)) {
+            ASSERT_EQ(r.error, h.error) << where;
+          }
+          ASSERT_EQ(h.error, o.error) << where;
+          ASSERT_EQ(r.path, h.path) << where;
+          ASSERT_EQ(h.path, o.path) << where;
+          planned += r.ok();
+          timed_out += o.error == PlanError::kTimeout;
+        }
+      }
     }
   }
+  EXPECT_GT(planned, 1000);
+  EXPECT_GT(timed_out, 200);
 }
 
 // SegmentClear passes runs of samples the clearance proves clear: the verdicts are the reference's, on every
@@ -176,7 +198,9 @@ TEST(Planner, WidenPathKeepsOffCornersAndCentresTheDoor) {
   EXPECT_GE(min_clearance_outside(wide), middle);
   // In the door the points sit on its middle line, and the path is barely longer.
   for (const Vec2& p : wide) {
-    if (std::abs(p.y() - 5.0) <= 0.5) EXPECT_NEAR(p.x(), 5.0, 0.06) << p.transpose();
+    if (std::abs(p.y() - 5.0) <= 0.5) {
+      EXPECT_NEAR(p.x(), 5.0, 0.06) << p.transpose();
+    }
   }
   EXPECT_LT(geom::PolylineLength(wide), geom::PolylineLength(r.path) + 0.5);
   // A path that keeps the preferred clearance already comes back as it was, densified.

@@ -1,0 +1,152 @@
+// bench_reset: NavEnv resets per second with each RRT-Connect implementation, side by side in one run.
+//
+//   build/bench/bench_reset [--json] [--resets N] [--layout NAME] [--path own|ompl|reference]
+//
+// A reset samples the robot's start and goal, plans its path (RRT-Connect at the preferred clearance, then
+// the tight one where that fails), places the pedestrians and takes the first observation. Each workload
+// resets the same episodes (root seed 1) through the three plan::RrtPath implementations (own, ompl,
+// reference), alternating in rounds of 200 so that load changes hit all three, and checks that the three
+// give the same first observation of every episode (it exits 1 at the first that differs). Reported: ms a
+// reset for each, and the ratios own / ompl and own / reference. `--path` runs one implementation alone (for
+// profiling; no ratios, no check).
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/rng.h"
+#include "core/env/nav_env.h"
+#include "core/env/scene.h"
+#include "core/layout/layout.h"
+#include "core/plan/planner.h"
+
+namespace {
+
+std::string CpuName() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+  }
+  return "unknown";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace socnav;
+  bool json = false;
+  long resets = 4000;
+  std::string only, alone;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--json")) {
+      json = true;
+    } else if (!std::strcmp(argv[i], "--resets") && i + 1 < argc) {
+      resets = std::atol(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--layout") && i + 1 < argc) {
+      only = argv[++i];
+    } else if (!std::strcmp(argv[i], "--path") && i + 1 < argc) {
+      alone = argv[++i];
+    } else {
+      std::fprintf(stderr, "usage: bench_reset [--json] [--resets N] [--layout NAME] [--path own|ompl|reference]\n");
+      return 2;
+    }
+  }
+  if (resets <= 0) {
+    std::fprintf(stderr, "bench_reset: --resets must be positive\n");
+    return 2;
+  }
+  struct Workload { const char* layout; int pedestrians; };
+  const Workload workloads[] = {{"WALLS-A", 2}, {"WALLS-H", 6}, {"WALLS-I", 4}, {"REAL-HOME", 6},
+                                {"REAL-MARKET", 6}, {"PROC-1", 3}, {"FLAT-1", 3}};
+  const plan::RrtPath paths[3] = {plan::RrtPath::kOwn, plan::RrtPath::kOmpl, plan::RrtPath::kReference};
+  int first = 0, last = 2;  // the implementations run
+  if (!alone.empty()) {
+    for (int k = 0; k < 3; ++k) {
+      if (alone == plan::RrtPathName(paths[k])) first = last = k;
+    }
+    if (first != last) {
+      std::fprintf(stderr, "bench_reset: --path must be own, ompl or reference (got \"%s\")\n", alone.c_str());
+      return 2;
+    }
+  }
+  nlohmann::json results = nlohmann::json::array();
+  for (const Workload& w : workloads) {
+    if (!only.empty() && only != w.layout) continue;
+    auto layout = layout::LoadNamed(w.layout);
+    if (!layout.ok()) {
+      std::fprintf(stderr, "%s\n", layout.status().message().c_str());
+      return 1;
+    }
+    env::EnvConfig config;
+    auto scene = env::BuildScene(*layout, config);
+    if (!scene.ok()) {
+      std::fprintf(stderr, "%s\n", scene.status().message().c_str());
+      return 1;
+    }
+    struct Run {
+      std::unique_ptr<env::NavEnv> env;
+      Rng rng{1};
+      double seconds = 0.0;
+    };
+    Run runs[3];
+    for (int k = 0; k < 3; ++k) {
+      runs[k].env = std::make_unique<env::NavEnv>(*scene, config);
+      runs[k].env->SetResetPlanner(paths[k]);
+    }
+    const long round = 200;
+    for (long done = 0; done < resets; done += round) {
+      const long n = std::min(round, resets - done);
+      std::vector<std::vector<float>> obs(n, std::vector<float>(env::kObsDim));
+      for (int k = first; k <= last; ++k) {
+        Run& r = runs[k];
+        const auto start = std::chrono::steady_clock::now();
+        for (long i = 0; i < n; ++i) {
+          if (Status s = r.env->Reset(r.rng.Next(), w.pedestrians); !s.ok()) {
+            std::fprintf(stderr, "%s\n", s.message().c_str());
+            return 1;
+          }
+          const float* o = r.env->Observation();
+          if (k == first) {
+            std::copy(o, o + env::kObsDim, obs[i].begin());
+          } else if (!std::equal(o, o + env::kObsDim, obs[i].begin())) {
+            std::fprintf(stderr, "bench_reset: %s episode %ld: the %s path's first observation differs from own's\n",
+                         w.layout, done + i, plan::RrtPathName(paths[k]));
+            return 1;
+          }
+        }
+        r.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      }
+    }
+    nlohmann::json row = {{"layout", w.layout}, {"pedestrians", w.pedestrians}, {"resets", resets}};
+    double ms[3] = {0, 0, 0};
+    for (int k = first; k <= last; ++k) {
+      ms[k] = 1e3 * runs[k].seconds / resets;
+      row[std::string("ms_per_reset_") + plan::RrtPathName(paths[k])] = ms[k];
+    }
+    if (first != last) {
+      row["own_over_ompl"] = ms[0] / ms[1];
+      row["own_over_reference"] = ms[0] / ms[2];
+    }
+    results.push_back(row);
+    if (!json && first == last) {
+      std::printf("%-12s %2d peds: ms/reset %s %.3f\n", w.layout, w.pedestrians, plan::RrtPathName(paths[first]),
+                  ms[first]);
+    } else if (!json) {
+      std::printf("%-12s %2d peds: ms/reset own %.3f  ompl %.3f  reference %.3f   own/ompl %.3f  own/reference %.3f\n",
+                  w.layout, w.pedestrians, ms[0], ms[1], ms[2], ms[0] / ms[1], ms[0] / ms[2]);
+    }
+  }
+  if (json) {
+    nlohmann::json out = {{"machine", {{"cpu", CpuName()}, {"cores", std::thread::hardware_concurrency()}}},
+                          {"benchmark", "bench_reset"},
+                          {"results", results}};
+    std::printf("%s\n", out.dump(2).c_str());
+  }
+  return 0;
+}
