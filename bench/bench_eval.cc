@@ -19,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bench/bench_common.h"
 #include "core/baselines/baselines.h"
 #include "core/baselines/ros_nav.h"
 #include "core/env/nav_env.h"
@@ -29,14 +30,6 @@
 
 namespace {
 
-std::string CpuName() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  }
-  return "unknown";
-}
 
 double LoadAverage() {
   std::ifstream in("/proc/loadavg");
@@ -86,17 +79,9 @@ int main(int argc, char** argv) {
   bool all_same = true;
   for (const Workload& w : workloads) {
     if (!only.empty() && only != w.policy) continue;
-    auto layout = layout::LoadNamed(w.layout);
-    if (!layout.ok()) {
-      std::fprintf(stderr, "%s\n", layout.status().message().c_str());
-      return 1;
-    }
     env::EnvConfig config;
-    auto scene = env::BuildScene(*layout, config);
-    if (!scene.ok()) {
-      std::fprintf(stderr, "%s\n", scene.status().message().c_str());
-      return 1;
-    }
+    const auto scene = bench::LoadScene(w.layout, config);
+    if (!scene) return 1;
     // Variant 0: the reference path; 1: today's.
     struct Variant {
       std::unique_ptr<env::NavEnv> env;
@@ -107,7 +92,7 @@ int main(int argc, char** argv) {
     };
     Variant v[2];
     for (int k = 0; k < 2; ++k) {
-      v[k].env = std::make_unique<env::NavEnv>(*scene, config);
+      v[k].env = std::make_unique<env::NavEnv>(scene, config);
       v[k].env->SetReferenceReset(k == 0);
       if (!std::strcmp(w.policy, "sac")) {
         auto p = eval::MakePolicy({{"type", "sac"}, {"path", policy_path}});
@@ -178,7 +163,7 @@ int main(int argc, char** argv) {
   }
   const double load_after = LoadAverage();
   if (json) {
-    nlohmann::json out = {{"machine", {{"cpu", CpuName()}, {"cores", std::thread::hardware_concurrency()},
+    nlohmann::json out = {{"machine", {{"cpu", bench::CpuName()}, {"cores", std::thread::hardware_concurrency()},
                                        {"load_average_before", load_before}, {"load_average_after", load_after}}},
                           {"benchmark", "bench_eval"},
                           {"results", results}};

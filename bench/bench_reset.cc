@@ -9,34 +9,19 @@
 // give the same first observation of every episode (it exits 1 at the first that differs). Reported: ms a
 // reset for each, and the ratios own / ompl and own / reference. `--path` runs one implementation alone (for
 // profiling; no ratios, no check).
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "bench/bench_common.h"
 #include "core/base/rng.h"
-#include "core/env/nav_env.h"
-#include "core/env/scene.h"
-#include "core/layout/layout.h"
 #include "core/plan/planner.h"
-
-namespace {
-
-std::string CpuName() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  }
-  return "unknown";
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   using namespace socnav;
@@ -76,19 +61,20 @@ int main(int argc, char** argv) {
     }
   }
   nlohmann::json results = nlohmann::json::array();
+  if (!only.empty() && std::none_of(std::begin(workloads), std::end(workloads),
+                                    [&](const Workload& w) { return only == w.layout; })) {
+    std::string names;
+    for (const Workload& w : workloads) {
+      if (names.find(w.layout) == std::string::npos) names += std::string(names.empty() ? "" : ", ") + w.layout;
+    }
+    std::fprintf(stderr, "%s: --layout %s is none of the workloads' (%s)\n", argv[0], only.c_str(), names.c_str());
+    return 2;
+  }
   for (const Workload& w : workloads) {
     if (!only.empty() && only != w.layout) continue;
-    auto layout = layout::LoadNamed(w.layout);
-    if (!layout.ok()) {
-      std::fprintf(stderr, "%s\n", layout.status().message().c_str());
-      return 1;
-    }
     env::EnvConfig config;
-    auto scene = env::BuildScene(*layout, config);
-    if (!scene.ok()) {
-      std::fprintf(stderr, "%s\n", scene.status().message().c_str());
-      return 1;
-    }
+    const auto scene = bench::LoadScene(w.layout, config);
+    if (!scene) return 1;
     struct Run {
       std::unique_ptr<env::NavEnv> env;
       Rng rng{1};
@@ -96,7 +82,7 @@ int main(int argc, char** argv) {
     };
     Run runs[3];
     for (int k = 0; k < 3; ++k) {
-      runs[k].env = std::make_unique<env::NavEnv>(*scene, config);
+      runs[k].env = std::make_unique<env::NavEnv>(scene, config);
       runs[k].env->SetResetPlanner(paths[k]);
     }
     const long round = 200;
@@ -143,7 +129,7 @@ int main(int argc, char** argv) {
     }
   }
   if (json) {
-    nlohmann::json out = {{"machine", {{"cpu", CpuName()}, {"cores", std::thread::hardware_concurrency()}}},
+    nlohmann::json out = {{"machine", {{"cpu", bench::CpuName()}, {"cores", std::thread::hardware_concurrency()}}},
                           {"benchmark", "bench_reset"},
                           {"results", results}};
     std::printf("%s\n", out.dump(2).c_str());

@@ -11,6 +11,7 @@
 // walks, the reset's faster planner, which skips RRT-Connect where start and goal are apart on the clearance
 // grid). The two produce the same trajectories (orca_index_test, router_memo_test, plan_test), so only the
 // time differs.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -22,23 +23,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bench/bench_common.h"
 #include "core/base/rng.h"
 #include "core/env/nav_env.h"
 #include "core/env/scene.h"
 #include "core/layout/layout.h"
-
-namespace {
-
-std::string CpuName() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  }
-  return "unknown";
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   using namespace socnav;
@@ -61,25 +50,26 @@ int main(int argc, char** argv) {
                                 {"WALLS-I", 6}, {"WALLS-I", 16}, {"REAL-HOME", 6}, {"REAL-MARKET", 6}};
   nlohmann::json results = nlohmann::json::array();
   std::set<std::pair<std::string, int>> done;
+  if (!only.empty() && std::none_of(std::begin(workloads), std::end(workloads),
+                                    [&](const Workload& w) { return only == w.layout; })) {
+    std::string names;
+    for (const Workload& w : workloads) {
+      if (names.find(w.layout) == std::string::npos) names += std::string(names.empty() ? "" : ", ") + w.layout;
+    }
+    std::fprintf(stderr, "%s: --layout %s is none of the workloads' (%s)\n", argv[0], only.c_str(), names.c_str());
+    return 2;
+  }
   for (const Workload& w : workloads) {
     if (!only.empty() && only != w.layout) continue;
-    auto layout = layout::LoadNamed(w.layout);
-    if (!layout.ok()) {
-      std::fprintf(stderr, "%s\n", layout.status().message().c_str());
-      return 1;
-    }
     env::EnvConfig config;
-    auto scene = env::BuildScene(*layout, config);
-    if (!scene.ok()) {
-      std::fprintf(stderr, "%s\n", scene.status().message().c_str());
-      return 1;
-    }
+    const auto scene = bench::LoadScene(w.layout, config);
+    if (!scene) return 1;
     // A layout that allows fewer runs at its maximum, once (WALLS-A allows 4, WALLS-H 12).
-    const int peds = std::min(w.pedestrians, (*layout)->max_pedestrians);
+    const int peds = std::min(w.pedestrians, scene->layout->max_pedestrians);
     if (!done.insert({w.layout, peds}).second) continue;
     // The bench owns the scene (BuildScene made it non-const): switching the search is safe between runs.
-    auto& obstacles = const_cast<ped::OrcaObstacles&>((*scene)->obstacles);
-    auto& router = const_cast<ped::PedestrianRouter&>((*scene)->router);
+    auto& obstacles = const_cast<ped::OrcaObstacles&>(scene->obstacles);
+    auto& router = const_cast<ped::PedestrianRouter&>(scene->router);
     struct Run {
       std::unique_ptr<env::NavEnv> env;
       Rng rng{1};
@@ -88,7 +78,7 @@ int main(int argc, char** argv) {
     };
     Run runs[2];  // 0: scan, 1: index
     for (Run& r : runs) {
-      r.env = std::make_unique<env::NavEnv>(*scene, config);
+      r.env = std::make_unique<env::NavEnv>(scene, config);
       r.env->EnableProfile(true);
     }
     runs[0].env->SetReferenceReset(true);
@@ -155,7 +145,7 @@ int main(int argc, char** argv) {
     }
   }
   if (json) {
-    nlohmann::json out = {{"machine", {{"cpu", CpuName()}, {"cores", std::thread::hardware_concurrency()}}},
+    nlohmann::json out = {{"machine", {{"cpu", bench::CpuName()}, {"cores", std::thread::hardware_concurrency()}}},
                           {"benchmark", "bench_sim"},
                           {"results", results}};
     std::printf("%s\n", out.dump(2).c_str());
