@@ -61,15 +61,7 @@ int main(int argc, char** argv) {
     }
   }
   nlohmann::json results = nlohmann::json::array();
-  if (!only.empty() && std::none_of(std::begin(workloads), std::end(workloads),
-                                    [&](const Workload& w) { return only == w.layout; })) {
-    std::string names;
-    for (const Workload& w : workloads) {
-      if (names.find(w.layout) == std::string::npos) names += std::string(names.empty() ? "" : ", ") + w.layout;
-    }
-    std::fprintf(stderr, "%s: --layout %s is none of the workloads' (%s)\n", argv[0], only.c_str(), names.c_str());
-    return 2;
-  }
+  if (!bench::KnownWorkloadLayout(argv[0], only, workloads)) return 2;
   for (const Workload& w : workloads) {
     if (!only.empty() && only != w.layout) continue;
     env::EnvConfig config;
@@ -128,11 +120,6 @@ int main(int argc, char** argv) {
                   w.layout, w.pedestrians, ms[0], ms[1], ms[2], ms[0] / ms[1], ms[0] / ms[2]);
     }
   }
-  if (json) {
-    nlohmann::json out = {{"machine", {{"cpu", bench::CpuName()}, {"cores", std::thread::hardware_concurrency()}}},
-                          {"benchmark", "bench_reset"},
-                          {"results", results}};
-    std::printf("%s\n", out.dump(2).c_str());
-  }
+  if (json) bench::PrintJson("bench_reset", results);
   return 0;
 }

@@ -50,15 +50,7 @@ int main(int argc, char** argv) {
                                 {"WALLS-I", 6}, {"WALLS-I", 16}, {"REAL-HOME", 6}, {"REAL-MARKET", 6}};
   nlohmann::json results = nlohmann::json::array();
   std::set<std::pair<std::string, int>> done;
-  if (!only.empty() && std::none_of(std::begin(workloads), std::end(workloads),
-                                    [&](const Workload& w) { return only == w.layout; })) {
-    std::string names;
-    for (const Workload& w : workloads) {
-      if (names.find(w.layout) == std::string::npos) names += std::string(names.empty() ? "" : ", ") + w.layout;
-    }
-    std::fprintf(stderr, "%s: --layout %s is none of the workloads' (%s)\n", argv[0], only.c_str(), names.c_str());
-    return 2;
-  }
+  if (!bench::KnownWorkloadLayout(argv[0], only, workloads)) return 2;
   for (const Workload& w : workloads) {
     if (!only.empty() && only != w.layout) continue;
     env::EnvConfig config;
@@ -144,11 +136,6 @@ int main(int argc, char** argv) {
       }
     }
   }
-  if (json) {
-    nlohmann::json out = {{"machine", {{"cpu", bench::CpuName()}, {"cores", std::thread::hardware_concurrency()}}},
-                          {"benchmark", "bench_sim"},
-                          {"results", results}};
-    std::printf("%s\n", out.dump(2).c_str());
-  }
+  if (json) bench::PrintJson("bench_sim", results);
   return 0;
 }
