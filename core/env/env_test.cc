@@ -250,6 +250,30 @@ TEST(Layouts, EveryShippedLayoutHasAPlannedPathFor100Episodes) {
   }
 }
 
+// Every RRT-Connect implementation plans the same robot paths, so a reset through any of them is the same
+// episode: path, pedestrians and first observation (in REAL-HOME every plan falls back to the tight
+// clearance at its narrow doors).
+TEST(NavEnv, ResetsAreTheSameThroughEveryRrtConnect) {
+  for (const char* name : {"WALLS-H", "REAL-HOME", "FLAT-3"}) {
+    auto scene = SceneOf(name);
+    NavEnv own(scene, EnvConfig()), ompl(scene, EnvConfig()), reference(scene, EnvConfig());
+    ompl.SetResetPlanner(plan::RrtPath::kOmpl);
+    reference.SetReferenceReset(true);
+    for (uint64_t seed = 0; seed < 25; ++seed) {
+      for (NavEnv* env : {&own, &ompl, &reference}) ASSERT_TRUE(env->Reset(500 + seed).ok()) << name;
+      for (const NavEnv* env : {&ompl, &reference}) {
+        ASSERT_EQ(env->Path(), own.Path()) << name << " seed " << seed;
+        ASSERT_EQ(env->PedestrianPositions(), own.PedestrianPositions()) << name << " seed " << seed;
+        ASSERT_EQ(0, std::memcmp(env->Observation(), own.Observation(), sizeof(float) * kObsDim)) << name;
+      }
+    }
+    // Back to the default: the same episodes again.
+    reference.SetResetPlanner(plan::RrtPath::kOwn);
+    ASSERT_TRUE(reference.Reset(500).ok() && own.Reset(500).ok());
+    EXPECT_EQ(reference.Path(), own.Path());
+  }
+}
+
 // The pedestrian model alone (as NavEnv runs it), without a robot that could block a corridor.
 TEST(Pedestrians, CourteousCrowdOf16InWallsIKeepsMoving) {
   auto scene = SceneOf("WALLS-I");
