@@ -1,3 +1,4 @@
+// RRT-Connect hosted by OMPL (plan::RrtPath::kOmpl and kReference), and MakeOmplPlanner, which picks an implementation.
 #include <algorithm>
 #include <cmath>
 #include <limits>
