@@ -41,8 +41,8 @@ bool SegmentClearReference(const layout::Grid& grid, const Vec2& p, const Vec2& 
 // clearance is its centre's distance to the nearest occupied cell (less a constant), so it falls by at most
 // the distance between cell centres, and a sample is within half a cell diagonal of its cell's centre. Samples
 // within D of a tested sample whose cell has clearance C all keep `clearance` when C - clearance >= D +
-// 2 * half diagonal (+ 1e-4 m for float rounding), and they are on the grid when the last of them is (the grid
-// is a rectangle and the samples lie on a segment). The verdict is the per-sample one.
+// 2 * half diagonal (+ 1e-4 m for float rounding), and they are on the grid when both ends are (the grid is a
+// rectangle and the samples lie on a segment). The verdict is the per-sample one.
 bool SegmentClear(const layout::Grid& grid, const Vec2& p, const Vec2& q, double clearance) {
   const bool swap = q.x() < p.x() || (q.x() == p.x() && q.y() < p.y());
   const Vec2& a = swap ? q : p;
@@ -58,14 +58,31 @@ bool SegmentClear(const layout::Grid& grid, const Vec2& p, const Vec2& q, double
     *iy = static_cast<int>(std::floor((s.y() - grid.origin.y()) / grid.resolution));
     return grid.InBounds(*ix, *iy);
   };
-  for (int i = 0; i <= n;) {
+  // The ends first, then the samples between by bisection: a blocked sample in the middle of a long segment is
+  // found after a few tests (the shortcut pass asks mostly about blocked ones), and a run that the clearance
+  // of its middle sample proves clear is passed whole. Any order gives the same verdict.
+  auto clear_at = [&](int i, double* c) {
     int ix, iy;
-    const double c = cell(i, &ix, &iy) ? static_cast<double>(grid.clearance[grid.Index(ix, iy)]) : 0.0;
-    if (c < clearance) return false;
+    *c = cell(i, &ix, &iy) ? static_cast<double>(grid.clearance[grid.Index(ix, iy)]) : 0.0;
+    return *c >= clearance;
+  };
+  double c;
+  if (!clear_at(0, &c) || !clear_at(n, &c)) return false;
+  if (n < 2) return true;
+  thread_local std::vector<std::pair<int, int>> stack;
+  stack.clear();
+  stack.emplace_back(1, n - 1);
+  while (!stack.empty()) {
+    const auto [lo, hi] = stack.back();
+    stack.pop_back();
+    const int mid = (lo + hi) / 2;
+    if (!clear_at(mid, &c)) return false;
+    // The samples within `spare` of this one keep the clearance (they are all on the grid: both ends are, when
+    // the clearance is positive; at a clearance <= 0 every sample passes).
     const double spare = c - clearance - margin;
-    int skip = step > 0.0 && spare > step ? static_cast<int>(std::min<double>(n - i, std::floor(spare / step))) : 0;
-    if (skip > 0 && !cell(i + skip, &ix, &iy)) skip = 0;
-    i += skip + 1;
+    const int left = mid - lo, right = hi - mid;
+    if (left > 0 && !(spare >= left * step)) stack.emplace_back(lo, mid - 1);
+    if (right > 0 && !(spare >= right * step)) stack.emplace_back(mid + 1, hi);
   }
   return true;
 }
