@@ -438,8 +438,8 @@ void NavEnv::SetResetPlanner(plan::RrtPath path) {
   }
   if (m.alt_planner && m.alt_path == path) return;
   m.alt_path = path;
-  m.alt_planner = plan::MakePlanner(m.config.planner, m.scene->layout, m.config.robot.radius + m.config.planner_clearance,
-                                    kPreferredPlanIterations, path);
+  m.alt_planner = plan::MakePlanner(m.config.planner, m.scene->layout,
+                                    m.config.robot.radius + m.config.planner_clearance, kPreferredPlanIterations, path);
   m.alt_tight_planner = plan::MakePlanner(m.config.planner, m.scene->layout, m.config.robot.radius + kTightClearance,
                                           20000, path);
 }

@@ -164,9 +164,11 @@ class OwnRrtConnect : public GlobalPlanner {
         g = trees_[1].parent[g];
       }
       std::vector<Vec2> points;
-      for (int k = s; k >= 0; k = trees_[0].parent[k]) points.emplace_back(trees_[0].xy[2 * k], trees_[0].xy[2 * k + 1]);
+      const Tree& from = trees_[0];
+      const Tree& to = trees_[1];
+      for (int k = s; k >= 0; k = from.parent[k]) points.emplace_back(from.xy[2 * k], from.xy[2 * k + 1]);
       std::reverse(points.begin(), points.end());
-      for (int k = g; k >= 0; k = trees_[1].parent[k]) points.emplace_back(trees_[1].xy[2 * k], trees_[1].xy[2 * k + 1]);
+      for (int k = g; k >= 0; k = to.parent[k]) points.emplace_back(to.xy[2 * k], to.xy[2 * k + 1]);
       result.path = Shortcut(grid_, points, clearance_);
       return result;
     }
@@ -272,7 +274,8 @@ std::shared_ptr<const std::vector<uint16_t>> SharedComponents(const std::shared_
 }
 
 bool ApartOnGrid(const std::vector<uint16_t>& labels, const layout::Grid& g, const Vec2& a, const Vec2& b) {
-  return !labels.empty() && labels[g.Index(g.CellX(a.x()), g.CellY(a.y()))] != labels[g.Index(g.CellX(b.x()), g.CellY(b.y()))];
+  return !labels.empty() &&
+         labels[g.Index(g.CellX(a.x()), g.CellY(a.y()))] != labels[g.Index(g.CellX(b.x()), g.CellY(b.y()))];
 }
 
 std::unique_ptr<GlobalPlanner> MakeOwnRrtConnect(std::shared_ptr<const layout::Layout> layout, double clearance,
