@@ -8,7 +8,8 @@ Every DIR holds spec.json and results.json of one experiment. For each policy (r
 experiments, so seeds submitted as separate experiments join) and layout: S % as the mean over seeds, each
 seed's S (the mean of its runs), and PC / OC / TO % over all episodes. Only the layouts asked for are
 shown: a learner study is judged on training layouts and the validation layout. --families adds, for each
-layout family named (results.json "families"), the median and worst-decile mean of S over its layouts.
+layout family named (results.json "families"), the median and worst-decile mean of S over its layouts, one
+column per pedestrian count the family was evaluated with when there are several.
 When the experiments ran under different profiles (pedestrians, env options), a policy's rows are kept apart
 per profile and its name carries the profile. --merge shows the policies listed as one, NAME, each as a seed:
 exported models of one training's seeds (a model's runs take the seed its policy file records); a merged
@@ -77,22 +78,25 @@ def label(policy, profile):
 cells = defaultdict(lambda: defaultdict(lambda: defaultdict(int)))
 profiles, names = set(), []
 source = {}  # (cell, seed) -> the experiment it came from
-family_stats = {}  # (policy label, family) -> S statistics over its layouts
-merged_layouts = defaultdict(lambda: defaultdict(lambda: [0, 0]))  # (merged label, family) -> layout -> [S, n]
+family_stats = {}  # (policy label, family, pedestrians) -> S statistics over its layouts
+merged_layouts = defaultdict(lambda: defaultdict(lambda: [0, 0]))  # (label, family, peds) -> layout -> [S, n]
+family_counts = defaultdict(set)  # family -> the pedestrian counts it was evaluated with
 for d, res, spec in results:
     for f in res.get('families', []):
         if f"{res['experiment']}:{f['policy']}" in skipped:
             continue
         if f['family'] in families:
+            family_counts[f['family']].add(f['pedestrians'])
             if f['policy'] not in merged:
-                family_stats[(label(f['policy'], profile_of(spec, res)), f['family'])] = f['S']
+                family_stats[(label(f['policy'], profile_of(spec, res)), f['family'], f['pedestrians'])] = f['S']
     names.append(f"{res['experiment']}: {spec.get('name', '')}")
     for r in res['rows']:
         if f"{res['experiment']}:{r['policy']}" in skipped:
             continue
         family = family_of(r['layout'])
         if r['policy'] in merged and family in families and r.get('episodes'):
-            pooled = merged_layouts[(label(merged[r['policy']], profile_of(spec, r)), family)][r['layout']]
+            family_counts[family].add(r['pedestrians'])
+            pooled = merged_layouts[(label(merged[r['policy']], profile_of(spec, r)), family, r['pedestrians'])][r['layout']]
             pooled[0] += sum(run['success'] for run in r['per_run'])
             pooled[1] += sum(run['episodes'] for run in r['per_run'])
         if r['layout'] not in layouts or not r.get('episodes'):
@@ -119,9 +123,13 @@ for key, per_layout in merged_layouts.items():
     if len(per_layout) >= 2:
         family_stats[key] = distribution([100.0 * k / n for k, n in per_layout.values()])
 policies = sorted({p for p, _, _ in cells}, key=lambda p: (p != 'T1', p))
+# One column per (family, pedestrian count); the count is named only where a family has several.
+family_columns = [(f, n) for f in families for n in sorted(family_counts[f])]
+column_name = {(f, n): f'{f} at {n} pedestrians' if len(family_counts[f]) > 1 else f for f, n in family_columns}
 out = ['| policy | ' + ' | '.join(f'{l} S (seeds)' for l in layouts) +
-       ''.join(f' | {f} S median / worst decile' for f in families) + ' | mean S | PC / OC / TO over all |',
-       '|---|' + '---|' * (len(layouts) + len(families) + 2)]
+       ''.join(f' | {column_name[c]} S median / worst decile' for c in family_columns) +
+       ' | mean S | PC / OC / TO over all |',
+       '|---|' + '---|' * (len(layouts) + len(family_columns) + 2)]
 for p in policies:
     row, means, tot = [], [], defaultdict(int)
     for l in layouts:
@@ -137,8 +145,8 @@ for p in policies:
             for k, v in c.items():
                 tot[k] += v
         row.append(f"{m:.1f} ({' / '.join(f'{s:.0f}' for s in per_seed)})")
-    for f in families:
-        st = family_stats.get((p, f))
+    for f, n in family_columns:
+        st = family_stats.get((p, f, n))
         row.append(f"{st['median']:.1f} / {st['worst_decile_mean']:.1f}" if st else '-')
     n = max(tot['episodes'], 1)
     mean = f"{sum(means) / len(means):.1f}" if means else '-'
