@@ -69,20 +69,20 @@ bool SegmentClear(const layout::Grid& grid, const Vec2& p, const Vec2& q, double
   double c;
   if (!clear_at(0, &c) || !clear_at(n, &c)) return false;
   if (n < 2) return true;
-  thread_local std::vector<std::pair<int, int>> stack;
-  stack.clear();
-  stack.emplace_back(1, n - 1);
-  while (!stack.empty()) {
-    const auto [lo, hi] = stack.back();
-    stack.pop_back();
+  // Each pop pushes at most two runs of at most half its length: never more than 2 + log2(n) pending runs.
+  std::pair<int, int> stack[72];
+  int pending = 0;
+  stack[pending++] = {1, n - 1};
+  while (pending > 0) {
+    const auto [lo, hi] = stack[--pending];
     const int mid = (lo + hi) / 2;
     if (!clear_at(mid, &c)) return false;
     // The samples within `spare` of this one keep the clearance (they are all on the grid: both ends are, when
     // the clearance is positive; at a clearance <= 0 every sample passes).
     const double spare = c - clearance - margin;
     const int left = mid - lo, right = hi - mid;
-    if (left > 0 && !(spare >= left * step)) stack.emplace_back(lo, mid - 1);
-    if (right > 0 && !(spare >= right * step)) stack.emplace_back(mid + 1, hi);
+    if (left > 0 && !(spare >= left * step)) stack[pending++] = {lo, mid - 1};
+    if (right > 0 && !(spare >= right * step)) stack[pending++] = {mid + 1, hi};
   }
   return true;
 }
