@@ -1,14 +1,16 @@
 // bench_eval: evaluation episodes per second, the optimised code beside the reference path in one run.
 //
 //   build/bench/bench_eval [--json] [--episodes N] [--rounds R] [--policy PATH] [--only sac|ros-nav]
-//                          [--variant both|reference|current]   (one variant: for profiling)
+//                          [--variant all|both|reference|current|unguided]   (one variant: for profiling)
 //
 // Workloads: the SAC actor of models/t1/policy.json and the ROS-NAV baseline on WALLS-H with 6 pedestrians
 // and WALLS-I with 16, the default (paper) pedestrian profile, episodes on the evaluation protocol's seeds
-// (root seed 1, run 0). Each workload runs its episodes twice: through the reference path (ROS-NAV's
-// original implementation; NavEnv's reset without the per-scene caches) and through today's, alternating
-// in rounds so that load changes hit both. The two must meet the same episodes with the same outcomes,
-// steps and returns: the bench prints whether they did (and exits 1 when not).
+// (root seed 1, run 0). Each workload runs its episodes through the reference path (ROS-NAV's original
+// implementation; NavEnv's reset without the per-scene caches) and through today's, and ROS-NAV's also
+// through today's with the full Dijkstra in place of the goal-directed search ("unguided",
+// RosNavParams::guided_search = false), alternating in rounds so that load changes hit all. They must meet
+// the same episodes with the same outcomes, steps and returns: the bench prints whether they did (and exits
+// 1 when not). --variant both: reference and current only.
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -51,7 +53,7 @@ int main(int argc, char** argv) {
   using namespace socnav;
   bool json = false;
   int episodes = 60, rounds = 3;
-  std::string policy_path = "models/t1/policy.json", only, variant = "both";
+  std::string policy_path = "models/t1/policy.json", only, variant = "all";
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--json")) json = true;
     else if (!std::strcmp(argv[i], "--episodes") && i + 1 < argc) episodes = std::atoi(argv[++i]);
@@ -62,7 +64,7 @@ int main(int argc, char** argv) {
     else {
       std::fprintf(stderr,
                    "usage: bench_eval [--json] [--episodes N] [--rounds R] [--policy PATH] [--only sac|ros-nav]\n"
-                   "                  [--variant both|reference|current]\n");
+                   "                  [--variant all|both|reference|current|unguided]\n");
       return 2;
     }
   }
@@ -82,7 +84,8 @@ int main(int argc, char** argv) {
     env::EnvConfig config;
     const auto scene = bench::LoadScene(w.layout, config);
     if (!scene) return 1;
-    // Variant 0: the reference path; 1: today's.
+    // Variant 0: the reference path; 1: today's; 2: today's with the unguided search (ROS-NAV only).
+    static const char* const kNames[3] = {"reference", "current", "unguided"};
     struct Variant {
       std::unique_ptr<env::NavEnv> env;
       std::unique_ptr<eval::Policy> policy;
@@ -90,11 +93,19 @@ int main(int argc, char** argv) {
       double seconds = 0.0, reset_seconds = 0.0;
       long steps = 0;
     };
-    Variant v[2];
-    for (int k = 0; k < 2; ++k) {
+    const bool ros_nav = !std::strcmp(w.policy, "ros-nav");
+    auto runs = [&](int k) {
+      if (k == 2 && !ros_nav) return false;
+      if (variant == "all") return true;
+      if (variant == "both") return k < 2;
+      return variant == kNames[k];
+    };
+    Variant v[3];
+    for (int k = 0; k < 3; ++k) {
+      if (!runs(k)) continue;
       v[k].env = std::make_unique<env::NavEnv>(scene, config);
       v[k].env->SetReferenceReset(k == 0);
-      if (!std::strcmp(w.policy, "sac")) {
+      if (!ros_nav) {
         auto p = eval::MakePolicy({{"type", "sac"}, {"path", policy_path}});
         if (!p.ok()) {
           std::fprintf(stderr, "%s\n", p.status().message().c_str());
@@ -104,13 +115,14 @@ int main(int argc, char** argv) {
       } else {
         baselines::RosNavParams params;
         params.reference = k == 0;
+        params.guided_search = k != 2;
         v[k].policy = std::make_unique<baselines::RosNavPolicy>(params);
       }
     }
     for (int r = 0; r < rounds; ++r) {
       const int from = episodes * r / rounds, to = episodes * (r + 1) / rounds;
-      for (int k = 0; k < 2; ++k) {
-        if (variant != "both" && variant != (k == 0 ? "reference" : "current")) continue;
+      for (int k = 0; k < 3; ++k) {
+        if (!runs(k)) continue;
         Variant& x = v[k];
         const auto t0 = std::chrono::steady_clock::now();
         for (int e = from; e < to; ++e) {
@@ -130,34 +142,41 @@ int main(int argc, char** argv) {
         x.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       }
     }
-    const bool same = variant != "both" || v[0].episodes == v[1].episodes;
+    int first = -1;
+    bool same = true;
+    for (int k = 0; k < 3; ++k) {
+      if (!runs(k)) continue;
+      if (first < 0) first = k;
+      same = same && v[k].episodes == v[first].episodes;
+    }
     all_same = all_same && same;
     int success = 0;
-    for (const Episode& e : v[variant == "reference" ? 0 : 1].episodes) success += e.outcome == static_cast<int>(env::Outcome::kSuccess);
+    for (const Episode& e : v[first].episodes) success += e.outcome == static_cast<int>(env::Outcome::kSuccess);
     nlohmann::json row = {{"policy", w.policy}, {"layout", w.layout}, {"pedestrians", w.pedestrians},
                           {"episodes", episodes}, {"success", success}, {"same_episodes", same}};
-    const bool both = variant == "both";
-    for (int k = 0; k < 2; ++k) {
-      if (!both && variant != (k == 0 ? "reference" : "current")) continue;
+    for (int k = 0; k < 3; ++k) {
+      if (!runs(k)) continue;
       const Variant& x = v[k];
-      row[k == 0 ? "reference" : "current"] = {{"episodes_per_second", episodes / x.seconds},
-                                               {"steps_per_second", x.steps / x.seconds},
-                                               {"ms_per_reset", 1e3 * x.reset_seconds / episodes},
-                                               {"mean_steps", static_cast<double>(x.steps) / episodes}};
+      row[kNames[k]] = {{"episodes_per_second", episodes / x.seconds},
+                        {"steps_per_second", x.steps / x.seconds},
+                        {"ms_per_reset", 1e3 * x.reset_seconds / episodes},
+                        {"mean_steps", static_cast<double>(x.steps) / episodes}};
     }
-    if (both) row["speedup"] = v[0].seconds / v[1].seconds;
+    if (runs(0) && runs(1)) row["speedup"] = v[0].seconds / v[1].seconds;
+    if (runs(2) && runs(1)) row["speedup_vs_unguided"] = v[2].seconds / v[1].seconds;
     results.push_back(row);
     if (!json) {
       std::printf("%-7s %-7s %2d peds, %d episodes (%d successes), same episodes: %s\n", w.policy, w.layout,
                   w.pedestrians, episodes, success, same ? "yes" : "NO");
-      for (int k = 0; k < 2; ++k) {
-        if (!both && variant != (k == 0 ? "reference" : "current")) continue;
+      for (int k = 0; k < 3; ++k) {
+        if (!runs(k)) continue;
         const Variant& x = v[k];
-        std::printf("   %-9s: %7.2f episodes/s  %8.0f steps/s  reset %.3f ms  %.1f steps/episode\n",
-                    k == 0 ? "reference" : "current", episodes / x.seconds, x.steps / x.seconds,
-                    1e3 * x.reset_seconds / episodes, static_cast<double>(x.steps) / episodes);
+        std::printf("   %-9s: %7.2f episodes/s  %8.0f steps/s  reset %.3f ms  %.1f steps/episode\n", kNames[k],
+                    episodes / x.seconds, x.steps / x.seconds, 1e3 * x.reset_seconds / episodes,
+                    static_cast<double>(x.steps) / episodes);
       }
-      if (both) std::printf("   speed-up: %.2fx\n", v[0].seconds / v[1].seconds);
+      if (runs(0) && runs(1)) std::printf("   speed-up: %.2fx\n", v[0].seconds / v[1].seconds);
+      if (runs(2) && runs(1)) std::printf("   speed-up over unguided: %.2fx\n", v[2].seconds / v[1].seconds);
       std::fflush(stdout);
     }
   }

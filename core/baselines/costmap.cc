@@ -87,6 +87,8 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : gr
     const size_t k = static_cast<size_t>(d / kLutStep + 0.5);
     static_lut_cost_[i] = d <= params_.inscribed_radius() ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
   }
+  floor_cost_.resize(n);
+  for (size_t i = 0; i < n; ++i) floor_cost_[i] = std::min(static_cost_[i], static_lut_cost_[i]);
   wx0_ = wy0_ = -10 * wn_;  // no window until the first update
 }
 

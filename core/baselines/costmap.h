@@ -72,6 +72,10 @@ class Costmap {
   // where the window leaves the map).
   const std::vector<uint8_t>& static_costs() const { return static_cost_; }
   const std::vector<uint8_t>& window_costs() const { return window_cost_; }
+  // Per map cell, the lowest cost Cost() can give it for any window and marks: the smaller of its static
+  // cost and its window cost without marks (the window's table rounds distances to 5 mm, so the two differ
+  // by a unit here and there). GuidedDijkstra's landmark field is computed on these.
+  const std::vector<uint8_t>& floor_costs() const { return floor_cost_; }
   uint8_t StaticCost(int ix, int iy) const;
   bool Marked(int ix, int iy) const;
 
@@ -100,6 +104,7 @@ class Costmap {
   std::vector<double> mark_dist_;    // sqrt(e) * resolution for each squared cell distance e in the window
   std::vector<uint8_t> mark_cost_;   // the window's cost formula at mark_dist_[e]
   std::vector<uint8_t> static_lut_cost_;  // per map cell: the window's cost formula at d = clearance
+  std::vector<uint8_t> floor_cost_;       // per map cell: min(static_cost_, static_lut_cost_)
 };
 
 }  // namespace socnav::baselines

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 namespace socnav::baselines {
 namespace {
@@ -80,6 +81,46 @@ TEST(Costmap, LidarMarksInflateAndRaytracingClears) {
   cm.UpdateFromScan(robot, 0.0, {10.0f, 2.8f, 10.0f}, 0.02, 10.0);
   EXPECT_FALSE(cm.Marked(g.CellX(4.8), my));
   EXPECT_FALSE(cm.Marked(g.CellX(4.2), my));
+}
+
+// The floor (what the goal-directed search's landmark field is computed on) is never above Cost(), whatever
+// the window and its marks, and equals it somewhere in every window (it is a floor, not a blanket zero).
+TEST(Costmap, FloorCostsBoundTheCostsOfEveryWindow) {
+  for (const char* name : {"WALLS-H", "REAL-HOME", "REAL-MARKET", "FLAT-1"}) {
+    auto layout = layout::LoadNamed(name);
+    ASSERT_TRUE(layout.ok()) << layout.status().message();
+    const layout::Layout& l = **layout;
+    Costmap cm(l, CostmapParams{});
+    const layout::Grid& g = l.grid;
+    uint64_t state = 12345;
+    auto uniform = [&](double lo, double hi) {
+      state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+      return lo + (hi - lo) * static_cast<double>(state >> 11) / 9007199254740992.0;
+    };
+    long equal = 0, cells = 0;
+    for (int trial = 0; trial < 30; ++trial) {
+      geom::Vec2 a;
+      do {
+        a = geom::Vec2(uniform(l.world_min.x(), l.world_max.x()), uniform(l.world_min.y(), l.world_max.y()));
+      } while (g.ClearanceAt(a) < 0.2);
+      std::vector<float> ranges(128);
+      for (float& r : ranges) r = static_cast<float>(uniform(0.2, 4.0));
+      if (trial % 3 == 0) cm.ClearObstacles();
+      cm.UpdateFromScan(a, uniform(-M_PI, M_PI), ranges, 4.7, 10.0);
+      cm.UpdateWindow(a);
+      for (int iy = 0; iy < g.height; ++iy) {
+        for (int ix = 0; ix < g.width; ++ix) {
+          const uint8_t floor = cm.floor_costs()[g.Index(ix, iy)];
+          ASSERT_LE(floor, cm.Cost(ix, iy)) << name << " trial " << trial << " cell " << ix << ", " << iy;
+          if (cm.InWindow(ix, iy)) {
+            ++cells;
+            equal += floor == cm.Cost(ix, iy);
+          }
+        }
+      }
+    }
+    EXPECT_GT(equal, cells / 4) << name;
+  }
 }
 
 }  // namespace

@@ -63,6 +63,7 @@ void RosNavPolicy::BeginEpisode(const env::NavEnv& env) {
     costmap_ = std::make_unique<Costmap>(*layout_, cp);
   }
   costmap_->ClearObstacles();
+  guided_.Forget();
   plan_.clear();
   time_ = 0.0;
   last_plan_time_ = -1e9;
@@ -198,6 +199,33 @@ float BitsFloat(uint32_t u) {
   return f;
 }
 
+// Costs on the map padded with a lethal ring (cell (x, y) at (y + 1) * (width + 2) + x + 1): `layer` (a
+// per-map-cell layer of `costmap`), overwritten by the window's costs when `window`.
+void PaddedCosts(const Costmap& costmap, const std::vector<uint8_t>& layer, bool window, std::vector<uint8_t>* out) {
+  const layout::Grid& g = costmap.grid();
+  const int W = g.width, H = g.height, PW = W + 2;
+  std::vector<uint8_t>& cost = *out;
+  cost.assign(static_cast<size_t>(PW) * (H + 2), kLethalCost);
+  for (int y = 0; y < H; ++y) {
+    std::memcpy(&cost[static_cast<size_t>(y + 1) * PW + 1], &layer[static_cast<size_t>(y) * W], W);
+  }
+  if (!window) return;
+  const int wn = costmap.window_size(), wx0 = costmap.window_x0(), wy0 = costmap.window_y0();
+  const std::vector<uint8_t>& wc = costmap.window_costs();
+  for (int y = std::max(0, wy0); y < std::min(H, wy0 + wn); ++y) {
+    for (int x = std::max(0, wx0); x < std::min(W, wx0 + wn); ++x) {
+      cost[static_cast<size_t>(y + 1) * PW + x + 1] = wc[static_cast<size_t>(y - wy0) * wn + (x - wx0)];
+    }
+  }
+}
+
+// Edge weight per cell cost, as the reference computes it.
+void EdgeWeights(double neutral_cost, double cost_factor, float* weight) {
+  for (int c = 0; c < 256; ++c) weight[c] = static_cast<float>(neutral_cost + cost_factor * c);
+}
+
+constexpr float kLen[8] = {1, 1, 1, 1, 1.41421356f, 1.41421356f, 1.41421356f, 1.41421356f};
+
 }  // namespace
 
 // The same search as PlanDijkstraReference, faster. The reference pops its queue in the order of (distance,
@@ -214,21 +242,10 @@ bool RosNavPolicy::PlanDijkstra(const Costmap& costmap, const Vec2& start, const
   if (!g.InBounds(sx, sy) || !g.InBounds(gx, gy) || costmap.Cost(gx, gy) >= kInscribedCost) return false;
   const int W = g.width, H = g.height, PW = W + 2;
   const size_t n = static_cast<size_t>(PW) * (H + 2);
-  // Padded costs: the map's Cost() inside, lethal on the border ring.
   thread_local std::vector<uint8_t> cost;
-  cost.assign(n, kLethalCost);
-  const std::vector<uint8_t>& st = costmap.static_costs();
-  for (int y = 0; y < H; ++y) std::memcpy(&cost[static_cast<size_t>(y + 1) * PW + 1], &st[static_cast<size_t>(y) * W], W);
-  const int wn = costmap.window_size(), wx0 = costmap.window_x0(), wy0 = costmap.window_y0();
-  const std::vector<uint8_t>& wc = costmap.window_costs();
-  for (int y = std::max(0, wy0); y < std::min(H, wy0 + wn); ++y) {
-    for (int x = std::max(0, wx0); x < std::min(W, wx0 + wn); ++x) {
-      cost[static_cast<size_t>(y + 1) * PW + x + 1] = wc[static_cast<size_t>(y - wy0) * wn + (x - wx0)];
-    }
-  }
-  // Edge weight per cell cost, as the reference computes it.
+  PaddedCosts(costmap, costmap.static_costs(), true, &cost);
   float weight[256];
-  for (int c = 0; c < 256; ++c) weight[c] = static_cast<float>(neutral_cost + cost_factor * c);
+  EdgeWeights(neutral_cost, cost_factor, weight);
   thread_local std::vector<float> dist;
   thread_local std::vector<int> parent;
   thread_local RadixHeap open;
@@ -239,7 +256,6 @@ bool RosNavPolicy::PlanDijkstra(const Costmap& costmap, const Vec2& start, const
   dist[goal_idx] = 0;
   open.Push(static_cast<uint64_t>(goal_idx));
   const int off[8] = {1, -1, PW, -PW, 1 + PW, 1 - PW, -1 + PW, -1 - PW};
-  static const float kLen[8] = {1, 1, 1, 1, 1.41421356f, 1.41421356f, 1.41421356f, 1.41421356f};
   bool found = false;
   while (!open.Empty()) {
     const uint64_t key = open.Pop();
@@ -270,6 +286,176 @@ bool RosNavPolicy::PlanDijkstra(const Costmap& costmap, const Vec2& start, const
   }
   path->push_back(goal);
   return true;
+}
+
+namespace {
+constexpr float kGuideLambda = 0.98f;
+constexpr float kGuideMax = 2097152.0f;  // 2^21: distances and potentials stay below it
+constexpr float kInfF = std::numeric_limits<float>::infinity();
+}  // namespace
+
+bool GuidedDijkstra::Prepare(const Costmap& costmap, const Vec2& landmark, const Vec2& goal, double neutral_cost,
+                             double cost_factor) {
+  Forget();
+  const layout::Grid& g = costmap.grid();
+  const int lx = g.CellX(landmark.x()), ly = g.CellY(landmark.y());
+  const int gx = g.CellX(goal.x()), gy = g.CellY(goal.y());
+  if (!g.InBounds(lx, ly) || !g.InBounds(gx, gy)) return false;
+  const int PW = g.width + 2;
+  thread_local std::vector<uint8_t> floor;
+  PaddedCosts(costmap, costmap.floor_costs(), false, &floor);
+  float weight[256];
+  EdgeWeights(neutral_cost, cost_factor, weight);
+  const int off[8] = {1, -1, PW, -PW, 1 + PW, 1 - PW, -1 + PW, -1 - PW};
+  const int lidx = (ly + 1) * PW + lx + 1, gidx = (gy + 1) * PW + gx + 1;
+  // Distances to the landmark along the planner's edges (u -> v costs len * weight[cost of v]): Dijkstra
+  // from the landmark over reversed edges, on the floor costs. It stops a little past the goal's distance:
+  // the guided search never needs the potential of cells much farther.
+  field_.assign(floor.size(), kInfF);
+  thread_local RadixHeap open;
+  open.Clear();
+  field_[lidx] = 0;
+  open.Push(static_cast<uint64_t>(lidx));
+  stop_ = kInfF;
+  field_pops_ = 0;
+  while (!open.Empty()) {
+    const uint64_t key = open.Pop();
+    const float d = BitsFloat(static_cast<uint32_t>(key >> 32));
+    const int v = static_cast<int>(key & 0xffffffffu);
+    if (d > field_[v]) continue;
+    if (d >= stop_) break;
+    ++field_pops_;
+    if (v == gidx) stop_ = std::min(kGuideMax, 1.05f * d + 10.0f * static_cast<float>(neutral_cost));
+    // Edges into v exist where the planner may enter v; the landmark's own are kept whatever its cost (its
+    // cell may be in an obstacle's inscribed band: the potential only needs the triangle inequality).
+    if (floor[v] >= kInscribedCost && v != lidx) continue;
+    const float w = weight[floor[v] >= kInscribedCost ? 0 : floor[v]];
+    for (int k = 0; k < 8; ++k) {
+      const int u = v + off[k];
+      // Only cells the planner may enter need a potential (and the robot's, which the search sets to 0).
+      if (floor[u] >= kInscribedCost) continue;
+      const float nd = d + kLen[k] * w;
+      if (nd < field_[u]) {
+        field_[u] = nd;
+        open.Push((static_cast<uint64_t>(FloatBits(nd)) << 32) | static_cast<uint32_t>(u));
+      }
+    }
+  }
+  if (!(field_[gidx] < kGuideMax)) {
+    field_.clear();
+    return false;
+  }
+  costmap_ = &costmap;
+  goal_idx_ = gidx;
+  neutral_ = neutral_cost;
+  factor_ = cost_factor;
+  return true;
+}
+
+GuidedDijkstra::Verdict GuidedDijkstra::Plan(const Costmap& costmap, const Vec2& start, const Vec2& goal,
+                                             double neutral_cost, double cost_factor, std::vector<Vec2>* path) {
+  last_pops_ = 0;
+  const layout::Grid& g = costmap.grid();
+  const int sx = g.CellX(start.x()), sy = g.CellY(start.y());
+  const int gx = g.CellX(goal.x()), gy = g.CellY(goal.y());
+  if (!g.InBounds(sx, sy) || !g.InBounds(gx, gy) || costmap.Cost(gx, gy) >= kInscribedCost) return Verdict::kNoPath;
+  const int PW = g.width + 2;
+  const int goal_idx = (gy + 1) * PW + gx + 1, start_idx = (sy + 1) * PW + sx + 1;
+  if (start_idx == goal_idx) return Verdict::kUnguided;
+  if (costmap_ != &costmap || goal_idx_ != goal_idx || neutral_ != neutral_cost || factor_ != cost_factor) {
+    if (!Prepare(costmap, start, goal, neutral_cost, cost_factor)) return Verdict::kUnguided;
+  }
+  thread_local std::vector<uint8_t> cost;
+  PaddedCosts(costmap, costmap.static_costs(), true, &cost);
+  float weight[256];
+  EdgeWeights(neutral_cost, cost_factor, weight);
+  const int off[8] = {1, -1, PW, -PW, 1 + PW, 1 - PW, -1 + PW, -1 - PW};
+  // D: the potential is lambda * max(0, L' - D) with L' = min(L, F); the last step into the robot's cell
+  // costs len * weight[0] (the neutral cost), and D keeps h(u) <= lambda * that for every neighbour u the
+  // search can come from.
+  auto capped = [&](int c) { return std::min(field_[c], stop_); };
+  double D = -std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 8; ++k) {
+    const int u = start_idx + off[k];
+    if (cost[u] >= kInscribedCost) continue;
+    const float lu = capped(u);
+    if (!(lu < kInfF)) return Verdict::kUnguided;  // the field misses a way into the robot's cell
+    D = std::max(D, static_cast<double>(lu) - kLen[k] * static_cast<double>(weight[0]));
+  }
+  // No neighbour to come from: PlanDijkstra's search ends without reaching the robot.
+  if (D == -std::numeric_limits<double>::infinity()) return Verdict::kNoPath;
+  auto potential = [&](int c) -> float {
+    if (c == start_idx) return 0.0f;
+    const float l = capped(c);
+    if (!(l < kInfF)) return kInfF;  // the landmark is unreachable from c: so is the robot
+    return static_cast<float>(kGuideLambda * std::max(0.0, static_cast<double>(l) - D));
+  };
+  const size_t n = cost.size();
+  dist_.assign(n, kInfF);
+  closed_.assign(n, 0);
+  thread_local RadixHeap open;
+  open.Clear();
+  dist_[goal_idx] = 0;
+  const float h_goal = potential(goal_idx);
+  if (!(h_goal < kGuideMax)) return Verdict::kUnguided;
+  open.Push((static_cast<uint64_t>(FloatBits(h_goal)) << 32) | static_cast<uint32_t>(goal_idx));
+  float last_key = 0.0f;
+  bool found = false;
+  while (!open.Empty()) {
+    const uint64_t key = open.Pop();
+    const int c = static_cast<int>(key & 0xffffffffu);
+    if (closed_[c]) continue;
+    closed_[c] = 1;
+    ++last_pops_;
+    last_key = BitsFloat(static_cast<uint32_t>(key >> 32));
+    const float d = dist_[c];
+    if (!(d < kGuideMax)) return Verdict::kUnguided;
+    if (c == start_idx) {
+      found = true;
+      break;
+    }
+    for (int k = 0; k < 8; ++k) {
+      const int ni = c + off[k];
+      const uint8_t cst = cost[ni];
+      if (cst >= kInscribedCost && ni != start_idx) continue;
+      const float nd = d + kLen[k] * weight[ni == start_idx ? 0 : cst];
+      if (nd < dist_[ni]) {
+        if (closed_[ni]) return Verdict::kUnguided;  // would break "final when popped"
+        const float h = potential(ni);
+        if (!(h < kInfF)) continue;
+        if (!(h < kGuideMax)) return Verdict::kUnguided;
+        dist_[ni] = nd;
+        const float f = nd + h;
+        if (f < last_key) return Verdict::kUnguided;  // the queue must stay monotone
+        open.Push((static_cast<uint64_t>(FloatBits(f)) << 32) | static_cast<uint32_t>(ni));
+      }
+    }
+  }
+  if (!found) return Verdict::kNoPath;
+  // PlanDijkstra's parents: the first cell, in its pop order (distance, then index), whose relaxation gave
+  // a cell its final distance.
+  path->clear();
+  int v = start_idx;
+  for (size_t guard = 0; guard <= n; ++guard) {
+    path->push_back(g.CellCentre(v % PW - 1, v / PW - 1));
+    if (v == goal_idx) {
+      path->push_back(goal);
+      return Verdict::kFound;
+    }
+    const float w = weight[v == start_idx ? 0 : cost[v]];
+    int best = -1;
+    for (int k = 0; k < 8; ++k) {
+      const int u = v + off[k];
+      if (!closed_[u]) continue;
+      const float via = dist_[u] + kLen[k] * w;
+      if (via != dist_[v]) continue;
+      if (best < 0 || dist_[u] < dist_[best] || (dist_[u] == dist_[best] && u < best)) best = u;
+    }
+    if (best < 0) break;
+    v = best;
+  }
+  path->clear();
+  return Verdict::kUnguided;
 }
 
 // BuildLocalMapsReference with direct reads of the window costs (the local maps live inside the window,
@@ -485,10 +671,18 @@ env::Action RosNavPolicy::Act(const env::NavEnv& env) {
   if (plan_.empty() || now - last_plan_time_ >= 1.0 / params_.planner_frequency - 1e-9) {
     last_plan_time_ = now;
     std::vector<Vec2> path;
-    const bool ok =
-        params_.reference
-            ? PlanDijkstraReference(*costmap_, pos, goal_, params_.neutral_cost, params_.cost_factor, &path)
-            : PlanDijkstra(*costmap_, pos, goal_, params_.neutral_cost, params_.cost_factor, &path);
+    bool ok;
+    if (params_.reference) {
+      ok = PlanDijkstraReference(*costmap_, pos, goal_, params_.neutral_cost, params_.cost_factor, &path);
+    } else {
+      GuidedDijkstra::Verdict v = GuidedDijkstra::Verdict::kUnguided;
+      if (params_.guided_search) {
+        v = guided_.Plan(*costmap_, pos, goal_, params_.neutral_cost, params_.cost_factor, &path);
+      }
+      ok = v == GuidedDijkstra::Verdict::kUnguided
+               ? PlanDijkstra(*costmap_, pos, goal_, params_.neutral_cost, params_.cost_factor, &path)
+               : v == GuidedDijkstra::Verdict::kFound;
+    }
     if (ok) {
       plan_ = std::move(path);
       last_plan_ok_time_ = now;

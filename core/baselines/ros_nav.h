@@ -56,6 +56,9 @@ struct RosNavParams {
   // The original, unoptimised implementation of the same computation (same decisions, slower): kept for
   // bench_eval's side-by-side figures and the equivalence test. Not a spec parameter.
   bool reference = false;
+  // The global search of the optimised path: true, the goal-directed search (GuidedDijkstra); false,
+  // PlanDijkstra's full one. The same plans; kept for bench_eval's side-by-side figures. Not a spec parameter.
+  bool guided_search = true;
 
   Status Validate() const;
   // Overrides from a policy spec's "params" (unknown keys are errors).
@@ -68,6 +71,53 @@ struct DwaResult {
   double v = 0.0, w = 0.0;
   double cost = 0.0;
   int admissible = 0;   // samples that passed
+};
+
+// PlanDijkstra's search made goal-directed: the same path (cell for cell, bit for bit), from far fewer cells.
+//
+// PlanDijkstra grows Dijkstra's ball from the goal until it reaches the robot: every cell nearer the goal
+// than the robot. This one runs A* over the same graph, steered by a potential from a landmark field: the
+// distances to a landmark cell (the robot's cell at the episode's first plan) over the costmap's floor, the
+// lowest cost any window can give a cell (Costmap::floor_costs). Today's costs are never below the floor,
+// so by the triangle inequality h(v) = lambda * max(0, min(L(v), F) - D) never overestimates the cost from
+// v to the robot, where L is the landmark field, F the value at which its search stopped (just past the
+// goal), D chosen from the robot's neighbours so that the last step into the robot's cell (which the
+// planner enters at the neutral cost) keeps h consistent, and lambda = 0.98 leaves each edge a slack of
+// 2 % of its weight (at least 1 in cost units), far above the float rounding of the sums (values are kept
+// below 2^21, where one rounding is at most 0.125): so a cell leaves the queue with its final distance,
+// the same float as Dijkstra's. The robot's cell and every cell on a shortest path to it leave the queue
+// before the search ends.
+//
+// The path then follows, from the robot, the parent that PlanDijkstra's relaxation order would have kept:
+// among the neighbours u with dist(u) + len * weight == dist(v) in float, the least by (distance, cell
+// index), the order in which Dijkstra pops. When an assumption fails (the landmark field does not reach a
+// neighbour of the robot, a distance grows past 2^21, the robot has no enterable neighbour, a cell would
+// be improved after it left the queue), Plan says kUnguided and the caller runs PlanDijkstra instead.
+class GuidedDijkstra {
+ public:
+  enum class Verdict { kFound, kNoPath, kUnguided };
+  // Forgets the landmark field (a new episode, goal or costmap).
+  void Forget() { field_.clear(); costmap_ = nullptr; }
+  // Builds the landmark field for `goal` from the cell of `landmark` (Plan builds one from its start when it
+  // has none for this costmap and goal). False when the landmark or goal is off the map.
+  bool Prepare(const Costmap& costmap, const geom::Vec2& landmark, const geom::Vec2& goal, double neutral_cost,
+               double cost_factor);
+  // PlanDijkstra's path and answer on today's costs of `costmap`, or kUnguided.
+  Verdict Plan(const Costmap& costmap, const geom::Vec2& start, const geom::Vec2& goal, double neutral_cost,
+               double cost_factor, std::vector<geom::Vec2>* path);
+  // Cells taken from the queue by the last Plan and by the last Prepare (diagnostics).
+  size_t last_pops() const { return last_pops_; }
+  size_t field_pops() const { return field_pops_; }
+
+ private:
+  const Costmap* costmap_ = nullptr;
+  int goal_idx_ = -1;
+  double neutral_ = 0, factor_ = 0;
+  std::vector<float> field_;  // landmark distances per padded cell; +inf where the search did not settle
+  float stop_ = 0;            // F: every cell nearer the landmark than this is settled
+  std::vector<float> dist_;
+  std::vector<uint8_t> closed_;
+  size_t last_pops_ = 0, field_pops_ = 0;
 };
 
 class RosNavPolicy : public eval::Policy {
@@ -114,6 +164,7 @@ class RosNavPolicy : public eval::Policy {
   // Local maps over the costmap window: BFS cell distances to the path and to the local goal.
   std::vector<int> path_dist_, goal_dist_;
   std::vector<int> queue_;
+  GuidedDijkstra guided_;
 };
 
 }  // namespace socnav::baselines

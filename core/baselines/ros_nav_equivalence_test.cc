@@ -3,6 +3,8 @@
 // set of evaluation episodes pinned, so that a change of behaviour in either path fails here.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <cstring>
 
 #include "core/base/rng.h"
@@ -112,6 +114,63 @@ TEST(RosNavEquivalence, DijkstraMatchesTheReference) {
     }
     EXPECT_GT(planned, 5) << name;  // the trials did plan
   }
+}
+
+// The goal-directed search against PlanDijkstra: every shipped layout and two generated ones, random
+// landmarks, goals and robot cells (the landmark field is reused across a goal's plans, as in an episode),
+// windows of marks round the robot: the same answers and paths. Most plans must be the guided search's own.
+TEST(RosNavEquivalence, GuidedSearchGivesDijkstrasPaths) {
+  int guided = 0, unguided = 0, found = 0, no_path = 0;
+  size_t guided_pops = 0;
+  for (const char* name : {"WALLS-A", "WALLS-B", "WALLS-C", "WALLS-D", "WALLS-E", "WALLS-F", "WALLS-G", "WALLS-H",
+                           "WALLS-I", "CIRCLE", "REAL-HOME", "REAL-MARKET", "PROC-1", "FLAT-1"}) {
+    auto layout = layout::LoadNamed(name);
+    ASSERT_TRUE(layout.ok()) << name << ": " << layout.status().message();
+    const layout::Layout& l = **layout;
+    Costmap cm(l, CostmapParams{});
+    Rng rng(11);
+    auto point = [&](double min_clearance) {
+      Vec2 p;
+      do {
+        p = Vec2(rng.Uniform(l.world_min.x(), l.world_max.x()), rng.Uniform(l.world_min.y(), l.world_max.y()));
+      } while (l.grid.ClearanceAt(p) < min_clearance);
+      return p;
+    };
+    for (int goal_trial = 0; goal_trial < 6; ++goal_trial) {
+      const Vec2 goal = point(0.3);
+      GuidedDijkstra search;
+      // The landmark: a random cell, or (as in an episode) the first robot cell.
+      if (goal_trial % 2) {
+        ASSERT_TRUE(search.Prepare(cm, point(0.25), goal, 50.0, 3.0)) << name;
+      }
+      for (int trial = 0; trial < 8; ++trial) {
+        // Robot cells down to 0.15 m from a wall: inside the inscribed band, where only the start is entered.
+        const Vec2 a = point(trial % 3 ? 0.25 : 0.15);
+        std::vector<float> ranges(96);
+        for (float& r : ranges) r = static_cast<float>(rng.Uniform(0.25, 4.0));
+        cm.ClearObstacles();
+        cm.UpdateFromScan(a, rng.Uniform(-M_PI, M_PI), ranges, 4.7, 10.0);
+        cm.UpdateWindow(a);
+        std::vector<Vec2> p_dijkstra, p_guided;
+        const bool ok = RosNavPolicy::PlanDijkstra(cm, a, goal, 50.0, 3.0, &p_dijkstra);
+        const GuidedDijkstra::Verdict v = search.Plan(cm, a, goal, 50.0, 3.0, &p_guided);
+        if (v == GuidedDijkstra::Verdict::kUnguided) {
+          ++unguided;
+          continue;
+        }
+        ++guided;
+        if (v == GuidedDijkstra::Verdict::kFound) guided_pops += search.last_pops();
+        ASSERT_EQ(ok, v == GuidedDijkstra::Verdict::kFound) << name << " goal " << goal_trial << " trial " << trial;
+        ASSERT_EQ(p_dijkstra, p_guided) << name << " goal " << goal_trial << " trial " << trial;
+        found += ok;
+        no_path += !ok;
+      }
+    }
+  }
+  std::printf("guided %d (found %d, no path %d), unguided %d, %.0f cells popped per guided path\n", guided, found,
+              no_path, unguided, static_cast<double>(guided_pops) / std::max(1, found));
+  EXPECT_GT(found, 350);
+  EXPECT_LT(unguided, guided / 20);
 }
 
 }  // namespace
