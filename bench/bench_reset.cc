@@ -1,14 +1,13 @@
 // bench_reset: NavEnv resets per second with each RRT-Connect implementation, side by side in one run.
 //
-//   build/bench/bench_reset [--json] [--resets N] [--layout NAME] [--path own|ompl|reference]
+//   build/bench/bench_reset [--json] [--resets N] [--layout NAME] [--path own|reference]
 //
 // A reset samples the robot's start and goal, plans its path (RRT-Connect at the preferred clearance, then
 // the tight one where that fails), places the pedestrians and takes the first observation. Each workload
-// resets the same episodes (root seed 1) through the three plan::RrtPath implementations (own, ompl,
-// reference), alternating in rounds of 200 so that load changes hit all three, and checks that the three
-// give the same first observation of every episode (it exits 1 at the first that differs). Reported: ms a
-// reset for each, and the ratios own / ompl and own / reference. `--path` runs one implementation alone (for
-// profiling; no ratios, no check).
+// resets the same episodes (root seed 1) through the two plan::RrtPath implementations (own, reference),
+// alternating in rounds of 200 so that load changes hit both, and checks that the two give the same first
+// observation of every episode (it exits 1 at the first that differs). Reported: ms a reset for each, and the
+// ratio own / reference. `--path` runs one implementation alone (for profiling; no ratio, no check).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -38,7 +37,7 @@ int main(int argc, char** argv) {
     } else if (!std::strcmp(argv[i], "--path") && i + 1 < argc) {
       alone = argv[++i];
     } else {
-      std::fprintf(stderr, "usage: bench_reset [--json] [--resets N] [--layout NAME] [--path own|ompl|reference]\n");
+      std::fprintf(stderr, "usage: bench_reset [--json] [--resets N] [--layout NAME] [--path own|reference]\n");
       return 2;
     }
   }
@@ -49,14 +48,14 @@ int main(int argc, char** argv) {
   struct Workload { const char* layout; int pedestrians; };
   const Workload workloads[] = {{"WALLS-A", 2}, {"WALLS-H", 6}, {"WALLS-I", 4}, {"REAL-HOME", 6},
                                 {"REAL-MARKET", 6}, {"PROC-1", 3}, {"FLAT-1", 3}};
-  const plan::RrtPath paths[3] = {plan::RrtPath::kOwn, plan::RrtPath::kOmpl, plan::RrtPath::kReference};
-  int first = 0, last = 2;  // the implementations run
+  const plan::RrtPath paths[2] = {plan::RrtPath::kOwn, plan::RrtPath::kReference};
+  int first = 0, last = 1;  // the implementations run
   if (!alone.empty()) {
-    for (int k = 0; k < 3; ++k) {
+    for (int k = 0; k < 2; ++k) {
       if (alone == plan::RrtPathName(paths[k])) first = last = k;
     }
     if (first != last) {
-      std::fprintf(stderr, "bench_reset: --path must be own, ompl or reference (got \"%s\")\n", alone.c_str());
+      std::fprintf(stderr, "bench_reset: --path must be own or reference (got \"%s\")\n", alone.c_str());
       return 2;
     }
   }
@@ -72,8 +71,8 @@ int main(int argc, char** argv) {
       Rng rng{1};
       double seconds = 0.0;
     };
-    Run runs[3];
-    for (int k = 0; k < 3; ++k) {
+    Run runs[2];
+    for (int k = 0; k < 2; ++k) {
       runs[k].env = std::make_unique<env::NavEnv>(scene, config);
       runs[k].env->SetResetPlanner(paths[k]);
     }
@@ -102,22 +101,19 @@ int main(int argc, char** argv) {
       }
     }
     nlohmann::json row = {{"layout", w.layout}, {"pedestrians", w.pedestrians}, {"resets", resets}};
-    double ms[3] = {0, 0, 0};
+    double ms[2] = {0, 0};
     for (int k = first; k <= last; ++k) {
       ms[k] = 1e3 * runs[k].seconds / resets;
       row[std::string("ms_per_reset_") + plan::RrtPathName(paths[k])] = ms[k];
     }
-    if (first != last) {
-      row["own_over_ompl"] = ms[0] / ms[1];
-      row["own_over_reference"] = ms[0] / ms[2];
-    }
+    if (first != last) row["own_over_reference"] = ms[0] / ms[1];
     results.push_back(row);
     if (!json && first == last) {
       std::printf("%-12s %2d peds: ms/reset %s %.3f\n", w.layout, w.pedestrians, plan::RrtPathName(paths[first]),
                   ms[first]);
     } else if (!json) {
-      std::printf("%-12s %2d peds: ms/reset own %.3f  ompl %.3f  reference %.3f   own/ompl %.3f  own/reference %.3f\n",
-                  w.layout, w.pedestrians, ms[0], ms[1], ms[2], ms[0] / ms[1], ms[0] / ms[2]);
+      std::printf("%-12s %2d peds: ms/reset own %.3f  reference %.3f   own/reference %.3f\n", w.layout,
+                  w.pedestrians, ms[0], ms[1], ms[0] / ms[1]);
     }
   }
   if (json) bench::PrintJson("bench_reset", results);

@@ -256,12 +256,12 @@ TEST(Layouts, EveryShippedLayoutHasAPlannedPathFor100Episodes) {
 TEST(NavEnv, ResetsAreTheSameThroughEveryRrtConnect) {
   for (const char* name : {"WALLS-H", "REAL-HOME", "FLAT-3"}) {
     auto scene = SceneOf(name);
-    NavEnv own(scene, EnvConfig()), ompl(scene, EnvConfig()), reference(scene, EnvConfig());
-    ompl.SetResetPlanner(plan::RrtPath::kOmpl);
+    NavEnv own(scene, EnvConfig()), stock(scene, EnvConfig()), reference(scene, EnvConfig());
+    stock.SetResetPlanner(plan::RrtPath::kReference);  // OMPL's planner, the env's own caches
     reference.SetReferenceReset(true);
     for (uint64_t seed = 0; seed < 25; ++seed) {
-      for (NavEnv* env : {&own, &ompl, &reference}) ASSERT_TRUE(env->Reset(500 + seed).ok()) << name;
-      for (const NavEnv* env : {&ompl, &reference}) {
+      for (NavEnv* env : {&own, &stock, &reference}) ASSERT_TRUE(env->Reset(500 + seed).ok()) << name;
+      for (const NavEnv* env : {&stock, &reference}) {
         ASSERT_EQ(env->Path(), own.Path()) << name << " seed " << seed;
         ASSERT_EQ(env->PedestrianPositions(), own.PedestrianPositions()) << name << " seed " << seed;
         ASSERT_EQ(0, std::memcmp(env->Observation(), own.Observation(), sizeof(float) * kObsDim)) << name;

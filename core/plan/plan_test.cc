@@ -71,9 +71,8 @@ TEST(Planner, OmplIsDeterministicPerSeed) {
   EXPECT_EQ(ra.path, rb.path);
 }
 
-// The three RRT-Connect implementations (socnav's own, OMPL's with socnav's nearest-node search and clearance
-// checks, OMPL's stock set-up) give the same paths and errors for the same seeds: on every shipped layout and
-// a generated corridor world and apartment, at the env's two clearances, with the budget the env gives and
+// The two RRT-Connect implementations (socnav's own, OMPL's stock set-up) give the same paths and errors for
+// the same seeds: on every shipped layout and a generated corridor world and apartment, at the env's two clearances, with the budget the env gives and
 // with budgets small enough that many plans end at the budget (the last iteration counts the same).
 TEST(Planner, RrtConnectImplementationsGiveTheReferencePaths) {
   std::vector<std::string> names = layout::LayoutNames();
@@ -90,7 +89,6 @@ TEST(Planner, RrtConnectImplementationsGiveTheReferencePaths) {
       }
       for (int budget : {3000, 7, 40}) {
         auto ref = MakeOmplPlanner(*l, clearance, budget, RrtPath::kReference);
-        auto hosted = MakeOmplPlanner(*l, clearance, budget, RrtPath::kOmpl);
         auto own = MakeOmplPlanner(*l, clearance, budget, RrtPath::kOwn);
         Rng rng(11 + budget);
         const int trials = budget == 3000 ? 40 : 15;
@@ -105,17 +103,15 @@ TEST(Planner, RrtConnectImplementationsGiveTheReferencePaths) {
           };
           const Vec2 a = free_point(), b = free_point();
           const uint64_t seed = rng.Next();
-          const PlanResult r = ref->Plan(a, b, seed), h = hosted->Plan(a, b, seed), o = own->Plan(a, b, seed);
+          const PlanResult r = ref->Plan(a, b, seed), o = own->Plan(a, b, seed);
           const std::string where = name + " clearance " + std::to_string(clearance) + " budget " +
                                     std::to_string(budget) + " trial " + std::to_string(trial);
-          // Where the two points are apart on the grid the stock set-up times out and the others say
+          // Where the two points are apart on the grid the stock set-up times out and the own planner says
           // no_path at once; every other outcome is the same.
-          if (!(r.error == PlanError::kTimeout && h.error == PlanError::kNoPath)) {
-            ASSERT_EQ(r.error, h.error) << where;
+          if (!(r.error == PlanError::kTimeout && o.error == PlanError::kNoPath)) {
+            ASSERT_EQ(r.error, o.error) << where;
           }
-          ASSERT_EQ(h.error, o.error) << where;
-          ASSERT_EQ(r.path, h.path) << where;
-          ASSERT_EQ(h.path, o.path) << where;
+          ASSERT_EQ(r.path, o.path) << where;
           planned += r.ok();
           timed_out += o.error == PlanError::kTimeout;
         }

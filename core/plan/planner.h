@@ -34,28 +34,26 @@ class GlobalPlanner {
   virtual PlanResult Plan(const Vec2& start, const Vec2& goal, uint64_t seed) = 0;
 };
 
-// Which implementation runs RRT-Connect. All three give the same path and the same error for the same
-// inputs and seed (plan_test's equivalence tests, every shipped layout and both env clearances).
+// Which implementation runs RRT-Connect. Both give the same path and the same error for the same inputs and
+// seed (plan_test's equivalence test, every shipped layout and both env clearances).
 enum class RrtPath {
   // socnav's own RRT-Connect: OMPL 1.5's RRTConnect::solve step for step (the same sampler draws, tree
   // growth, connection attempts and budget checks) on flat arrays, without OMPL's per-state allocations,
   // virtual calls and bookkeeping. The default.
   kOwn,
-  // OMPL's RRTConnect with socnav's flat nearest-node search and inline clearance checks (the default before
-  // kOwn; kept for bench_reset's side-by-side figures).
-  kOmpl,
-  // OMPL's stock set-up: its GNAT nearest-neighbour structure, a std::function validity checker and its
-  // DiscreteMotionValidator, and the reference line-of-sight test in the shortcut pass (the original path).
+  // OMPL's stock set-up: its RRTConnect with its GNAT nearest-neighbour structure, a std::function validity
+  // checker and its DiscreteMotionValidator, and the reference line-of-sight test in the shortcut pass (the
+  // original path; kept for tests and bench_reset's side-by-side figures).
   kReference,
 };
-const char* RrtPathName(RrtPath path);  // "own", "ompl", "reference"
+const char* RrtPathName(RrtPath path);  // "own", "reference"
 
 // RRT-Connect over the plane (states valid where the clearance grid allows `clearance`; OMPL 1.5's algorithm
 // and parameters: range 0.2 of the world's diagonal, motions checked every half grid cell), with our own
 // seeded sampler and a budget of `iterations` instead of a wall-clock one, so that it is deterministic; past
 // the budget the plan fails with kTimeout. Start and goal in different components of the clear cells fail
-// with kNoPath at once on kOwn and kOmpl (RRT-Connect could not join them; kReference spends its budget and
-// says kTimeout).
+// with kNoPath at once on kOwn (RRT-Connect could not join them; kReference spends its budget and says
+// kTimeout).
 std::unique_ptr<GlobalPlanner> MakeOmplPlanner(std::shared_ptr<const layout::Layout> layout, double clearance,
                                                int iterations = 20000, RrtPath path = RrtPath::kOwn);
 

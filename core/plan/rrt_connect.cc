@@ -190,8 +190,13 @@ class OwnRrtConnect : public GlobalPlanner {
   }
 
   // Whether the states strictly between a and b are clear (OMPL's motion check at its resolution, from a to
-  // b; the ends are the caller's). Runs of states that a tested state's clearance proves clear are passed
-  // untested (ompl_planner.cc's ClearanceMotionValidator explains the bound); the verdict is the per-state one.
+  // b; the ends are the caller's). A motion is valid when every one of its states is, whatever the order
+  // they are tested in: bisection finds a blocked one early. Runs of states are passed untested when a
+  // tested state's clearance proves them clear: the clearance is a distance to the nearest occupied cell
+  // (less half a cell), so it falls by at most the distance moved between cell centres, and a state's cell
+  // centre is within half a cell diagonal h of it; a run of states within D of a tested state whose cell has
+  // clearance C is all clear when C - clearance >= D + 2h (+ 1e-4 m for float rounding) and the disc stays
+  // on the grid. The verdict is the per-state one.
   bool BetweenClear(const double* a, const double* b) {
     const double ex = a[0] - b[0], ey = a[1] - b[1];
     const double length = std::sqrt(ex * ex + ey * ey);

@@ -1,4 +1,5 @@
-// What the two RRT-Connect implementations share (ompl_planner.cc hosts OMPL's, rrt_connect.cc is socnav's).
+// socnav's RRT-Connect (rrt_connect.cc) as MakeOmplPlanner (ompl_planner.cc) reaches it, and its grid
+// components.
 #pragma once
 #include <cstdint>
 #include <memory>
