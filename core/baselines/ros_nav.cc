@@ -226,6 +226,15 @@ void EdgeWeights(double neutral_cost, double cost_factor, float* weight) {
 
 constexpr float kLen[8] = {1, 1, 1, 1, 1.41421356f, 1.41421356f, 1.41421356f, 1.41421356f};
 
+// The distance to padded cell `ni` through a neighbour at distance d, ni being that neighbour's k-th (kLen[k]
+// away), as the reference sums it; +inf where the planner does not enter ni (inscribed or lethal, except
+// the robot's own cell `start`, entered at the neutral cost).
+inline float Through(float d, int k, int ni, int start, const uint8_t* cost, const float* weight) {
+  const uint8_t c = cost[ni];
+  if (c >= kInscribedCost && ni != start) return std::numeric_limits<float>::infinity();
+  return d + kLen[k] * weight[ni == start ? 0 : c];
+}
+
 }  // namespace
 
 // The same search as PlanDijkstraReference, faster. The reference pops its queue in the order of (distance,
@@ -268,9 +277,7 @@ bool RosNavPolicy::PlanDijkstra(const Costmap& costmap, const Vec2& start, const
     }
     for (int k = 0; k < 8; ++k) {
       const int ni = c + off[k];
-      const uint8_t cst = cost[ni];
-      if (cst >= kInscribedCost && ni != start_idx) continue;
-      const float nd = d + kLen[k] * weight[ni == start_idx ? 0 : cst];
+      const float nd = Through(d, k, ni, start_idx, cost.data(), weight);
       if (nd < dist[ni]) {
         dist[ni] = nd;
         parent[ni] = c;
@@ -416,9 +423,7 @@ GuidedDijkstra::Verdict GuidedDijkstra::Plan(const Costmap& costmap, const Vec2&
     }
     for (int k = 0; k < 8; ++k) {
       const int ni = c + off[k];
-      const uint8_t cst = cost[ni];
-      if (cst >= kInscribedCost && ni != start_idx) continue;
-      const float nd = d + kLen[k] * weight[ni == start_idx ? 0 : cst];
+      const float nd = Through(d, k, ni, start_idx, cost.data(), weight);
       if (nd < dist_[ni]) {
         if (closed_[ni]) return Verdict::kUnguided;  // would break "final when popped"
         const float h = potential(ni);
@@ -442,13 +447,12 @@ GuidedDijkstra::Verdict GuidedDijkstra::Plan(const Costmap& costmap, const Vec2&
       path->push_back(goal);
       return Verdict::kFound;
     }
-    const float w = weight[v == start_idx ? 0 : cost[v]];
     int best = -1;
     for (int k = 0; k < 8; ++k) {
       const int u = v + off[k];
       if (!closed_[u]) continue;
-      const float via = dist_[u] + kLen[k] * w;
-      if (via != dist_[v]) continue;
+      // v is u's neighbour in the opposite direction, the same length away.
+      if (Through(dist_[u], k, v, start_idx, cost.data(), weight) != dist_[v]) continue;
       if (best < 0 || dist_[u] < dist_[best] || (dist_[u] == dist_[best] && u < best)) best = u;
     }
     if (best < 0) break;
