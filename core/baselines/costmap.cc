@@ -69,8 +69,9 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : gr
   tmp_.resize(wn_);
   v_.resize(wn_ + 1);
   z_.resize(wn_ + 2);
+  col_.resize(wn_);
+  out_.resize(wn_);
   marked_col_.resize(wn_);
-  gap_.resize(wn_);
   // Squared distances between window cells are integers below 2 * wn^2.
   mark_dist_.resize(2 * static_cast<size_t>(wn_) * wn_ + 1);
   mark_cost_.resize(mark_dist_.size());
@@ -177,23 +178,12 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
     }
     return;
   }
-  // The column pass. Its input is 0 at the marks and kInf elsewhere, so Edt1d's result is the squared
-  // distance to the column's nearest mark: two sweeps give the same integers. A column without marks stays
-  // all kInf (as Edt1d leaves it).
+  // A column without marks stays all kInf through the column pass (Edt1d of all kInf is all kInf).
   for (int x = 0; x < wn_; ++x) {
     if (!marked_col_[x]) continue;
-    float* col = &edt_[static_cast<size_t>(x)];
-    int last = -1;  // the nearest mark at or before row y
-    for (int y = 0; y < wn_; ++y) {
-      if (col[static_cast<size_t>(y) * wn_] == 0) last = y;
-      gap_[y] = last < 0 ? wn_ : y - last;
-    }
-    last = -1;
-    for (int y = wn_ - 1; y >= 0; --y) {
-      if (col[static_cast<size_t>(y) * wn_] == 0) last = y;
-      const int g = last < 0 ? gap_[y] : std::min(gap_[y], last - y);
-      col[static_cast<size_t>(y) * wn_] = static_cast<float>(g) * static_cast<float>(g);
-    }
+    for (int y = 0; y < wn_; ++y) col_[y] = edt_[static_cast<size_t>(y) * wn_ + x];
+    Edt1d(col_.data(), wn_, out_.data(), v_.data(), z_.data());
+    for (int y = 0; y < wn_; ++y) edt_[static_cast<size_t>(y) * wn_ + x] = out_[y];
   }
   for (int y = 0; y < wn_; ++y) {
     float* row = &edt_[static_cast<size_t>(y) * wn_];

@@ -99,8 +99,8 @@ class Costmap {
   std::vector<float> edt_, tmp_;     // scratch for the distance transform
   std::vector<int> v_;
   std::vector<float> z_;
+  std::vector<float> col_, out_;
   std::vector<uint8_t> marked_col_;  // per window column: holds a mark (UpdateWindow's scratch)
-  std::vector<int> gap_;             // per window row: rows back to the column's last mark (UpdateWindow's scratch)
   std::vector<double> mark_dist_;    // sqrt(e) * resolution for each squared cell distance e in the window
   std::vector<uint8_t> mark_cost_;   // the window's cost formula at mark_dist_[e]
   std::vector<uint8_t> static_lut_cost_;  // per map cell: the window's cost formula at d = clearance
