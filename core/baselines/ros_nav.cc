@@ -377,25 +377,22 @@ GuidedDijkstra::Verdict GuidedDijkstra::Plan(const Costmap& costmap, const Vec2&
   float weight[256];
   EdgeWeights(neutral_cost, cost_factor, weight);
   const int off[8] = {1, -1, PW, -PW, 1 + PW, 1 - PW, -1 + PW, -1 - PW};
-  // D: the potential is lambda * max(0, L' - D) with L' = min(L, F); the last step into the robot's cell
-  // costs len * weight[0] (the neutral cost), and D keeps h(u) <= lambda * that for every neighbour u the
-  // search can come from.
+  // D: the potential is lambda * max(0, L' - D) with L' = min(L, F), finite everywhere (F is: Prepare
+  // reached the goal). min(L, F) is consistent on the floor, so on today's costs; the last step into the
+  // robot's cell costs len * weight[0] (the neutral cost), and D keeps h(u) <= lambda * that for every
+  // neighbour u the search can come from.
   auto capped = [&](int c) { return std::min(field_[c], stop_); };
   double D = -std::numeric_limits<double>::infinity();
   for (int k = 0; k < 8; ++k) {
     const int u = start_idx + off[k];
     if (cost[u] >= kInscribedCost) continue;
-    const float lu = capped(u);
-    if (!(lu < kInfF)) return Verdict::kUnguided;  // the field misses a way into the robot's cell
-    D = std::max(D, static_cast<double>(lu) - kLen[k] * static_cast<double>(weight[0]));
+    D = std::max(D, static_cast<double>(capped(u)) - kLen[k] * static_cast<double>(weight[0]));
   }
   // No neighbour to come from: PlanDijkstra's search ends without reaching the robot.
   if (D == -std::numeric_limits<double>::infinity()) return Verdict::kNoPath;
   auto potential = [&](int c) -> float {
     if (c == start_idx) return 0.0f;
-    const float l = capped(c);
-    if (!(l < kInfF)) return kInfF;  // the landmark is unreachable from c: so is the robot
-    return static_cast<float>(kGuideLambda * std::max(0.0, static_cast<double>(l) - D));
+    return static_cast<float>(kGuideLambda * std::max(0.0, static_cast<double>(capped(c)) - D));
   };
   const size_t n = cost.size();
   dist_.assign(n, kInfF);
@@ -427,7 +424,6 @@ GuidedDijkstra::Verdict GuidedDijkstra::Plan(const Costmap& costmap, const Vec2&
       if (nd < dist_[ni]) {
         if (closed_[ni]) return Verdict::kUnguided;  // would break "final when popped"
         const float h = potential(ni);
-        if (!(h < kInfF)) continue;
         if (!(h < kGuideMax)) return Verdict::kUnguided;
         dist_[ni] = nd;
         const float f = nd + h;

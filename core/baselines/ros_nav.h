@@ -90,9 +90,10 @@ struct DwaResult {
 //
 // The path then follows, from the robot, the parent that PlanDijkstra's relaxation order would have kept:
 // among the neighbours u with dist(u) + len * weight == dist(v) in float, the least by (distance, cell
-// index), the order in which Dijkstra pops. When an assumption fails (the landmark field does not reach a
-// neighbour of the robot, a distance grows past 2^21, the robot has no enterable neighbour, a cell would
-// be improved after it left the queue), Plan says kUnguided and the caller runs PlanDijkstra instead.
+// index), the order in which Dijkstra pops. When an assumption fails (a distance or potential grows past
+// 2^21, a cell would be improved after it left the queue, the path walk finds no parent), Plan says
+// kUnguided and the caller runs PlanDijkstra instead. A robot cell with no enterable neighbour is answered
+// kNoPath at once: Dijkstra's search cannot reach it either.
 class GuidedDijkstra {
  public:
   enum class Verdict { kFound, kNoPath, kUnguided };
