@@ -399,9 +399,12 @@ void Routes::SubmitExperiment(const Request& req, Response& res) {
                                     ? s_.options.max_job_memory_gib * 1073741824.0
                                     : static_cast<double>(sysconf(_SC_PHYS_PAGES)) * sysconf(_SC_PAGESIZE) / 2;
   limits.max_checkpoint_bytes = static_cast<double>(s_.options.max_artifact_bytes);
-  std::vector<FieldError> errors = ValidateExperiment(spec, s_.catalog, limits);
+  // The models folder as it is now: a model exported after the daemon started is evaluated by name at once.
+  LayoutCatalog catalog = s_.catalog;
+  catalog.models = ScanModels(s_.options.models_dir);
+  std::vector<FieldError> errors = ValidateExperiment(spec, catalog, limits);
   if (errors.empty()) {
-    const Expansion expansion = Expand(spec, s_.catalog);
+    const Expansion expansion = Expand(spec, catalog);
     errors = ValidateJobs(expansion, [&](const Json& job) { return s_.validator->Validate(job); });
     if (errors.empty()) {
       AnnotateModels(s_.options.models_dir, &spec);
@@ -942,14 +945,14 @@ void Routes::Register(httplib::Server& http) {
   // Exported policies (the models folder): the list, and each one's policy.json for evaluation jobs.
   Get(http, "/v1/models", [this](const Request&, Response& res) {
     Json list = Json::array();
-    for (const std::string& name : s_.catalog.models) {
+    for (const std::string& name : ScanModels(s_.options.models_dir)) {
       list.push_back({{"name", name}, {"url", "/v1/models/" + name + "/policy.json"}});
     }
     SendJson(res, 200, {{"models", list}});
   });
   Get(http, "/v1/models/([A-Za-z0-9_.-]+)/policy.json", [this](const Request& q, Response& res) {
     const std::string name = q.matches[1];
-    if (!s_.catalog.models.count(name)) {
+    if (!ScanModels(s_.options.models_dir).count(name)) {
       Problem(res, 404, "no model " + name + " in the models folder");
       return;
     }
@@ -1014,19 +1017,22 @@ void Routes::Register(httplib::Server& http) {
 
 }  // namespace
 
-void LoadModels(Service& service) {
+std::set<std::string> ScanModels(const std::string& dir) {
+  std::set<std::string> models;
   std::error_code ec;
-  const std::string& dir = service.options.models_dir;
-  if (dir.empty() || !fs::is_directory(dir, ec)) return;
+  if (dir.empty() || !fs::is_directory(dir, ec)) return models;
   for (const auto& entry : fs::directory_iterator(dir, ec)) {
     const std::string name = entry.path().filename().string();
     const bool plain = !name.empty() && name[0] != '.' &&
                        std::all_of(name.begin(), name.end(), [](char ch) {
                          return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' || ch == '.';
                        });
-    if (plain && fs::is_regular_file(entry.path() / "policy.json", ec)) service.catalog.models.insert(name);
+    if (plain && fs::is_regular_file(entry.path() / "policy.json", ec)) models.insert(name);
   }
+  return models;
 }
+
+void LoadModels(Service& service) { service.catalog.models = ScanModels(service.options.models_dir); }
 
 std::vector<std::string> HealthProblems(Store& store, const ServerOptions& options) {
   std::vector<std::string> out;

@@ -203,6 +203,35 @@ TEST(ServerIntegration, ModelPolicyIsEvaluatedFromTheModelsFolder) {
   EXPECT_EQ(stored["model_info"]["profile"], "paper");
 }
 
+// A model exported into the models folder while the daemon runs is listed, served and evaluated by name
+// without a restart; before it is there, a spec naming it is refused.
+TEST(ServerIntegration, ModelExportedAfterStartIsEvaluatedWithoutARestart) {
+  const std::string models = MakeTempDir("models");
+  Daemon d({"--models", models});
+  d.Start();
+  EXPECT_TRUE(d.GetJson("/v1/models")["models"].empty());
+  const Json spec = {{"name", "a model exported after the start"},
+                     {"policies", {{{"name", "fresh"}, {"model", "fresh"}}}},
+                     {"evaluate", {{"layouts", {{"WALLS-A", {1}}}}, {"runs", 1}, {"episodes", 2}, {"record", 0}}}};
+  auto refused = d.Post("/v1/experiments", spec.dump(), {{"Content-Type", "application/json"}});
+  ASSERT_TRUE(refused);
+  EXPECT_EQ(refused->status, 422) << refused->body;
+  EXPECT_NE(refused->body.find("policies[0].model"), std::string::npos) << refused->body;
+  EXPECT_EQ(d.Get("/v1/models/fresh/policy.json")->status, 404);
+
+  std::filesystem::create_directories(models + "/fresh");
+  std::filesystem::copy_file(RepoRoot() + "/models/t1/policy.json", models + "/fresh/policy.json");
+  const Json listed = d.GetJson("/v1/models")["models"];
+  ASSERT_EQ(listed.size(), 1u) << listed.dump();
+  EXPECT_EQ(listed[0]["name"], "fresh");
+  EXPECT_EQ(d.Get("/v1/models/fresh/policy.json")->status, 200);
+  const std::string exp = Submit(d, spec);
+  ASSERT_FALSE(exp.empty());
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+  EXPECT_EQ(d.GetJson("/v1/experiments/" + exp + "/results")["rows"][0]["episodes"], 2);
+}
+
 // The reproduction ledger through the daemon: a finished ROS-NAV experiment fills the paper's ROS-NAV cells
 // of WALLS-I with 4 pedestrians (Tables II and IV), with a verdict; what did not run stays missing.
 TEST(ServerIntegration, ReportJudgesFinishedExperimentsAgainstThePaper) {
