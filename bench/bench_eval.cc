@@ -10,7 +10,7 @@
 // through today's with the full Dijkstra in place of the goal-directed search ("unguided",
 // RosNavParams::guided_search = false), alternating in rounds so that load changes hit all. They must meet
 // the same episodes with the same outcomes, steps and returns: the bench prints whether they did (and exits
-// 1 when not). --variant both: reference and current only.
+// 1 when not). --variant both: reference and current only; unguided: the ROS-NAV workloads alone.
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -72,6 +72,16 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_eval: need episodes >= rounds >= 1\n");
     return 2;
   }
+  if (variant != "all" && variant != "both" && variant != "reference" && variant != "current" &&
+      variant != "unguided") {
+    std::fprintf(stderr, "bench_eval: --variant must be all, both, reference, current or unguided (got \"%s\")\n",
+                 variant.c_str());
+    return 2;
+  }
+  if (only == "sac" && variant == "unguided") {
+    std::fprintf(stderr, "bench_eval: --variant unguided runs ROS-NAV only; --only sac leaves nothing to run\n");
+    return 2;
+  }
   baselines::RegisterAll();
   struct Workload { const char* policy; const char* layout; int pedestrians; };
   const Workload workloads[] = {{"sac", "WALLS-H", 6}, {"sac", "WALLS-I", 16},
@@ -100,6 +110,7 @@ int main(int argc, char** argv) {
       if (variant == "both") return k < 2;
       return variant == kNames[k];
     };
+    if (!runs(0) && !runs(1) && !runs(2)) continue;  // "unguided" is ROS-NAV's only
     Variant v[3];
     for (int k = 0; k < 3; ++k) {
       if (!runs(k)) continue;

@@ -952,11 +952,13 @@ void Routes::Register(httplib::Server& http) {
   });
   Get(http, "/v1/models/([A-Za-z0-9_.-]+)/policy.json", [this](const Request& q, Response& res) {
     const std::string name = q.matches[1];
-    if (!ScanModels(s_.options.models_dir).count(name)) {
+    const std::string file = s_.options.models_dir + "/" + name + "/policy.json";
+    std::error_code ec;
+    if (s_.options.models_dir.empty() || name[0] == '.' || !fs::is_regular_file(file, ec)) {  // as ScanModels
       Problem(res, 404, "no model " + name + " in the models folder");
       return;
     }
-    const std::string body = ReadFile(s_.options.models_dir + "/" + name + "/policy.json");
+    const std::string body = ReadFile(file);
     if (body.empty()) {
       Problem(res, 503, "model " + name + ": its policy.json cannot be read now");
       return;
@@ -1032,7 +1034,6 @@ std::set<std::string> ScanModels(const std::string& dir) {
   return models;
 }
 
-void LoadModels(Service& service) { service.catalog.models = ScanModels(service.options.models_dir); }
 
 std::vector<std::string> HealthProblems(Store& store, const ServerOptions& options) {
   std::vector<std::string> out;

@@ -57,11 +57,10 @@ std::vector<std::string> HealthProblems(Store& store, const ServerOptions& optio
 
 // Reads the shipped layouts into the catalog and the drawing cache (socnav_layout).
 void LoadLayouts(Service& service);
-// The folders of `dir` that hold a policy.json (plain names only), as the models folder is now.
+// The folders of `dir` that hold a policy.json (plain names only), as the models folder is now: each submit
+// validates against it (catalog.models is filled per request), so a model exported while the daemon runs is
+// found without a restart.
 std::set<std::string> ScanModels(const std::string& dir);
-// Lists the folders of options.models_dir that hold a policy.json into catalog.models (at start; submits,
-// GET /v1/models and the models' policy.json rescan the folder, so a model exported later is found).
-void LoadModels(Service& service);
 
 void RegisterRoutes(HttpServer& server, Service& service);
 

@@ -143,7 +143,6 @@ int main(int argc, char** argv) {
     service.port = port;
     service.worker_port = worker_port;
     LoadLayouts(service);
-    LoadModels(service);
     RegisterRoutes(http, service);
     if (worker_http) RegisterRoutes(*worker_http, service);
 

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <vector>
 
+#include "core/base/rng.h"
+
 namespace socnav::baselines {
 namespace {
 
@@ -92,11 +94,8 @@ TEST(Costmap, FloorCostsBoundTheCostsOfEveryWindow) {
     const layout::Layout& l = **layout;
     Costmap cm(l, CostmapParams{});
     const layout::Grid& g = l.grid;
-    uint64_t state = 12345;
-    auto uniform = [&](double lo, double hi) {
-      state = state * 6364136223846793005ULL + 1442695040888963407ULL;
-      return lo + (hi - lo) * static_cast<double>(state >> 11) / 9007199254740992.0;
-    };
+    Rng rng(12345);
+    auto uniform = [&](double lo, double hi) { return rng.Uniform(lo, hi); };
     long equal = 0, cells = 0;
     for (int trial = 0; trial < 30; ++trial) {
       geom::Vec2 a;

@@ -303,18 +303,24 @@ constexpr float kInfF = std::numeric_limits<float>::infinity();
 
 bool GuidedDijkstra::Prepare(const Costmap& costmap, const Vec2& landmark, const Vec2& goal, double neutral_cost,
                              double cost_factor) {
-  Forget();
   const layout::Grid& g = costmap.grid();
+  const int PW = g.width + 2;
   const int lx = g.CellX(landmark.x()), ly = g.CellY(landmark.y());
   const int gx = g.CellX(goal.x()), gy = g.CellY(goal.y());
+  // The key Plan compares: set also when the field cannot be built, so that it is not tried again for this
+  // goal (but see below).
+  field_.clear();
+  costmap_ = &costmap;
+  goal_idx_ = (gy + 1) * PW + gx + 1;
+  neutral_ = neutral_cost;
+  factor_ = cost_factor;
   if (!g.InBounds(lx, ly) || !g.InBounds(gx, gy)) return false;
-  const int PW = g.width + 2;
   thread_local std::vector<uint8_t> floor;
   PaddedCosts(costmap, costmap.floor_costs(), false, &floor);
   float weight[256];
   EdgeWeights(neutral_cost, cost_factor, weight);
   const int off[8] = {1, -1, PW, -PW, 1 + PW, 1 - PW, -1 + PW, -1 - PW};
-  const int lidx = (ly + 1) * PW + lx + 1, gidx = (gy + 1) * PW + gx + 1;
+  const int lidx = (ly + 1) * PW + lx + 1, gidx = goal_idx_;
   // Distances to the landmark along the planner's edges (u -> v costs len * weight[cost of v]): Dijkstra
   // from the landmark over reversed edges, on the floor costs. It stops a little past the goal's distance:
   // the guided search never needs the potential of cells much farther.
@@ -324,14 +330,12 @@ bool GuidedDijkstra::Prepare(const Costmap& costmap, const Vec2& landmark, const
   field_[lidx] = 0;
   open.Push(static_cast<uint64_t>(lidx));
   stop_ = kInfF;
-  field_pops_ = 0;
   while (!open.Empty()) {
     const uint64_t key = open.Pop();
     const float d = BitsFloat(static_cast<uint32_t>(key >> 32));
     const int v = static_cast<int>(key & 0xffffffffu);
     if (d > field_[v]) continue;
     if (d >= stop_) break;
-    ++field_pops_;
     if (v == gidx) stop_ = std::min(kGuideMax, 1.05f * d + 10.0f * static_cast<float>(neutral_cost));
     // Edges into v exist where the planner may enter v; the landmark's own are kept whatever its cost (its
     // cell may be in an obstacle's inscribed band: the potential only needs the triangle inequality).
@@ -350,12 +354,11 @@ bool GuidedDijkstra::Prepare(const Costmap& costmap, const Vec2& landmark, const
   }
   if (!(field_[gidx] < kGuideMax)) {
     field_.clear();
+    // From a landmark in an obstacle's inscribed band the search may have been cut short by the band: let
+    // Plan try again from its next start. Elsewhere the goal cannot reach the landmark: not again.
+    if (floor[lidx] >= kInscribedCost) costmap_ = nullptr;
     return false;
   }
-  costmap_ = &costmap;
-  goal_idx_ = gidx;
-  neutral_ = neutral_cost;
-  factor_ = cost_factor;
   return true;
 }
 
@@ -370,8 +373,9 @@ GuidedDijkstra::Verdict GuidedDijkstra::Plan(const Costmap& costmap, const Vec2&
   const int goal_idx = (gy + 1) * PW + gx + 1, start_idx = (sy + 1) * PW + sx + 1;
   if (start_idx == goal_idx) return Verdict::kUnguided;
   if (costmap_ != &costmap || goal_idx_ != goal_idx || neutral_ != neutral_cost || factor_ != cost_factor) {
-    if (!Prepare(costmap, start, goal, neutral_cost, cost_factor)) return Verdict::kUnguided;
+    Prepare(costmap, start, goal, neutral_cost, cost_factor);
   }
+  if (field_.empty()) return Verdict::kUnguided;  // no field for this goal (Prepare failed)
   thread_local std::vector<uint8_t> cost;
   PaddedCosts(costmap, costmap.static_costs(), true, &cost);
   float weight[256];

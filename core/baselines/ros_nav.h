@@ -100,15 +100,16 @@ class GuidedDijkstra {
   // Forgets the landmark field (a new episode, goal or costmap).
   void Forget() { field_.clear(); costmap_ = nullptr; }
   // Builds the landmark field for `goal` from the cell of `landmark` (Plan builds one from its start when it
-  // has none for this costmap and goal). False when the landmark or goal is off the map.
+  // has none for this costmap and goal). False when the landmark or goal is off the map, or the goal cannot
+  // reach the landmark within 2^21 on the floor; Plan then says kUnguided for this goal without building
+  // the field again, unless the landmark lay in an obstacle's inscribed band (then its next start is tried).
   bool Prepare(const Costmap& costmap, const geom::Vec2& landmark, const geom::Vec2& goal, double neutral_cost,
                double cost_factor);
   // PlanDijkstra's path and answer on today's costs of `costmap`, or kUnguided.
   Verdict Plan(const Costmap& costmap, const geom::Vec2& start, const geom::Vec2& goal, double neutral_cost,
                double cost_factor, std::vector<geom::Vec2>* path);
-  // Cells taken from the queue by the last Plan and by the last Prepare (diagnostics).
+  // Cells taken from the queue by the last Plan (diagnostics).
   size_t last_pops() const { return last_pops_; }
-  size_t field_pops() const { return field_pops_; }
 
  private:
   const Costmap* costmap_ = nullptr;
@@ -118,7 +119,7 @@ class GuidedDijkstra {
   float stop_ = 0;            // F: every cell nearer the landmark than this is settled
   std::vector<float> dist_;
   std::vector<uint8_t> closed_;
-  size_t last_pops_ = 0, field_pops_ = 0;
+  size_t last_pops_ = 0;
 };
 
 class RosNavPolicy : public eval::Policy {

@@ -20,6 +20,25 @@ using geom::Vec2;
 
 bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
+// A uniform point of the layout's world at least `min_clearance` from every wall.
+Vec2 ClearPoint(const layout::Layout& l, Rng& rng, double min_clearance) {
+  Vec2 p;
+  do {
+    p = Vec2(rng.Uniform(l.world_min.x(), l.world_max.x()), rng.Uniform(l.world_min.y(), l.world_max.y()));
+  } while (l.grid.ClearanceAt(p) < min_clearance);
+  return p;
+}
+
+// A fake scan from `at` (`beams` beams of random length in [shortest, 4] m, a random heading) marking the
+// costmap round it in place of any earlier marks; the window is re-centred there.
+void MarkRandomScan(Costmap* cm, const Vec2& at, Rng& rng, int beams, double shortest) {
+  std::vector<float> ranges(beams);
+  for (float& r : ranges) r = static_cast<float>(rng.Uniform(shortest, 4.0));
+  cm->ClearObstacles();
+  cm->UpdateFromScan(at, rng.Uniform(-M_PI, M_PI), ranges, 4.7, 10.0);
+  cm->UpdateWindow(at);
+}
+
 struct Pinned {
   int episode;
   env::Outcome outcome;
@@ -87,20 +106,8 @@ TEST(RosNavEquivalence, DijkstraMatchesTheReference) {
     Rng rng(7);
     int planned = 0;
     for (int trial = 0; trial < 20; ++trial) {
-      auto free_point = [&] {
-        Vec2 p;
-        do {
-          p = Vec2(rng.Uniform(l.world_min.x(), l.world_max.x()), rng.Uniform(l.world_min.y(), l.world_max.y()));
-        } while (l.grid.ClearanceAt(p) < 0.3);
-        return p;
-      };
-      const Vec2 a = free_point(), b = free_point();
-      // A fake scan: beams of random length marking obstacles round the start.
-      std::vector<float> ranges(64);
-      for (float& r : ranges) r = static_cast<float>(rng.Uniform(0.3, 4.0));
-      cm.ClearObstacles();
-      cm.UpdateFromScan(a, rng.Uniform(-M_PI, M_PI), ranges, 4.7, 10.0);
-      cm.UpdateWindow(a);
+      const Vec2 a = ClearPoint(l, rng, 0.3), b = ClearPoint(l, rng, 0.3);
+      MarkRandomScan(&cm, a, rng, 64, 0.3);  // obstacles marked round the start
       std::vector<Vec2> p_ref, p_fast;
       const bool ok_ref = RosNavPolicy::PlanDijkstraReference(cm, a, b, 50.0, 3.0, &p_ref);
       const bool ok_fast = RosNavPolicy::PlanDijkstra(cm, a, b, 50.0, 3.0, &p_fast);
@@ -129,28 +136,17 @@ TEST(RosNavEquivalence, GuidedSearchGivesDijkstrasPaths) {
     const layout::Layout& l = **layout;
     Costmap cm(l, CostmapParams{});
     Rng rng(11);
-    auto point = [&](double min_clearance) {
-      Vec2 p;
-      do {
-        p = Vec2(rng.Uniform(l.world_min.x(), l.world_max.x()), rng.Uniform(l.world_min.y(), l.world_max.y()));
-      } while (l.grid.ClearanceAt(p) < min_clearance);
-      return p;
-    };
     for (int goal_trial = 0; goal_trial < 6; ++goal_trial) {
-      const Vec2 goal = point(0.3);
+      const Vec2 goal = ClearPoint(l, rng, 0.3);
       GuidedDijkstra search;
       // The landmark: a random cell, or (as in an episode) the first robot cell.
       if (goal_trial % 2) {
-        ASSERT_TRUE(search.Prepare(cm, point(0.25), goal, 50.0, 3.0)) << name;
+        ASSERT_TRUE(search.Prepare(cm, ClearPoint(l, rng, 0.25), goal, 50.0, 3.0)) << name;
       }
       for (int trial = 0; trial < 8; ++trial) {
         // Robot cells down to 0.15 m from a wall: inside the inscribed band, where only the start is entered.
-        const Vec2 a = point(trial % 3 ? 0.25 : 0.15);
-        std::vector<float> ranges(96);
-        for (float& r : ranges) r = static_cast<float>(rng.Uniform(0.25, 4.0));
-        cm.ClearObstacles();
-        cm.UpdateFromScan(a, rng.Uniform(-M_PI, M_PI), ranges, 4.7, 10.0);
-        cm.UpdateWindow(a);
+        const Vec2 a = ClearPoint(l, rng, trial % 3 ? 0.25 : 0.15);
+        MarkRandomScan(&cm, a, rng, 96, 0.25);
         std::vector<Vec2> p_dijkstra, p_guided;
         const bool ok = RosNavPolicy::PlanDijkstra(cm, a, goal, 50.0, 3.0, &p_dijkstra);
         const GuidedDijkstra::Verdict v = search.Plan(cm, a, goal, 50.0, 3.0, &p_guided);

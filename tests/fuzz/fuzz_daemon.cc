@@ -471,7 +471,7 @@ int main(int argc, char** argv) {
   socnav::server::Service service;
   service.options.models_dir = root + "/models";
   socnav::server::LoadLayouts(service);
-  socnav::server::LoadModels(service);
+  service.catalog.models = socnav::server::ScanModels(service.options.models_dir);
 
   socnav::test::Daemon daemon({"--max-parallel", "0", "--models", root + "/models"}, "fuzz");
   daemon.Start();
