@@ -63,6 +63,15 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : gr
     static_cost_[i] = grid_.occupied[i] ? kLethalCost : InflationCost(grid_.clearance[i], params_);
   }
   marks_.assign(n, 0);
+  bw_ = (grid_.width + kBlockCells - 1) / kBlockCells;
+  block_marks_.assign(static_cast<size_t>(bw_) * ((grid_.height + kBlockCells - 1) / kBlockCells), 0);
+  // The distances along a beam at which UpdateFromScan samples it, summed step by step as the reference
+  // does, up to the first at or past the raytrace range (no beam's reach is longer).
+  ray_t_.clear();
+  for (double t = 0;; t += grid_.resolution * 0.5) {
+    ray_t_.push_back(t);
+    if (!(t < params_.raytrace_range)) break;
+  }
   wn_ = static_cast<int>(std::ceil(params_.local_size / grid_.resolution));
   window_cost_.assign(static_cast<size_t>(wn_) * wn_, kLethalCost);
   edt_.resize(static_cast<size_t>(wn_) * wn_);
@@ -72,20 +81,33 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : gr
   col_.resize(wn_);
   out_.resize(wn_);
   marked_col_.resize(wn_);
-  // Squared distances between window cells are integers below 2 * wn^2.
-  mark_dist_.resize(2 * static_cast<size_t>(wn_) * wn_ + 1);
-  mark_cost_.resize(mark_dist_.size());
-  for (size_t e = 0; e < mark_dist_.size(); ++e) {
+  // Squared distances between window cells are integers below 2 * wn^2. A mark e (squared cells) away is
+  // sqrt(e) * resolution m away; its cost comes from the table like the static layer's.
+  std::vector<double> mark_dist(2 * static_cast<size_t>(wn_) * wn_ + 1);
+  mark_cost_.resize(mark_dist.size());
+  for (size_t e = 0; e < mark_dist.size(); ++e) {
     const double md = std::sqrt(static_cast<double>(static_cast<float>(e))) * grid_.resolution;
-    mark_dist_[e] = md;
+    mark_dist[e] = md;
     const size_t k = static_cast<size_t>(md / kLutStep + 0.5);
     mark_cost_[e] = md <= params_.inscribed_radius() ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
   }
+  mark_cost_[0] = kLethalCost;  // a marked cell
   static_lut_cost_.resize(n);
+  window_static_.resize(n);
+  mark_threshold_.resize(n);
   for (size_t i = 0; i < n; ++i) {
     const double d = grid_.clearance[i];
     const size_t k = static_cast<size_t>(d / kLutStep + 0.5);
     static_lut_cost_[i] = d <= params_.inscribed_radius() ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
+    if (static_cost_[i] == kLethalCost) {
+      window_static_[i] = kLethalCost;
+      mark_threshold_[i] = 0;
+      continue;
+    }
+    // mark_dist is non-decreasing: the wall is at least as near as a mark e away exactly from this e on.
+    window_static_[i] = static_lut_cost_[i];
+    const size_t e = std::lower_bound(mark_dist.begin(), mark_dist.end(), d) - mark_dist.begin();
+    mark_threshold_[i] = static_cast<uint32_t>(std::max<size_t>(e, 1));
   }
   floor_cost_.resize(n);
   for (size_t i = 0; i < n; ++i) floor_cost_[i] = std::min(static_cost_[i], static_lut_cost_[i]);
@@ -95,6 +117,7 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : gr
 void Costmap::ClearObstacles() {
   for (int i : mark_list_) marks_[i] = 0;
   mark_list_.clear();
+  std::fill(block_marks_.begin(), block_marks_.end(), 0);
   wx0_ = wy0_ = -10 * wn_;
 }
 
@@ -110,8 +133,86 @@ uint8_t Costmap::Cost(int ix, int iy) const {
   return static_cost_[grid_.Index(ix, iy)];
 }
 
-void Costmap::UpdateFromScan(const geom::Vec2& position, double heading, const std::vector<float>& ranges,
-                             double fov, double range_max) {
+// UpdateFromScanReference's marks, faster. Clearing a cell that holds no mark changes nothing, so a beam's
+// samples may be skipped wherever they lie in a block of the map that holds none: from a sample inside the
+// block shrunk by kSkipMargin, every sample up to where the beam leaves the shrunk block lies in the block
+// (the margin is far above the rounding of the sample positions and of the cell formula). The samples
+// taken are the reference's: the same distances along the beam (ray_t_, summed as the reference sums them)
+// and the same position and cell formulae.
+void Costmap::UpdateFromScan(const geom::Vec2& position, double heading, const std::vector<float>& ranges, double fov,
+                             double range_max) {
+  const int n = static_cast<int>(ranges.size());
+  if (n < 2) return;
+  const double res = grid_.resolution, block = kBlockCells * res;
+  const int W = grid_.width, H = grid_.height;
+  const double step = res * 0.5;
+  beam_dir_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const double a = heading - fov / 2 + i * fov / (n - 1);
+    beam_dir_[i] = geom::Vec2(std::cos(a), std::sin(a));
+  }
+  // Clearing first, then marking, as costmap_2d's ObstacleLayer does.
+  for (int i = 0; i < n && !mark_list_.empty(); ++i) {
+    const geom::Vec2& dir = beam_dir_[i];
+    const double reach = std::min<double>(ranges[i] - res, params_.raytrace_range);
+    const double inv_x = dir.x() != 0 ? 1.0 / dir.x() : 0.0, inv_y = dir.y() != 0 ? 1.0 / dir.y() : 0.0;
+    for (size_t k = 0; ray_t_[k] < reach;) {
+      const geom::Vec2 p = position + ray_t_[k] * dir;
+      const int ix = grid_.CellX(p.x()), iy = grid_.CellY(p.y());
+      if (ix < 0 || iy < 0 || ix >= W || iy >= H) {
+        ++k;
+        continue;
+      }
+      const int b = (iy >> kBlockShift) * bw_ + (ix >> kBlockShift);
+      if (block_marks_[b] > 0) {
+        const int idx = iy * W + ix;
+        if (marks_[idx]) {
+          marks_[idx] = 0;
+          --block_marks_[b];
+        }
+        ++k;
+        continue;
+      }
+      // The block holds no mark: skip to the first sample past where the beam leaves it, shrunk.
+      const double x_lo = grid_.origin.x() + (ix >> kBlockShift) * block + kSkipMargin;
+      const double y_lo = grid_.origin.y() + (iy >> kBlockShift) * block + kSkipMargin;
+      const double x_hi = x_lo + block - 2 * kSkipMargin, y_hi = y_lo + block - 2 * kSkipMargin;
+      ++k;
+      if (p.x() < x_lo || p.x() > x_hi || p.y() < y_lo || p.y() > y_hi) continue;
+      double t_exit = std::numeric_limits<double>::infinity();
+      if (dir.x() > 0) t_exit = std::min(t_exit, (x_hi - position.x()) * inv_x);
+      if (dir.x() < 0) t_exit = std::min(t_exit, (x_lo - position.x()) * inv_x);
+      if (dir.y() > 0) t_exit = std::min(t_exit, (y_hi - position.y()) * inv_y);
+      if (dir.y() < 0) t_exit = std::min(t_exit, (y_lo - position.y()) * inv_y);
+      // The first sample at or past t_exit (ray_t_[j] is j steps up to rounding), then on from there.
+      const double stop = std::min(t_exit, reach);
+      size_t j = std::max(k, static_cast<size_t>(std::min(stop / step, static_cast<double>(ray_t_.size() - 1))));
+      while (j > k && ray_t_[j - 1] >= stop) --j;
+      while (ray_t_[j] < stop) ++j;
+      k = j;
+    }
+  }
+  if (!mark_list_.empty()) {
+    mark_list_.erase(std::remove_if(mark_list_.begin(), mark_list_.end(), [&](int i) { return !marks_[i]; }),
+                     mark_list_.end());
+  }
+  for (int i = 0; i < n; ++i) {
+    const double r = ranges[i];
+    if (!(r < range_max - 1e-6 && r < params_.obstacle_range)) continue;
+    const geom::Vec2 p = position + r * beam_dir_[i];
+    const int ix = grid_.CellX(p.x()), iy = grid_.CellY(p.y());
+    if (!grid_.InBounds(ix, iy)) continue;
+    const int idx = grid_.Index(ix, iy);
+    if (!marks_[idx]) {
+      marks_[idx] = 1;
+      ++block_marks_[(iy >> kBlockShift) * bw_ + (ix >> kBlockShift)];
+      mark_list_.push_back(idx);
+    }
+  }
+}
+
+void Costmap::UpdateFromScanReference(const geom::Vec2& position, double heading, const std::vector<float>& ranges,
+                                      double fov, double range_max) {
   const int n = static_cast<int>(ranges.size());
   if (n < 2) return;
   const double step = grid_.resolution * 0.5;
@@ -198,25 +299,19 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
       std::fill(crow, crow + wn_, kLethalCost);
       continue;
     }
-    for (int x = 0; x < wn_; ++x) {
+    // Columns off the map are lethal; on it, e is an integer squared distance: a marked cell (e = 0) or a
+    // static lethal cell is lethal, elsewhere the nearer of the wall and the mark decides (the wall from the
+    // cell's threshold on).
+    const int xa = std::clamp(-wx0_, 0, wn_), xb = std::clamp(W - wx0_, xa, wn_);
+    std::fill(crow, crow + xa, kLethalCost);
+    std::fill(crow + xb, crow + wn_, kLethalCost);
+    const size_t row0 = static_cast<size_t>(iy) * W;
+    const uint32_t* thr = mark_threshold_.data() + row0;
+    const uint8_t* wall = window_static_.data() + row0;
+    for (int x = xa; x < xb; ++x) {
+      const uint32_t e = static_cast<uint32_t>(erow[x]);
       const int ix = wx0_ + x;
-      if (ix < 0 || ix >= W) {
-        crow[x] = kLethalCost;
-        continue;
-      }
-      const size_t idx = static_cast<size_t>(iy) * W + ix;
-      if (static_cost_[idx] == kLethalCost) {
-        crow[x] = kLethalCost;
-        continue;
-      }
-      const float e = erow[x];
-      if (e == 0) {
-        crow[x] = kLethalCost;
-        continue;
-      }
-      // e is an integer squared distance; the mark distance and its cost come from the tables.
-      const size_t ei = static_cast<size_t>(e);
-      crow[x] = grid_.clearance[idx] <= mark_dist_[ei] ? static_lut_cost_[idx] : mark_cost_[ei];
+      crow[x] = e >= thr[ix] ? wall[ix] : mark_cost_[e];
     }
   }
 }

@@ -49,6 +49,10 @@ class Costmap {
   // below both range_max and obstacle_range. Beam i points at heading - fov/2 + i * fov / (n - 1).
   void UpdateFromScan(const geom::Vec2& position, double heading, const std::vector<float>& ranges, double fov,
                       double range_max);
+  // The original implementation of UpdateFromScan: every sample of every beam (the same marks; kept for
+  // benchmarks and the equivalence tests).
+  void UpdateFromScanReference(const geom::Vec2& position, double heading, const std::vector<float>& ranges,
+                               double fov, double range_max);
   // Re-centres the local window on `centre` and inflates the obstacle marks inside it.
   void UpdateWindow(const geom::Vec2& centre);
   // The original implementation of UpdateWindow: the same window costs, computed without the tables
@@ -93,6 +97,14 @@ class Costmap {
   std::vector<uint8_t> static_cost_;
   std::vector<uint8_t> marks_;       // per map cell
   std::vector<int> mark_list_;       // indices with marks_ set (may hold stale entries; compacted lazily)
+  // Marks per block of kBlockCells x kBlockCells map cells (bw_ blocks a row), kept by UpdateFromScan only:
+  // UpdateFromScanReference leaves them stale, so a costmap uses one of the two.
+  static constexpr int kBlockShift = 3, kBlockCells = 1 << kBlockShift;
+  static constexpr double kSkipMargin = 1e-6;  // m
+  std::vector<uint16_t> block_marks_;
+  int bw_ = 0;
+  std::vector<double> ray_t_;        // UpdateFromScan's sample distances along a beam
+  std::vector<geom::Vec2> beam_dir_;  // UpdateFromScan's scratch: each beam's direction
   std::vector<uint8_t> lut_;         // cost by squared distance in cells, up to the inflation radius
   int wx0_ = 0, wy0_ = 0, wn_ = 0;
   std::vector<uint8_t> window_cost_;
@@ -101,9 +113,12 @@ class Costmap {
   std::vector<float> z_;
   std::vector<float> col_, out_;
   std::vector<uint8_t> marked_col_;  // per window column: holds a mark (UpdateWindow's scratch)
-  std::vector<double> mark_dist_;    // sqrt(e) * resolution for each squared cell distance e in the window
-  std::vector<uint8_t> mark_cost_;   // the window's cost formula at mark_dist_[e]
+  std::vector<uint8_t> mark_cost_;   // per squared cell distance e in the window: the cost of a mark that far
   std::vector<uint8_t> static_lut_cost_;  // per map cell: the window's cost formula at d = clearance
+  // Per map cell: its window cost where no mark is nearer than its wall (lethal on a static lethal cell),
+  // and the least squared mark distance at which that holds (mark distances at or above it lose to the wall).
+  std::vector<uint8_t> window_static_;
+  std::vector<uint32_t> mark_threshold_;
   std::vector<uint8_t> floor_cost_;       // per map cell: min(static_cost_, static_lut_cost_)
 };
 

@@ -122,5 +122,56 @@ TEST(Costmap, FloorCostsBoundTheCostsOfEveryWindow) {
   }
 }
 
+
+// UpdateFromScan skips the samples of a beam in blocks without marks; it must leave exactly the reference's
+// marks: random walks of scans on shipped layouts (short and long beams, beams past the map's edge, marks
+// that persist for many scans and marks cleared by the next one), every cell compared after every scan.
+TEST(Costmap, ScanMarksMatchTheReference) {
+  long cleared = 0, compared = 0;
+  for (const char* name : {"WALLS-H", "REAL-HOME", "PROC-1"}) {
+    auto layout = layout::LoadNamed(name);
+    ASSERT_TRUE(layout.ok()) << layout.status().message();
+    const layout::Layout& l = **layout;
+    const layout::Grid& g = l.grid;
+    Costmap fast(l, CostmapParams{}), ref(l, CostmapParams{});
+    Rng rng(777);
+    geom::Vec2 a = l.world_min;
+    for (int trial = 0; trial < 400; ++trial) {
+      if (trial % 50 == 0) {
+        fast.ClearObstacles();
+        ref.ClearObstacles();
+        do {
+          a = geom::Vec2(rng.Uniform(l.world_min.x(), l.world_max.x()), rng.Uniform(l.world_min.y(), l.world_max.y()));
+        } while (g.ClearanceAt(a) < 0.2);
+      } else {
+        // A step of up to a cell and a half, sometimes off the world.
+        a += geom::Vec2(rng.Uniform(-0.07, 0.07), rng.Uniform(-0.07, 0.07));
+      }
+      const int beams = trial % 2 ? 128 : 37;
+      std::vector<float> ranges(beams);
+      for (float& r : ranges) r = static_cast<float>(rng.Uniform() < 0.2 ? 10.0 : rng.Uniform(0.01, 4.0));
+      const double heading = rng.Uniform(-M_PI, M_PI), fov = trial % 3 ? 4.7 : 2 * M_PI;
+      std::vector<uint8_t> before(g.occupied.size());
+      for (int iy = 0; iy < g.height; ++iy) {
+        for (int ix = 0; ix < g.width; ++ix) before[g.Index(ix, iy)] = ref.Marked(ix, iy);
+      }
+      fast.UpdateFromScan(a, heading, ranges, fov, 10.0);
+      ref.UpdateFromScanReference(a, heading, ranges, fov, 10.0);
+      for (int iy = 0; iy < g.height; ++iy) {
+        for (int ix = 0; ix < g.width; ++ix) {
+          ASSERT_EQ(fast.Marked(ix, iy), ref.Marked(ix, iy)) << name << " trial " << trial << " cell " << ix << ", " << iy;
+          cleared += before[g.Index(ix, iy)] && !ref.Marked(ix, iy);
+        }
+      }
+      ++compared;
+      fast.UpdateWindow(a);
+      ref.UpdateWindowReference(a);
+      ASSERT_EQ(fast.window_costs(), ref.window_costs()) << name << " trial " << trial;
+    }
+  }
+  // The scans did clear marks, several a scan.
+  EXPECT_GT(cleared, compared * 5) << cleared << " marks cleared in " << compared << " scans";
+}
+
 }  // namespace
 }  // namespace socnav::baselines

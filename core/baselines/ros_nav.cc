@@ -462,14 +462,18 @@ GuidedDijkstra::Verdict GuidedDijkstra::Plan(const Costmap& costmap, const Vec2&
   return Verdict::kUnguided;
 }
 
-// BuildLocalMapsReference with direct reads of the window costs (the local maps live inside the window,
-// where Cost() is the window cost) and the inline cell formulae. BFS distances do not depend on the visiting
-// order, so the maps are the same.
-void RosNavPolicy::BuildLocalMaps(const Vec2& pos) {
+// BuildLocalMapsReference's seeds, with direct reads of the window costs (the local maps live inside the
+// window, where Cost() is the window cost) and the inline cell formulae; SettleLocalMap runs the searches as
+// far as the scores need. BFS distances do not depend on how far the search has gone when a cell is reached,
+// so every distance read is the reference's.
+void RosNavPolicy::SeedLocalMaps(const Vec2& pos) {
   const Costmap& cm = *costmap_;
   const int wn = cm.window_size(), x0 = cm.window_x0(), y0 = cm.window_y0();
   path_dist_.assign(static_cast<size_t>(wn) * wn, -1);
   goal_dist_.assign(static_cast<size_t>(wn) * wn, -1);
+  queue_.clear();
+  goal_queue_.clear();
+  path_head_ = goal_head_ = 0;
   if (plan_.empty()) return;
   size_t nearest = 0;
   double best = 1e300;
@@ -478,48 +482,57 @@ void RosNavPolicy::BuildLocalMaps(const Vec2& pos) {
     if (d < best) best = d, nearest = i;
   }
   const uint8_t* wc = cm.window_costs().data();
-  auto local = [&](const Vec2& p, int* lx, int* ly) {
-    *lx = cm.CellXOf(p.x()) - x0;
-    *ly = cm.CellYOf(p.y()) - y0;
-    return *lx >= 0 && *ly >= 0 && *lx < wn && *ly < wn;
-  };
-  auto bfs = [&](std::vector<int>& dist) {
-    int* dd = dist.data();
-    size_t head = 0;
-    while (head < queue_.size()) {
-      const int c = queue_[head++];
-      const int cx = c % wn, cy = c / wn;
-      const int next = dd[c] + 1;
-      auto visit = [&](int ni) {
-        if (dd[ni] >= 0 || wc[ni] >= kInscribedCost) return;
-        dd[ni] = next;
-        queue_.push_back(ni);
-      };
-      if (cx + 1 < wn) visit(c + 1);
-      if (cx > 0) visit(c - 1);
-      if (cy + 1 < wn) visit(c + wn);
-      if (cy > 0) visit(c - wn);
-    }
-  };
-  queue_.clear();
-  int gx = -1, gy = -1;
+  int goal = -1;
   for (size_t i = nearest; i < plan_.size(); ++i) {
-    int lx, ly;
-    if (!local(plan_[i], &lx, &ly)) break;
-    gx = lx, gy = ly;
+    const int lx = cm.CellXOf(plan_[i].x()) - x0, ly = cm.CellYOf(plan_[i].y()) - y0;
+    if (lx < 0 || ly < 0 || lx >= wn || ly >= wn) break;
     const int idx = ly * wn + lx;
+    goal = idx;
     if (path_dist_[idx] < 0 && wc[idx] < kInscribedCost) {
       path_dist_[idx] = 0;
       queue_.push_back(idx);
     }
   }
-  bfs(path_dist_);
-  queue_.clear();
-  if (gx >= 0 && wc[gy * wn + gx] < kInscribedCost) {
-    goal_dist_[gy * wn + gx] = 0;
-    queue_.push_back(gy * wn + gx);
-    bfs(goal_dist_);
+  if (goal >= 0 && wc[goal] < kInscribedCost) {
+    goal_dist_[goal] = 0;
+    goal_queue_.push_back(goal);
   }
+}
+
+void RosNavPolicy::SettleLocalMap(const std::vector<int>& cells, std::vector<int>* dist, std::vector<int>* queue,
+                                  size_t* head) {
+  const Costmap& cm = *costmap_;
+  const int wn = cm.window_size();
+  const uint8_t* wc = cm.window_costs().data();
+  int* dd = dist->data();
+  wanted_.resize(static_cast<size_t>(wn) * wn, 0);
+  // A cell at or above the inscribed cost is never reached (seeds and visits both need less): -1 at once.
+  wanted_cells_.clear();
+  for (int c : cells) {
+    if (c < 0 || dd[c] >= 0 || wc[c] >= kInscribedCost || wanted_[c]) continue;
+    wanted_[c] = 1;
+    wanted_cells_.push_back(c);
+  }
+  size_t pending = wanted_cells_.size();
+  std::vector<int>& q = *queue;
+  size_t h = *head;
+  while (pending > 0 && h < q.size()) {
+    const int c = q[h++];
+    const int cx = c % wn, cy = c / wn;
+    const int next = dd[c] + 1;
+    auto visit = [&](int ni) {
+      if (dd[ni] >= 0 || wc[ni] >= kInscribedCost) return;
+      dd[ni] = next;
+      q.push_back(ni);
+      if (wanted_[ni]) --pending;
+    };
+    if (cx + 1 < wn) visit(c + 1);
+    if (cx > 0) visit(c - 1);
+    if (cy + 1 < wn) visit(c + wn);
+    if (cy > 0) visit(c - wn);
+  }
+  *head = h;
+  for (int c : wanted_cells_) wanted_[c] = 0;
 }
 
 void RosNavPolicy::BuildLocalMapsReference(const Vec2& pos) {
@@ -579,13 +592,8 @@ void RosNavPolicy::BuildLocalMapsReference(const Vec2& pos) {
   }
 }
 
-template <bool kFast>
-DwaResult RosNavPolicy::DwaImpl(const Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
-                            double period) {
-  const Costmap& cm = *costmap_;
-  const layout::Grid& g = cm.grid();
-  const int wn = cm.window_size(), x0 = cm.window_x0(), y0 = cm.window_y0();
-  const double res = g.resolution;
+RosNavPolicy::DwaSamples RosNavPolicy::Samples(double v, double w, const env::RobotConfig& robot,
+                                               double period) const {
   const double max_v = params_.max_vel_x > 0 ? params_.max_vel_x : robot.v_max;
   const double max_w = params_.max_rot_vel > 0 ? params_.max_rot_vel : robot.w_max;
   const double min_v = std::max(params_.min_vel_x, robot.v_min);
@@ -603,24 +611,39 @@ DwaResult RosNavPolicy::DwaImpl(const Vec2& pos, double heading, double v, doubl
     if (lo < 0 && hi > 0) s.push_back(0.0);
     return s;
   };
-  const std::vector<double> vs = samples(v_lo, v_hi, params_.vx_samples), ws = samples(w_lo, w_hi, params_.vth_samples);
+  return {samples(v_lo, v_hi, params_.vx_samples), samples(w_lo, w_hi, params_.vth_samples)};
+}
+
+namespace {
+// A rollout's step count: one per sim_granularity of its path and per angular_sim_granularity of its turn.
+int RolloutSteps(const RosNavParams& p, double sv, double sw) {
+  return std::max(1, static_cast<int>(std::ceil(std::max(std::abs(sv) * p.sim_time / p.sim_granularity,
+                                                         std::abs(sw) * p.sim_time / p.angular_sim_granularity))));
+}
+}  // namespace
+
+DwaResult RosNavPolicy::DwaReference(const Vec2& pos, double heading, double v, double w,
+                                     const env::RobotConfig& robot, double period) {
+  const Costmap& cm = *costmap_;
+  const layout::Grid& g = cm.grid();
+  const int wn = cm.window_size(), x0 = cm.window_x0(), y0 = cm.window_y0();
+  const double res = g.resolution;
+  const DwaSamples samples = Samples(v, w, robot, period);
   const double pdist = res * params_.path_distance_bias, gdist = res * params_.goal_distance_bias;
   // DWAPlanner drops the alignment terms close to the goal.
   const double fpd = params_.forward_point_distance;
   const bool align = (goal_ - pos).squaredNorm() > fpd * fpd;
   auto local_dist = [&](const std::vector<int>& map, const Vec2& p) {
-    const int lx = (kFast ? cm.CellXOf(p.x()) : g.CellX(p.x())) - x0;
-    const int ly = (kFast ? cm.CellYOf(p.y()) : g.CellY(p.y())) - y0;
+    const int lx = g.CellX(p.x()) - x0, ly = g.CellY(p.y()) - y0;
     if (lx < 0 || ly < 0 || lx >= wn || ly >= wn) return -1;
     return map[static_cast<size_t>(ly) * wn + lx];
   };
   DwaResult best;
   best.cost = std::numeric_limits<double>::infinity();
-  for (double sv : vs) {
-    for (double sw : ws) {
+  for (double sv : samples.vs) {
+    for (double sw : samples.ws) {
       if (std::abs(sv) < 1e-3 && std::abs(sw) < 1e-3) continue;  // standing still is no trajectory
-      const int steps = std::max(1, static_cast<int>(std::ceil(std::max(std::abs(sv) * params_.sim_time / params_.sim_granularity,
-                                                                      std::abs(sw) * params_.sim_time / params_.angular_sim_granularity))));
+      const int steps = RolloutSteps(params_, sv, sw);
       const double dt = params_.sim_time / steps;
       Vec2 p = pos;
       double th = heading;
@@ -629,7 +652,7 @@ DwaResult RosNavPolicy::DwaImpl(const Vec2& pos, double heading, double v, doubl
       for (int k = 1; k <= steps && ok; ++k) {
         p += sv * dt * Vec2(std::cos(th), std::sin(th));
         th += sw * dt;
-        const uint8_t c = kFast ? cm.FastCostAt(p) : cm.CostAt(p);
+        const uint8_t c = cm.CostAt(p);
         if (c >= kInscribedCost) ok = false;
         obstacle = std::max<int>(obstacle, c);
       }
@@ -655,16 +678,84 @@ DwaResult RosNavPolicy::DwaImpl(const Vec2& pos, double heading, double v, doubl
   return best;
 }
 
+DwaResult RosNavPolicy::DwaFast(const Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
+                                double period) {
+  const Costmap& cm = *costmap_;
+  const int wn = cm.window_size(), x0 = cm.window_x0(), y0 = cm.window_y0();
+  const double res = cm.grid().resolution;
+  const DwaSamples samples = Samples(v, w, robot, period);
+  const double pdist = res * params_.path_distance_bias, gdist = res * params_.goal_distance_bias;
+  const double fpd = params_.forward_point_distance;
+  const bool align = (goal_ - pos).squaredNorm() > fpd * fpd;
+  auto local_cell = [&](const Vec2& p) {
+    const int lx = cm.CellXOf(p.x()) - x0, ly = cm.CellYOf(p.y()) - y0;
+    return lx < 0 || ly < 0 || lx >= wn || ly >= wn ? -1 : ly * wn + lx;
+  };
+  // The rollouts, in the reference's order; those that stay clear of inscribed cells are kept.
+  rollouts_.clear();
+  for (double sv : samples.vs) {
+    for (double sw : samples.ws) {
+      if (std::abs(sv) < 1e-3 && std::abs(sw) < 1e-3) continue;  // standing still is no trajectory
+      const int steps = RolloutSteps(params_, sv, sw);
+      const double dt = params_.sim_time / steps;
+      Vec2 p = pos;
+      double th = heading;
+      int obstacle = 0;
+      bool ok = true;
+      for (int k = 1; k <= steps && ok; ++k) {
+        p += sv * dt * Vec2(std::cos(th), std::sin(th));
+        th += sw * dt;
+        const uint8_t c = cm.FastCostAt(p);
+        if (c >= kInscribedCost) ok = false;
+        obstacle = std::max<int>(obstacle, c);
+      }
+      if (!ok) continue;
+      const int forward = align ? local_cell(p + fpd * Vec2(std::cos(th), std::sin(th))) : -1;
+      rollouts_.push_back({sv, sw, obstacle, local_cell(p), forward});
+    }
+  }
+  // The cells the scores read, then the local maps' searches as far as they reach them.
+  reads_.clear();
+  for (const Rollout& r : rollouts_) {
+    reads_.push_back(r.end);
+    reads_.push_back(r.forward);
+  }
+  SettleLocalMap(reads_, &path_dist_, &queue_, &path_head_);
+  SettleLocalMap(reads_, &goal_dist_, &goal_queue_, &goal_head_);
+  DwaResult best;
+  best.cost = std::numeric_limits<double>::infinity();
+  for (const Rollout& r : rollouts_) {
+    if (r.end < 0) continue;  // off the local map
+    const int pd = path_dist_[r.end], gd = goal_dist_[r.end];
+    if (pd < 0 || gd < 0) continue;  // unreachable from the path / local goal
+    double cost = pdist * pd + gdist * gd + params_.occdist_scale * r.obstacle;
+    if (align) {
+      const int pf = r.forward >= 0 ? path_dist_[r.forward] : -1, gf = r.forward >= 0 ? goal_dist_[r.forward] : -1;
+      cost += pdist * (pf >= 0 ? pf : pd) + gdist * (gf >= 0 ? gf : gd);
+    }
+    ++best.admissible;
+    if (cost < best.cost) {
+      best.cost = cost;
+      best.v = r.v;
+      best.w = r.w;
+      best.valid = true;
+    }
+  }
+  if (!best.valid) best.v = best.w = 0.0;
+  return best;
+}
+
 env::Action RosNavPolicy::Act(const env::NavEnv& env) {
   if (!costmap_ || layout_ != &env.Layout()) BeginEpisode(env);
   const env::EnvConfig& config = env.Config();
   const Vec2 pos = env.RobotPosition();
   const double heading = env.RobotHeading();
   goal_ = env.Goal();
-  costmap_->UpdateFromScan(pos, heading, env.LidarRanges(), config.lidar.fov, config.lidar.range_max);
   if (params_.reference) {
+    costmap_->UpdateFromScanReference(pos, heading, env.LidarRanges(), config.lidar.fov, config.lidar.range_max);
     costmap_->UpdateWindowReference(pos);
   } else {
+    costmap_->UpdateFromScan(pos, heading, env.LidarRanges(), config.lidar.fov, config.lidar.range_max);
     costmap_->UpdateWindow(pos);
   }
   const double period = params_.control_period > 0 ? params_.control_period : config.dt;
@@ -698,10 +789,11 @@ env::Action RosNavPolicy::Act(const env::NavEnv& env) {
   if (plan_.empty()) return stop;
   if (params_.reference) {
     BuildLocalMapsReference(pos);
+    last_ = DwaReference(pos, heading, env.RobotV(), env.RobotW(), config.robot, period);
   } else {
-    BuildLocalMaps(pos);
+    SeedLocalMaps(pos);
+    last_ = DwaFast(pos, heading, env.RobotV(), env.RobotW(), config.robot, period);
   }
-  last_ = Dwa(pos, heading, env.RobotV(), env.RobotW(), config.robot, period);
   if (last_.valid) {
     last_valid_time_ = now;
     return {last_.v, last_.w};

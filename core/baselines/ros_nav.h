@@ -143,17 +143,25 @@ class RosNavPolicy : public eval::Policy {
                                     double neutral_cost, double cost_factor, std::vector<geom::Vec2>* path);
 
  private:
-  DwaResult Dwa(const geom::Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
-                double period) {
-    return params_.reference ? DwaImpl<false>(pos, heading, v, w, robot, period)
-                             : DwaImpl<true>(pos, heading, v, w, robot, period);
-  }
-  // kFast: inline cell and cost look-ups (the same values as the reference's).
-  template <bool kFast>
-  DwaResult DwaImpl(const geom::Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
-                    double period);
-  void BuildLocalMaps(const geom::Vec2& pos);
+  // The dynamic window: the v and w samples, in the order both DWA implementations visit them.
+  struct DwaSamples {
+    std::vector<double> vs, ws;
+  };
+  DwaSamples Samples(double v, double w, const env::RobotConfig& robot, double period) const;
+  // The original implementation: the local maps in full, then every rollout with its own cos and sin and
+  // bounds-checked cost reads.
+  DwaResult DwaReference(const geom::Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
+                         double period);
   void BuildLocalMapsReference(const geom::Vec2& pos);
+  // The same decisions, faster: the rollouts first (inline cost reads), then the local maps' searches grown
+  // only until every cell a score reads has its distance, then the scores.
+  DwaResult DwaFast(const geom::Vec2& pos, double heading, double v, double w, const env::RobotConfig& robot,
+                    double period);
+  // The local maps' seeds (BuildLocalMapsReference's), their searches not yet run.
+  void SeedLocalMaps(const geom::Vec2& pos);
+  // A local map's breadth-first search resumed from queue[*head] until each cell of `cells` (window indices,
+  // -1 for none) has its distance or the search is exhausted.
+  void SettleLocalMap(const std::vector<int>& cells, std::vector<int>* dist, std::vector<int>* queue, size_t* head);
 
   RosNavParams params_;
   const layout::Layout* layout_ = nullptr;
@@ -163,9 +171,21 @@ class RosNavPolicy : public eval::Policy {
   bool aborted_ = false;
   geom::Vec2 goal_ = geom::Vec2::Zero();
   DwaResult last_;
-  // Local maps over the costmap window: BFS cell distances to the path and to the local goal.
+  // Local maps over the costmap window: BFS cell distances to the path and to the local goal (-1: not
+  // reached, or, in DwaFast, not yet reached).
   std::vector<int> path_dist_, goal_dist_;
-  std::vector<int> queue_;
+  std::vector<int> queue_, goal_queue_;
+  size_t path_head_ = 0, goal_head_ = 0;
+  // DwaFast's scratch: per admissible rollout, its end and forward-point cells; the cells the scores read;
+  // per window cell, whether a search still wants it.
+  struct Rollout {
+    double v, w;
+    int obstacle;
+    int end, forward;  // window cells, -1 outside the window
+  };
+  std::vector<Rollout> rollouts_;
+  std::vector<int> reads_, wanted_cells_;
+  std::vector<uint8_t> wanted_;
   GuidedDijkstra guided_;
 };
 

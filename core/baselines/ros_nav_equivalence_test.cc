@@ -73,6 +73,7 @@ void RunLockStep(const std::string& layout_name, int pedestrians, const std::vec
       ASSERT_EQ(ref.GetCostmap()->window_costs(), fast.GetCostmap()->window_costs())
           << "episode " << p.episode << " step " << step;
       ASSERT_EQ(ref.LastDwa().admissible, fast.LastDwa().admissible);
+      ASSERT_TRUE(SameBits(ref.LastDwa().cost, fast.LastDwa().cost)) << "episode " << p.episode << " step " << step;
       env_ref.Step(a);
       env_fast.Step(b);
       ++step;
