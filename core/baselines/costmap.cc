@@ -43,6 +43,48 @@ void Edt1d(const float* f, int n, float* d, int* v, float* z) {
     d[q] = dq * dq + f[v[k]];
   }
 }
+
+constexpr int32_t kInfInt = std::numeric_limits<int32_t>::max();
+
+// Edt1d in integers: the lower envelope of the parabolas (x - q)^2 + f[q] over the finite f[q] (kInfInt: no
+// parabola), its breakpoints kept as fractions zn / zd (zd > 0) and compared by cross-multiplication, so
+// that no division is taken and every comparison is exact. d[q] is the exact squared distance; Edt1d's
+// float quotients give the same integers (a breakpoint that is not an integer lies at least 1 / (2n) from
+// one, far above their rounding, and at an integer breakpoint both parabolas agree).
+void Edt1dExact(const int32_t* f, int n, int32_t* d, int* v, int64_t* zn, int64_t* zd) {
+  int k = -1;
+  for (int q = 0; q < n; ++q) {
+    if (f[q] >= kInfInt) continue;
+    const int64_t fq = f[q] + static_cast<int64_t>(q) * q;
+    int64_t num = 0, den = 1;
+    while (k >= 0) {
+      const int p = v[k];
+      num = fq - (f[p] + static_cast<int64_t>(p) * p);
+      den = 2 * static_cast<int64_t>(q - p);
+      if (k > 0 && num * zd[k] <= zn[k] * den) {
+        --k;  // parabola p is nowhere lowest
+        continue;
+      }
+      break;
+    }
+    ++k;
+    v[k] = q;
+    zn[k] = num;
+    zd[k] = den;
+  }
+  if (k < 0) {
+    std::fill(d, d + n, kInfInt);
+    return;
+  }
+  // Parabola j is the lowest from its breakpoint z[j] on (the first of two that tie at an integer, as
+  // Edt1d takes it).
+  int j = 0;
+  for (int q = 0; q < n; ++q) {
+    while (j < k && zn[j + 1] < q * zd[j + 1]) ++j;
+    const int64_t dq = q - v[j];
+    d[q] = static_cast<int32_t>(dq * dq + f[v[j]]);
+  }
+}
 }  // namespace
 
 uint8_t InflationCost(double d, const CostmapParams& p) {
@@ -75,6 +117,11 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : gr
   wn_ = static_cast<int>(std::ceil(params_.local_size / grid_.resolution));
   window_cost_.assign(static_cast<size_t>(wn_) * wn_, kLethalCost);
   edt_.resize(static_cast<size_t>(wn_) * wn_);
+  edt_exact_.resize(edt_.size());
+  row_exact_.resize(wn_);
+  run_.resize(wn_);
+  zn_.resize(wn_ + 1);
+  zd_.resize(wn_ + 1);
   tmp_.resize(wn_);
   v_.resize(wn_ + 1);
   z_.resize(wn_ + 2);
@@ -252,13 +299,13 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
   wx0_ = CellXOf(centre.x()) - wn_ / 2;
   wy0_ = CellYOf(centre.y()) - wn_ / 2;
   // Squared distance (cells) to the nearest mark inside the window.
-  std::fill(edt_.begin(), edt_.end(), kInf);
+  std::fill(edt_exact_.begin(), edt_exact_.end(), kInfInt);
   std::fill(marked_col_.begin(), marked_col_.end(), 0);
   bool any = false;
   for (int idx : mark_list_) {
     const int ix = idx % grid_.width - wx0_, iy = idx / grid_.width - wy0_;
     if (ix < 0 || iy < 0 || ix >= wn_ || iy >= wn_) continue;
-    edt_[static_cast<size_t>(iy) * wn_ + ix] = 0;
+    edt_exact_[static_cast<size_t>(iy) * wn_ + ix] = 0;
     marked_col_[ix] = 1;
     any = true;
   }
@@ -279,21 +326,31 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
     }
     return;
   }
-  // A column without marks stays all kInf through the column pass (Edt1d of all kInf is all kInf).
+  // The column pass on marks alone: the squared distance to the nearest mark above or below, from two
+  // sweeps (a column without marks stays all kInfInt).
   for (int x = 0; x < wn_; ++x) {
     if (!marked_col_[x]) continue;
-    for (int y = 0; y < wn_; ++y) col_[y] = edt_[static_cast<size_t>(y) * wn_ + x];
-    Edt1d(col_.data(), wn_, out_.data(), v_.data(), z_.data());
-    for (int y = 0; y < wn_; ++y) edt_[static_cast<size_t>(y) * wn_ + x] = out_[y];
+    int32_t* col = &edt_exact_[x];
+    int last = -(1 << 20);
+    for (int y = 0; y < wn_; ++y) {
+      if (col[static_cast<size_t>(y) * wn_] == 0) last = y;
+      run_[y] = y - last;
+    }
+    last = 1 << 20;
+    for (int y = wn_ - 1; y >= 0; --y) {
+      if (col[static_cast<size_t>(y) * wn_] == 0) last = y;
+      const int64_t r = std::min(run_[y], last - y);
+      col[static_cast<size_t>(y) * wn_] = r < wn_ ? static_cast<int32_t>(r * r) : kInfInt;
+    }
   }
   for (int y = 0; y < wn_; ++y) {
-    float* row = &edt_[static_cast<size_t>(y) * wn_];
-    std::copy(row, row + wn_, tmp_.begin());
-    Edt1d(tmp_.data(), wn_, row, v_.data(), z_.data());
+    int32_t* row = &edt_exact_[static_cast<size_t>(y) * wn_];
+    std::copy(row, row + wn_, row_exact_.begin());
+    Edt1dExact(row_exact_.data(), wn_, row, v_.data(), zn_.data(), zd_.data());
   }
   for (int y = 0; y < wn_; ++y) {
     uint8_t* crow = &window_cost_[static_cast<size_t>(y) * wn_];
-    const float* erow = &edt_[static_cast<size_t>(y) * wn_];
+    const int32_t* erow = &edt_exact_[static_cast<size_t>(y) * wn_];
     const int iy = wy0_ + y;
     if (iy < 0 || iy >= H) {
       std::fill(crow, crow + wn_, kLethalCost);
