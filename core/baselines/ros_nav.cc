@@ -188,6 +188,68 @@ class RadixHeap {
   uint64_t nonempty_ = 0;  // bit b: buckets_[b] holds keys
 };
 
+// A bucket queue (Dial's) over keys that only grow: cells filed by floor(f * kBucketsPerUnit) in a ring of
+// kRing buckets, popped bucket by bucket (last in, first out within one). It suits a search where no key
+// pushed is below the current bucket or kRing buckets or more above it (Push says false then).
+class BucketQueue {
+ public:
+  static constexpr int kBucketsPerUnit = 16;
+  static constexpr int64_t kRing = 1 << 16;
+  BucketQueue() : head_(kRing, -1), bits_(kRing / 64, 0) {}
+  void Clear() {
+    for (size_t w = 0; w < bits_.size(); ++w) {
+      for (uint64_t b = bits_[w]; b; b &= b - 1) head_[w * 64 + __builtin_ctzll(b)] = -1;
+      bits_[w] = 0;
+    }
+    cell_.clear();
+    next_.clear();
+    size_ = 0;
+    cur_ = -1;
+  }
+  bool Empty() const { return size_ == 0; }
+  static int64_t Bucket(float f) { return static_cast<int64_t>(std::floor(static_cast<double>(f) * kBucketsPerUnit)); }
+  // The bucket of the last pop (the first push's before any).
+  int64_t current() const { return cur_; }
+  bool Push(int cell, int64_t bucket) {
+    if (cur_ < 0) cur_ = bucket;
+    if (bucket < cur_ || bucket - cur_ >= kRing) return false;
+    const size_t slot = static_cast<size_t>(bucket & (kRing - 1));
+    cell_.push_back(cell);
+    next_.push_back(head_[slot]);
+    head_[slot] = static_cast<int>(cell_.size()) - 1;
+    bits_[slot / 64] |= uint64_t{1} << (slot % 64);
+    ++size_;
+    return true;
+  }
+  int Pop() {
+    size_t slot = static_cast<size_t>(cur_ & (kRing - 1));
+    if (head_[slot] < 0) {
+      // The next non-empty bucket, round the ring from the current one.
+      size_t w = slot / 64;
+      uint64_t b = bits_[w] & (~uint64_t{0} << (slot % 64));
+      while (b == 0) {
+        w = (w + 1) % bits_.size();
+        b = bits_[w];
+      }
+      const size_t next = w * 64 + __builtin_ctzll(b);
+      cur_ += static_cast<int64_t>((next - slot) & (kRing - 1));
+      slot = next;
+    }
+    const int e = head_[slot];
+    head_[slot] = next_[e];
+    if (head_[slot] < 0) bits_[slot / 64] &= ~(uint64_t{1} << (slot % 64));
+    --size_;
+    return cell_[e];
+  }
+
+ private:
+  std::vector<int> head_;       // per slot: its last entry, -1 when empty
+  std::vector<uint64_t> bits_;  // per slot: non-empty
+  std::vector<int> cell_, next_;  // entries: the cell, the slot's entry before it
+  size_t size_ = 0;
+  int64_t cur_ = -1;
+};
+
 uint32_t FloatBits(float f) {
   uint32_t u;
   std::memcpy(&u, &f, sizeof u);
@@ -401,21 +463,18 @@ GuidedDijkstra::Verdict GuidedDijkstra::Plan(const Costmap& costmap, const Vec2&
   const size_t n = cost.size();
   dist_.assign(n, kInfF);
   closed_.assign(n, 0);
-  thread_local RadixHeap open;
+  thread_local BucketQueue open;
   open.Clear();
   dist_[goal_idx] = 0;
   const float h_goal = potential(goal_idx);
   if (!(h_goal < kGuideMax)) return Verdict::kUnguided;
-  open.Push((static_cast<uint64_t>(FloatBits(h_goal)) << 32) | static_cast<uint32_t>(goal_idx));
-  float last_key = 0.0f;
+  open.Push(goal_idx, BucketQueue::Bucket(h_goal));
   bool found = false;
   while (!open.Empty()) {
-    const uint64_t key = open.Pop();
-    const int c = static_cast<int>(key & 0xffffffffu);
+    const int c = open.Pop();
     if (closed_[c]) continue;
     closed_[c] = 1;
     ++last_pops_;
-    last_key = BitsFloat(static_cast<uint32_t>(key >> 32));
     const float d = dist_[c];
     if (!(d < kGuideMax)) return Verdict::kUnguided;
     if (c == start_idx) {
@@ -430,9 +489,8 @@ GuidedDijkstra::Verdict GuidedDijkstra::Plan(const Costmap& costmap, const Vec2&
         const float h = potential(ni);
         if (!(h < kGuideMax)) return Verdict::kUnguided;
         dist_[ni] = nd;
-        const float f = nd + h;
-        if (f < last_key) return Verdict::kUnguided;  // the queue must stay monotone
-        open.Push((static_cast<uint64_t>(FloatBits(f)) << 32) | static_cast<uint32_t>(ni));
+        // The queue must stay monotone and within its ring.
+        if (!open.Push(ni, BucketQueue::Bucket(nd + h))) return Verdict::kUnguided;
       }
     }
   }
