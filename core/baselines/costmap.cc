@@ -95,7 +95,8 @@ uint8_t InflationCost(double d, const CostmapParams& p) {
   return static_cast<uint8_t>((kInscribedCost - 1) * factor);
 }
 
-Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params) : grid_(layout.grid), params_(params) {
+Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params)
+    : grid_(layout.grid), params_(params), inv_resolution_(1.0 / layout.grid.resolution) {
   const size_t n = grid_.occupied.size();
   lut_.resize(static_cast<size_t>(params_.inflation_radius / kLutStep) + 2);
   for (size_t i = 0; i < lut_.size(); ++i) lut_[i] = InflationCost(i * kLutStep, params_);
@@ -205,7 +206,7 @@ void Costmap::UpdateFromScan(const geom::Vec2& position, double heading, const s
     const double inv_x = dir.x() != 0 ? 1.0 / dir.x() : 0.0, inv_y = dir.y() != 0 ? 1.0 / dir.y() : 0.0;
     for (size_t k = 0; ray_t_[k] < reach;) {
       const geom::Vec2 p = position + ray_t_[k] * dir;
-      const int ix = grid_.CellX(p.x()), iy = grid_.CellY(p.y());
+      const int ix = CellXOf(p.x()), iy = CellYOf(p.y());
       if (ix < 0 || iy < 0 || ix >= W || iy >= H) {
         ++k;
         continue;
@@ -247,7 +248,7 @@ void Costmap::UpdateFromScan(const geom::Vec2& position, double heading, const s
     const double r = ranges[i];
     if (!(r < range_max - 1e-6 && r < params_.obstacle_range)) continue;
     const geom::Vec2 p = position + r * beam_dir_[i];
-    const int ix = grid_.CellX(p.x()), iy = grid_.CellY(p.y());
+    const int ix = CellXOf(p.x()), iy = CellYOf(p.y());
     if (!grid_.InBounds(ix, iy)) continue;
     const int idx = grid_.Index(ix, iy);
     if (!marks_[idx]) {
@@ -302,8 +303,12 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
   std::fill(edt_exact_.begin(), edt_exact_.end(), kInfInt);
   std::fill(marked_col_.begin(), marked_col_.end(), 0);
   bool any = false;
+  // A mark's row from a product with 1 / width: idx + 0.5 lies at least 0.5 / width from a multiple of
+  // the width, far above the product's rounding.
+  const double inv_width = 1.0 / grid_.width;
   for (int idx : mark_list_) {
-    const int ix = idx % grid_.width - wx0_, iy = idx / grid_.width - wy0_;
+    const int row = static_cast<int>((idx + 0.5) * inv_width);
+    const int ix = idx - row * grid_.width - wx0_, iy = row - wy0_;
     if (ix < 0 || iy < 0 || ix >= wn_ || iy >= wn_) continue;
     edt_exact_[static_cast<size_t>(iy) * wn_ + ix] = 0;
     marked_col_[ix] = 1;

@@ -63,8 +63,17 @@ class Costmap {
   uint8_t Cost(int ix, int iy) const;
   uint8_t CostAt(const geom::Vec2& p) const { return Cost(grid_.CellX(p.x()), grid_.CellY(p.y())); }
   // Cost() for callers in a hot loop: the same value, computed inline (CellX/CellY are the Grid's formulae).
-  int CellXOf(double x) const { return static_cast<int>(std::floor((x - grid_.origin.x()) / grid_.resolution)); }
-  int CellYOf(double y) const { return static_cast<int>(std::floor((y - grid_.origin.y()) / grid_.resolution)); }
+  int CellXOf(double x) const { return FloorCells(x - grid_.origin.x()); }
+  int CellYOf(double y) const { return FloorCells(y - grid_.origin.y()); }
+  // floor(d / resolution), the Grid's cell formula, from a product with the reciprocal: the two quotients
+  // differ by a few units in the last place, so the product's floor is the quotient's except within
+  // kCellEps of an integer, where the division decides.
+  int FloorCells(double d) const {
+    const double q = d * inv_resolution_;
+    const double f = std::floor(q);
+    if (q - f > kCellEps && f + 1.0 - q > kCellEps) return static_cast<int>(f);
+    return static_cast<int>(std::floor(d / grid_.resolution));
+  }
   uint8_t FastCost(int ix, int iy) const {
     if (ix < 0 || iy < 0 || ix >= grid_.width || iy >= grid_.height) return kLethalCost;
     const unsigned wx = static_cast<unsigned>(ix - wx0_), wy = static_cast<unsigned>(iy - wy0_);
@@ -92,8 +101,10 @@ class Costmap {
   bool InWindow(int ix, int iy) const { return ix >= wx0_ && iy >= wy0_ && ix < wx0_ + wn_ && iy < wy0_ + wn_; }
 
  private:
+  static constexpr double kCellEps = 1e-9;  // cells: far above the products' rounding, for |d| < 1e5 cells
   const layout::Grid& grid_;
   CostmapParams params_;
+  double inv_resolution_;
   std::vector<uint8_t> static_cost_;
   std::vector<uint8_t> marks_;       // per map cell
   std::vector<int> mark_list_;       // indices with marks_ set (may hold stale entries; compacted lazily)

@@ -173,5 +173,33 @@ TEST(Costmap, ScanMarksMatchTheReference) {
   EXPECT_GT(cleared, compared * 5) << cleared << " marks cleared in " << compared << " scans";
 }
 
+
+// The inline cell formulae (a product with the reciprocal, the division near integers) give the Grid's
+// cells everywhere, on and next to cell boundaries included.
+TEST(Costmap, InlineCellFormulaeAreTheGrids) {
+  auto layout = layout::LoadNamed("WALLS-H");
+  ASSERT_TRUE(layout.ok()) << layout.status().message();
+  const layout::Grid& g = (*layout)->grid;
+  Costmap cm(**layout, CostmapParams{});
+  Rng rng(99);
+  long boundary = 0;
+  for (int k = -400; k <= 800; ++k) {
+    for (double off : {0.0, 1e-12, -1e-12, 1e-15, -1e-15, 0.3, -0.3}) {
+      const double x = g.origin.x() + (k + off) * g.resolution, y = g.origin.y() + k * g.resolution + off;
+      ASSERT_EQ(cm.CellXOf(x), g.CellX(x)) << x;
+      ASSERT_EQ(cm.CellYOf(y), g.CellY(y)) << y;
+      ASSERT_EQ(cm.CellXOf(std::nextafter(x, 1e9)), g.CellX(std::nextafter(x, 1e9)));
+      ASSERT_EQ(cm.CellXOf(std::nextafter(x, -1e9)), g.CellX(std::nextafter(x, -1e9)));
+      boundary += off == 0.0;
+    }
+  }
+  for (int i = 0; i < 200000; ++i) {
+    const double x = rng.Uniform(-30.0, 60.0);
+    ASSERT_EQ(cm.CellXOf(x), g.CellX(x)) << x;
+    ASSERT_EQ(cm.CellYOf(x), g.CellY(x)) << x;
+  }
+  EXPECT_GT(boundary, 1000);
+}
+
 }  // namespace
 }  // namespace socnav::baselines
