@@ -46,15 +46,18 @@ void Edt1d(const float* f, int n, float* d, int* v, float* z) {
 
 constexpr int32_t kInfInt = std::numeric_limits<int32_t>::max();
 
-// Edt1d in integers: the lower envelope of the parabolas (x - q)^2 + f[q] over the finite f[q] (kInfInt: no
-// parabola), its breakpoints kept as fractions zn / zd (zd > 0) and compared by cross-multiplication, so
-// that no division is taken and every comparison is exact. d[q] is the exact squared distance; Edt1d's
-// float quotients give the same integers (a breakpoint that is not an integer lies at least 1 / (2n) from
-// one, far above their rounding, and at an integer breakpoint both parabolas agree).
-void Edt1dExact(const int32_t* f, int n, int32_t* d, int* v, int64_t* zn, int64_t* zd) {
+// Edt1d's lower envelope in integers, of the parabolas (x - q)^2 + f[q] over the f[q] below `limit` (the
+// others, kInfInt among them, left out): the parabolas' apexes in v[0..k], the breakpoint where v[j] takes
+// over as the fraction zn[j] / zd[j] (zd > 0), compared by cross-multiplication, so that no division is taken
+// and every comparison is exact. Returns k (-1: no parabola). Parabola j is the lowest for the integers q
+// from the first one above its breakpoint up to the next one's (the first of two that tie at an integer,
+// as Edt1d takes it): the squared distances are exact, and the same integers as Edt1d's float quotients give
+// (a breakpoint that is not an integer lies at least 1 / (2n) from one, far above their rounding, and at an
+// integer breakpoint both parabolas agree).
+int LowerEnvelope(const int32_t* f, int n, int64_t limit, int* v, int64_t* zn, int64_t* zd) {
   int k = -1;
   for (int q = 0; q < n; ++q) {
-    if (f[q] >= kInfInt) continue;
+    if (f[q] >= limit) continue;
     const int64_t fq = f[q] + static_cast<int64_t>(q) * q;
     int64_t num = 0, den = 1;
     while (k >= 0) {
@@ -72,18 +75,7 @@ void Edt1dExact(const int32_t* f, int n, int32_t* d, int* v, int64_t* zn, int64_
     zn[k] = num;
     zd[k] = den;
   }
-  if (k < 0) {
-    std::fill(d, d + n, kInfInt);
-    return;
-  }
-  // Parabola j is the lowest from its breakpoint z[j] on (the first of two that tie at an integer, as
-  // Edt1d takes it).
-  int j = 0;
-  for (int q = 0; q < n; ++q) {
-    while (j < k && zn[j + 1] < q * zd[j + 1]) ++j;
-    const int64_t dq = q - v[j];
-    d[q] = static_cast<int32_t>(dq * dq + f[v[j]]);
-  }
+  return k;
 }
 }  // namespace
 
@@ -119,7 +111,6 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params)
   window_cost_.assign(static_cast<size_t>(wn_) * wn_, kLethalCost);
   edt_.resize(static_cast<size_t>(wn_) * wn_);
   edt_exact_.resize(edt_.size());
-  row_exact_.resize(wn_);
   run_.resize(wn_);
   zn_.resize(wn_ + 1);
   zd_.resize(wn_ + 1);
@@ -348,30 +339,38 @@ void Costmap::UpdateWindow(const geom::Vec2& centre) {
       col[static_cast<size_t>(y) * wn_] = r < wn_ ? static_cast<int32_t>(r * r) : kInfInt;
     }
   }
-  for (int y = 0; y < wn_; ++y) {
-    int32_t* row = &edt_exact_[static_cast<size_t>(y) * wn_];
-    std::copy(row, row + wn_, row_exact_.begin());
-    Edt1dExact(row_exact_.data(), wn_, row, v_.data(), zn_.data(), zd_.data());
-  }
+  // The row pass, fused with the costs. Off the map a cell is lethal; on it, a marked cell (e = 0) or a
+  // static lethal cell is lethal, elsewhere the nearer of the wall and the mark decides: the wall wherever
+  // e reaches the cell's threshold. So only the exact e below the row's largest threshold matters, and a
+  // parabola whose apex value reaches it is left out of the envelope (every value it gives is at least
+  // that): what is left gives the exact e wherever e is below the threshold, and at least the threshold
+  // elsewhere.
   for (int y = 0; y < wn_; ++y) {
     uint8_t* crow = &window_cost_[static_cast<size_t>(y) * wn_];
-    const int32_t* erow = &edt_exact_[static_cast<size_t>(y) * wn_];
     const int iy = wy0_ + y;
     if (iy < 0 || iy >= H) {
       std::fill(crow, crow + wn_, kLethalCost);
       continue;
     }
-    // Columns off the map are lethal; on it, e is an integer squared distance: a marked cell (e = 0) or a
-    // static lethal cell is lethal, elsewhere the nearer of the wall and the mark decides (the wall from the
-    // cell's threshold on).
     const int xa = std::clamp(-wx0_, 0, wn_), xb = std::clamp(W - wx0_, xa, wn_);
     std::fill(crow, crow + xa, kLethalCost);
     std::fill(crow + xb, crow + wn_, kLethalCost);
     const size_t row0 = static_cast<size_t>(iy) * W;
     const uint32_t* thr = mark_threshold_.data() + row0;
     const uint8_t* wall = window_static_.data() + row0;
+    uint32_t limit = 0;
+    for (int x = xa; x < xb; ++x) limit = std::max(limit, thr[wx0_ + x]);
+    const int32_t* f = &edt_exact_[static_cast<size_t>(y) * wn_];
+    const int k = LowerEnvelope(f, wn_, limit, v_.data(), zn_.data(), zd_.data());
+    if (k < 0) {
+      std::copy(wall + wx0_ + xa, wall + wx0_ + xb, crow + xa);
+      continue;
+    }
+    int j = 0;
     for (int x = xa; x < xb; ++x) {
-      const uint32_t e = static_cast<uint32_t>(erow[x]);
+      while (j < k && zn_[j + 1] < x * zd_[j + 1]) ++j;
+      const int64_t dx = x - v_[j];
+      const int64_t e = dx * dx + f[v_[j]];
       const int ix = wx0_ + x;
       crow[x] = e >= thr[ix] ? wall[ix] : mark_cost_[e];
     }

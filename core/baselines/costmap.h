@@ -123,7 +123,7 @@ class Costmap {
   std::vector<int> v_;
   std::vector<float> z_;
   std::vector<float> col_, out_;
-  std::vector<int32_t> edt_exact_, row_exact_, run_;  // UpdateWindow's integer transform
+  std::vector<int32_t> edt_exact_, run_;  // UpdateWindow's integer transform
   std::vector<int64_t> zn_, zd_;
   std::vector<uint8_t> marked_col_;  // per window column: holds a mark (UpdateWindow's scratch)
   std::vector<uint8_t> mark_cost_;   // per squared cell distance e in the window: the cost of a mark that far
