@@ -84,14 +84,18 @@ struct DwaResult {
 // goal), D chosen from the robot's neighbours so that the last step into the robot's cell (which the
 // planner enters at the neutral cost) keeps h consistent, and lambda = 0.98 leaves each edge a slack of
 // 2 % of its weight (at least 1 in cost units), far above the float rounding of the sums (values are kept
-// below 2^21, where one rounding is at most 0.125): so a cell leaves the queue with its final distance,
-// the same float as Dijkstra's. The robot's cell and every cell on a shortest path to it leave the queue
-// before the search ends.
+// below 2^21, where one rounding is at most 0.125; the roundings of one edge's key cost it at most 0.75 of
+// that slack). The queue files cells in buckets of 1/16 cost unit and pops them bucket by bucket: a cell
+// popped before its final distance would need a cell on its shortest path still queued at least a quarter
+// unit below it, in an earlier bucket; so a cell leaves the queue with its final distance, the same float
+// as Dijkstra's. The robot's cell and every cell on a shortest path to it leave the queue before the search
+// ends.
 //
 // The path then follows, from the robot, the parent that PlanDijkstra's relaxation order would have kept:
 // among the neighbours u with dist(u) + len * weight == dist(v) in float, the least by (distance, cell
 // index), the order in which Dijkstra pops. When an assumption fails (a distance or potential grows past
-// 2^21, a cell would be improved after it left the queue, the path walk finds no parent), Plan says
+// 2^21, a cell would be improved after it left the queue, a key falls below the current bucket or too far
+// above it for the queue's ring, the path walk finds no parent), Plan says
 // kUnguided and the caller runs PlanDijkstra instead. A robot cell with no enterable neighbour is answered
 // kNoPath at once: Dijkstra's search cannot reach it either.
 class GuidedDijkstra {
