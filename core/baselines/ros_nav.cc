@@ -673,10 +673,31 @@ RosNavPolicy::DwaSamples RosNavPolicy::Samples(double v, double w, const env::Ro
 }
 
 namespace {
-// A rollout's step count: one per sim_granularity of its path and per angular_sim_granularity of its turn.
-int RolloutSteps(const RosNavParams& p, double sv, double sw) {
-  return std::max(1, static_cast<int>(std::ceil(std::max(std::abs(sv) * p.sim_time / p.sim_granularity,
-                                                         std::abs(sw) * p.sim_time / p.angular_sim_granularity))));
+// One DWA rollout at constant (sv, sw) from (pos, heading), one step per sim_granularity of its path and per
+// angular_sim_granularity of its turn: false for standing still (no trajectory) and when a step ends in an
+// inscribed or lethal cell; else its end pose and the largest cell cost along it. kFast: the costmap's inline
+// cost reads (the same values).
+template <bool kFast>
+bool SimulateRollout(const Costmap& cm, const RosNavParams& params, const Vec2& pos, double heading, double sv,
+                     double sw, Vec2* end, double* end_heading, int* obstacle) {
+  if (std::abs(sv) < 1e-3 && std::abs(sw) < 1e-3) return false;
+  const int steps = std::max(1, static_cast<int>(std::ceil(std::max(std::abs(sv) * params.sim_time / params.sim_granularity,
+                                                                    std::abs(sw) * params.sim_time / params.angular_sim_granularity))));
+  const double dt = params.sim_time / steps;
+  Vec2 p = pos;
+  double th = heading;
+  int worst = 0;
+  for (int k = 1; k <= steps; ++k) {
+    p += sv * dt * Vec2(std::cos(th), std::sin(th));
+    th += sw * dt;
+    const uint8_t c = kFast ? cm.FastCostAt(p) : cm.CostAt(p);
+    if (c >= kInscribedCost) return false;
+    worst = std::max<int>(worst, c);
+  }
+  *end = p;
+  *end_heading = th;
+  *obstacle = worst;
+  return true;
 }
 }  // namespace
 
@@ -700,21 +721,10 @@ DwaResult RosNavPolicy::DwaReference(const Vec2& pos, double heading, double v, 
   best.cost = std::numeric_limits<double>::infinity();
   for (double sv : samples.vs) {
     for (double sw : samples.ws) {
-      if (std::abs(sv) < 1e-3 && std::abs(sw) < 1e-3) continue;  // standing still is no trajectory
-      const int steps = RolloutSteps(params_, sv, sw);
-      const double dt = params_.sim_time / steps;
-      Vec2 p = pos;
-      double th = heading;
-      int obstacle = 0;
-      bool ok = true;
-      for (int k = 1; k <= steps && ok; ++k) {
-        p += sv * dt * Vec2(std::cos(th), std::sin(th));
-        th += sw * dt;
-        const uint8_t c = cm.CostAt(p);
-        if (c >= kInscribedCost) ok = false;
-        obstacle = std::max<int>(obstacle, c);
-      }
-      if (!ok) continue;
+      Vec2 p;
+      double th;
+      int obstacle;
+      if (!SimulateRollout<false>(cm, params_, pos, heading, sv, sw, &p, &th, &obstacle)) continue;
       const int pd = local_dist(path_dist_, p), gd = local_dist(goal_dist_, p);
       if (pd < 0 || gd < 0) continue;  // off the local map or unreachable from the path / local goal
       double cost = pdist * pd + gdist * gd + params_.occdist_scale * obstacle;
@@ -753,21 +763,10 @@ DwaResult RosNavPolicy::DwaFast(const Vec2& pos, double heading, double v, doubl
   rollouts_.clear();
   for (double sv : samples.vs) {
     for (double sw : samples.ws) {
-      if (std::abs(sv) < 1e-3 && std::abs(sw) < 1e-3) continue;  // standing still is no trajectory
-      const int steps = RolloutSteps(params_, sv, sw);
-      const double dt = params_.sim_time / steps;
-      Vec2 p = pos;
-      double th = heading;
-      int obstacle = 0;
-      bool ok = true;
-      for (int k = 1; k <= steps && ok; ++k) {
-        p += sv * dt * Vec2(std::cos(th), std::sin(th));
-        th += sw * dt;
-        const uint8_t c = cm.FastCostAt(p);
-        if (c >= kInscribedCost) ok = false;
-        obstacle = std::max<int>(obstacle, c);
-      }
-      if (!ok) continue;
+      Vec2 p;
+      double th;
+      int obstacle;
+      if (!SimulateRollout<true>(cm, params_, pos, heading, sv, sw, &p, &th, &obstacle)) continue;
       const int forward = align ? local_cell(p + fpd * Vec2(std::cos(th), std::sin(th))) : -1;
       rollouts_.push_back({sv, sw, obstacle, local_cell(p), forward});
     }
