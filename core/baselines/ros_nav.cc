@@ -208,8 +208,6 @@ class BucketQueue {
   }
   bool Empty() const { return size_ == 0; }
   static int64_t Bucket(float f) { return static_cast<int64_t>(std::floor(static_cast<double>(f) * kBucketsPerUnit)); }
-  // The bucket of the last pop (the first push's before any).
-  int64_t current() const { return cur_; }
   bool Push(int cell, int64_t bucket) {
     if (cur_ < 0) cur_ = bucket;
     if (bucket < cur_ || bucket - cur_ >= kRing) return false;
@@ -247,7 +245,7 @@ class BucketQueue {
   std::vector<uint64_t> bits_;  // per slot: non-empty
   std::vector<int> cell_, next_;  // entries: the cell, the slot's entry before it
   size_t size_ = 0;
-  int64_t cur_ = -1;
+  int64_t cur_ = -1;  // the bucket of the last pop (the first push's before any)
 };
 
 uint32_t FloatBits(float f) {
