@@ -97,6 +97,12 @@ TEST(RosNavEquivalence, WallsISixteenPedestrians) {
                               {5, env::Outcome::kTimeout, 500}});
 }
 
+// A floor plan from a map (walls traced from an occupancy image, doorways of 0.8-1 m): the same decisions.
+TEST(RosNavEquivalence, RealHomeSixPedestrians) {
+  RunLockStep("REAL-HOME", 6, {{1, env::Outcome::kSuccess, 93}, {2, env::Outcome::kTimeout, 500},
+                                {3, env::Outcome::kSuccess, 103}});
+}
+
 // Dijkstra on the static costmap with a window of marks, between random free cells: the same paths.
 TEST(RosNavEquivalence, DijkstraMatchesTheReference) {
   for (const char* name : {"WALLS-H", "WALLS-I"}) {
