@@ -117,8 +117,6 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params)
   tmp_.resize(wn_);
   v_.resize(wn_ + 1);
   z_.resize(wn_ + 2);
-  col_.resize(wn_);
-  out_.resize(wn_);
   marked_col_.resize(wn_);
   // Squared distances between window cells are integers below 2 * wn^2. A mark e (squared cells) away is
   // sqrt(e) * resolution m away; its cost comes from the table like the static layer's.
@@ -131,25 +129,26 @@ Costmap::Costmap(const layout::Layout& layout, const CostmapParams& params)
     mark_cost_[e] = md <= params_.inscribed_radius() ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
   }
   mark_cost_[0] = kLethalCost;  // a marked cell
-  static_lut_cost_.resize(n);
+  // Per map cell, the window's cost formula at d = clearance (the wall alone).
+  std::vector<uint8_t> static_lut_cost(n);
   window_static_.resize(n);
   mark_threshold_.resize(n);
   for (size_t i = 0; i < n; ++i) {
     const double d = grid_.clearance[i];
     const size_t k = static_cast<size_t>(d / kLutStep + 0.5);
-    static_lut_cost_[i] = d <= params_.inscribed_radius() ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
+    static_lut_cost[i] = d <= params_.inscribed_radius() ? kInscribedCost : k < lut_.size() ? lut_[k] : kFreeCost;
     if (static_cost_[i] == kLethalCost) {
       window_static_[i] = kLethalCost;
       mark_threshold_[i] = 0;
       continue;
     }
     // mark_dist is non-decreasing: the wall is at least as near as a mark e away exactly from this e on.
-    window_static_[i] = static_lut_cost_[i];
+    window_static_[i] = static_lut_cost[i];
     const size_t e = std::lower_bound(mark_dist.begin(), mark_dist.end(), d) - mark_dist.begin();
     mark_threshold_[i] = static_cast<uint32_t>(std::max<size_t>(e, 1));
   }
   floor_cost_.resize(n);
-  for (size_t i = 0; i < n; ++i) floor_cost_[i] = std::min(static_cost_[i], static_lut_cost_[i]);
+  for (size_t i = 0; i < n; ++i) floor_cost_[i] = std::min(static_cost_[i], static_lut_cost[i]);
   wx0_ = wy0_ = -10 * wn_;  // no window until the first update
 }
 

@@ -122,17 +122,15 @@ class Costmap {
   std::vector<float> edt_, tmp_;     // scratch for the distance transform
   std::vector<int> v_;
   std::vector<float> z_;
-  std::vector<float> col_, out_;
   std::vector<int32_t> edt_exact_, run_;  // UpdateWindow's integer transform
   std::vector<int64_t> zn_, zd_;
   std::vector<uint8_t> marked_col_;  // per window column: holds a mark (UpdateWindow's scratch)
   std::vector<uint8_t> mark_cost_;   // per squared cell distance e in the window: the cost of a mark that far
-  std::vector<uint8_t> static_lut_cost_;  // per map cell: the window's cost formula at d = clearance
   // Per map cell: its window cost where no mark is nearer than its wall (lethal on a static lethal cell),
   // and the least squared mark distance at which that holds (mark distances at or above it lose to the wall).
   std::vector<uint8_t> window_static_;
   std::vector<uint32_t> mark_threshold_;
-  std::vector<uint8_t> floor_cost_;       // per map cell: min(static_cost_, static_lut_cost_)
+  std::vector<uint8_t> floor_cost_;       // per map cell: min(static cost, the window's formula at its clearance)
 };
 
 }  // namespace socnav::baselines

@@ -182,7 +182,9 @@ TEST(Costmap, InlineCellFormulaeAreTheGrids) {
   const layout::Grid& g = (*layout)->grid;
   Costmap cm(**layout, CostmapParams{});
   Rng rng(99);
-  long boundary = 0;
+  // Points where the product alone gives another cell than the division: the fallback is what keeps them.
+  long product_differs = 0;
+  auto product_cell = [&](double x) { return static_cast<int>(std::floor((x - g.origin.x()) * (1.0 / g.resolution))); };
   for (int k = -400; k <= 800; ++k) {
     for (double off : {0.0, 1e-12, -1e-12, 1e-15, -1e-15, 0.3, -0.3}) {
       const double x = g.origin.x() + (k + off) * g.resolution, y = g.origin.y() + k * g.resolution + off;
@@ -190,7 +192,7 @@ TEST(Costmap, InlineCellFormulaeAreTheGrids) {
       ASSERT_EQ(cm.CellYOf(y), g.CellY(y)) << y;
       ASSERT_EQ(cm.CellXOf(std::nextafter(x, 1e9)), g.CellX(std::nextafter(x, 1e9)));
       ASSERT_EQ(cm.CellXOf(std::nextafter(x, -1e9)), g.CellX(std::nextafter(x, -1e9)));
-      boundary += off == 0.0;
+      for (double p : {x, std::nextafter(x, 1e9), std::nextafter(x, -1e9)}) product_differs += product_cell(p) != g.CellX(p);
     }
   }
   for (int i = 0; i < 200000; ++i) {
@@ -198,7 +200,7 @@ TEST(Costmap, InlineCellFormulaeAreTheGrids) {
     ASSERT_EQ(cm.CellXOf(x), g.CellX(x)) << x;
     ASSERT_EQ(cm.CellYOf(x), g.CellY(x)) << x;
   }
-  EXPECT_GT(boundary, 1000);
+  EXPECT_GT(product_differs, 0) << "no tested point needs the division: the test does not exercise it";
 }
 
 }  // namespace
