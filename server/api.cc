@@ -952,13 +952,11 @@ void Routes::Register(httplib::Server& http) {
   });
   Get(http, "/v1/models/([A-Za-z0-9_.-]+)/policy.json", [this](const Request& q, Response& res) {
     const std::string name = q.matches[1];
-    const std::string file = s_.options.models_dir + "/" + name + "/policy.json";
-    std::error_code ec;
-    if (s_.options.models_dir.empty() || name[0] == '.' || !fs::is_regular_file(file, ec)) {  // as ScanModels
+    if (!IsModel(s_.options.models_dir, name)) {
       Problem(res, 404, "no model " + name + " in the models folder");
       return;
     }
-    const std::string body = ReadFile(file);
+    const std::string body = ReadFile(s_.options.models_dir + "/" + name + "/policy.json");
     if (body.empty()) {
       Problem(res, 503, "model " + name + ": its policy.json cannot be read now");
       return;
@@ -1019,21 +1017,25 @@ void Routes::Register(httplib::Server& http) {
 
 }  // namespace
 
+bool IsModel(const std::string& dir, const std::string& name) {
+  const bool plain = !dir.empty() && !name.empty() && name[0] != '.' &&
+                     std::all_of(name.begin(), name.end(), [](char ch) {
+                       return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' || ch == '.';
+                     });
+  std::error_code ec;
+  return plain && fs::is_regular_file(fs::path(dir) / name / "policy.json", ec);
+}
+
 std::set<std::string> ScanModels(const std::string& dir) {
   std::set<std::string> models;
   std::error_code ec;
   if (dir.empty() || !fs::is_directory(dir, ec)) return models;
   for (const auto& entry : fs::directory_iterator(dir, ec)) {
     const std::string name = entry.path().filename().string();
-    const bool plain = !name.empty() && name[0] != '.' &&
-                       std::all_of(name.begin(), name.end(), [](char ch) {
-                         return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' || ch == '.';
-                       });
-    if (plain && fs::is_regular_file(entry.path() / "policy.json", ec)) models.insert(name);
+    if (IsModel(dir, name)) models.insert(name);
   }
   return models;
 }
-
 
 std::vector<std::string> HealthProblems(Store& store, const ServerOptions& options) {
   std::vector<std::string> out;

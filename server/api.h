@@ -61,6 +61,9 @@ void LoadLayouts(Service& service);
 // validates against it (catalog.models is filled per request), so a model exported while the daemon runs is
 // found without a restart.
 std::set<std::string> ScanModels(const std::string& dir);
+// Whether `name` (a plain name: letters, digits, '_', '-', '.', not starting with '.') is a folder of `dir`
+// holding a policy.json: ScanModels' rule for one name.
+bool IsModel(const std::string& dir, const std::string& name);
 
 void RegisterRoutes(HttpServer& server, Service& service);
 
