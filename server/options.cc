@@ -71,6 +71,9 @@ std::string ServerOptions::Usage() {
   --allow-insecure-listen serve a non-loopback address without a token
   --work-retention S      delete a finished job's work folder S seconds after it finished (default 0;
                           negative: keep them)
+  --checkpoint-retention S
+                          delete a succeeded training's checkpoint artifact S seconds after it succeeded
+                          (default 0; negative: keep them until the experiment is deleted)
   --min-free-disk MIB     free space the data folder needs; below it /healthz says degraded and no new
                           attempts start (default 100)
   --max-job-memory GIB    memory one job may ask for (default: half of this machine's RAM)
@@ -142,6 +145,8 @@ Status ServerOptions::MergeFile(const std::string& path) {
         allow_insecure_listen = v.get<bool>();
       } else if (k == "work_retention_s") {
         work_retention_s = v.get<double>();
+      } else if (k == "checkpoint_retention_s") {
+        checkpoint_retention_s = v.get<double>();
       } else if (k == "max_job_memory_gib") {
         max_job_memory_gib = v.get<double>();
       } else if (k == "comment") {
@@ -219,6 +224,8 @@ Status ServerOptions::MergeArgs(int argc, char** argv) {
       allow_insecure_listen = true;
     } else if (a == "--work-retention") {
       s = number(&work_retention_s);
+    } else if (a == "--checkpoint-retention") {
+      s = number(&checkpoint_retention_s);
     } else if (a == "--max-job-memory") {
       s = number(&max_job_memory_gib);
     } else if (a == "--max-parallel") {

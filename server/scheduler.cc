@@ -204,9 +204,11 @@ void Scheduler::Tick() {
   RecordEngineUpdates();
   running_ = executor_.Running();
   if (now >= next_sweep_) {
-    // Every 30 s, or sooner for a short retention, so that a folder outlives its retention by little.
-    next_sweep_ = now + std::clamp(options_.work_retention_s, 1.0, 30.0);
+    // Every 30 s, or sooner for a short retention, so that a file outlives its retention by little.
+    auto period = [](double retention) { return retention < 0 ? 30.0 : std::clamp(retention, 1.0, 30.0); };
+    next_sweep_ = now + std::min(period(options_.work_retention_s), period(options_.checkpoint_retention_s));
     SweepWorkDirs(now);
+    SweepCheckpoints(now);
   }
 }
 
@@ -242,6 +244,16 @@ void Scheduler::SweepWorkDirs(double now) {
     if (finished && (!job || *job->finished_at + options_.work_retention_s <= now)) {
       std::filesystem::remove_all(dir, ec);
     }
+  }
+}
+
+void Scheduler::SweepCheckpoints(double now) {
+  if (options_.checkpoint_retention_s < 0) return;
+  for (const auto& [job_id, artifact] : store_.TakeSucceededCheckpoints(now - options_.checkpoint_retention_s)) {
+    std::error_code ec;
+    std::filesystem::remove(artifact.path, ec);
+    AppendJobLog(store_.LogPath(job_id), "socnavd: checkpoint deleted (" + std::to_string(artifact.bytes) +
+                                             " bytes; the job succeeded, --checkpoint-retention)\n");
   }
 }
 

@@ -57,6 +57,8 @@ class Scheduler {
   void HandleExit(const ExitReport& exit, double now);
   // Deletes the work folders of jobs finished longer than work_retention_s ago.
   void SweepWorkDirs(double now);
+  // Deletes the checkpoint artifacts of jobs that succeeded longer than checkpoint_retention_s ago.
+  void SweepCheckpoints(double now);
   std::string NewLease();
 
   Store& store_;

@@ -489,6 +489,25 @@ std::optional<ArtifactRow> Store::Artifact(int64_t job_id, const std::string& na
   return ArtifactRow{q.Text(0), q.Text(1), q.Int(2)};
 }
 
+std::vector<std::pair<int64_t, ArtifactRow>> Store::TakeSucceededCheckpoints(double finished_before) {
+  std::lock_guard lock(write_mutex_);
+  Db& db = *writer_;
+  Transaction tx(db);
+  Stmt q(db.get(),
+         "SELECT a.job_id, a.name, a.path, a.bytes FROM artifacts a JOIN jobs j ON j.id = a.job_id "
+         "WHERE a.name = 'checkpoint' AND j.state = 'succeeded' AND j.finished_at <= ? ORDER BY a.job_id");
+  q.Bind(1, finished_before);
+  std::vector<std::pair<int64_t, ArtifactRow>> out;
+  while (q.Step()) out.push_back({q.Int(0), ArtifactRow{q.Text(1), q.Text(2), q.Int(3)}});
+  q.Reset();
+  for (const auto& [job_id, artifact] : out) {
+    Stmt d(db.get(), "DELETE FROM artifacts WHERE job_id = ? AND name = ?");
+    d.Bind(1, job_id).Bind(2, artifact.name).Exec();
+  }
+  tx.Commit();
+  return out;
+}
+
 int Store::PromotePending() {
   std::lock_guard lock(write_mutex_);
   Db& db = *writer_;

@@ -153,6 +153,10 @@ class Store {
   std::vector<JobRow> JobsInState(const std::string& state);
   std::vector<ArtifactRow> Artifacts(int64_t job_id);
   std::optional<ArtifactRow> Artifact(int64_t job_id, const std::string& name);
+  // Forgets the `checkpoint` artifacts of the jobs that succeeded at or before `finished_before` and returns
+  // them with their jobs' ids; the caller deletes the files. (A succeeded job is never resumed: its
+  // checkpoint, mostly replay buffer, is dead weight.)
+  std::vector<std::pair<int64_t, ArtifactRow>> TakeSucceededCheckpoints(double finished_before);
 
   // Scheduler transitions. Promote: pending jobs whose dependencies all succeeded become queued, those with
   // a failed or cancelled dependency end the same way. Returns the number of jobs changed.

@@ -274,6 +274,39 @@ TEST(ServerFaults, WorkFoldersAreDeletedAfterTheRetentionAndKeptWhenItIsNegative
   }
 }
 
+TEST(ServerFaults, SucceededTrainingsCheckpointsAreDeletedAfterTheRetentionAndKeptWhenItIsNegative) {
+  for (const double retention : {1.0, -1.0}) {
+    Daemon d({"--checkpoint-retention", retention > 0 ? "1" : "-1"}, "checkpoints");
+    d.Start();
+    const std::string exp = Submit(d, TinyExperiment("checkpoints", 300, false));
+    const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+    ASSERT_EQ(done["status"], "succeeded") << done.dump(2);
+    const std::string job = done["jobs"][0]["id"];
+    const std::string file = d.data_dir() + "/data/artifacts/" + job + "/checkpoint";
+    auto has_checkpoint = [&] {
+      const Json j = d.GetJson("/v1/jobs/" + job);
+      for (const Json& a : j["artifacts"]) {
+        if (a["name"] == "checkpoint") return true;
+      }
+      return false;
+    };
+    if (retention > 0) {
+      EXPECT_TRUE(WaitFor([&] { return !has_checkpoint() && !fs::exists(file); }, 15s))
+          << file << " still there: " << d.GetJson("/v1/jobs/" + job).dump();
+      EXPECT_EQ(d.Get("/v1/jobs/" + job + "/artifacts/checkpoint")->status, 404);
+      // The policy and the results stay; the job's log says where the checkpoint went.
+      EXPECT_EQ(d.Get("/v1/jobs/" + job + "/artifacts/policy.json")->status, 200);
+      EXPECT_EQ(d.GetJson("/v1/jobs/" + job)["state"], "succeeded");
+      EXPECT_NE(d.Get("/v1/jobs/" + job + "/log")->body.find("checkpoint deleted"), std::string::npos);
+    } else {
+      std::this_thread::sleep_for(5s);
+      EXPECT_TRUE(has_checkpoint()) << d.GetJson("/v1/jobs/" + job).dump();
+      EXPECT_TRUE(fs::exists(file)) << file << " was deleted with --checkpoint-retention -1";
+      EXPECT_EQ(d.Get("/v1/jobs/" + job + "/artifacts/checkpoint")->status, 200);
+    }
+  }
+}
+
 TEST(ServerFaults, JobLogsRotateAndStayBounded) {
   Daemon d({}, "joblog");
   d.Start();

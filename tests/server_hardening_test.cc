@@ -419,9 +419,14 @@ TEST(ServerHardening, AnUploadCutOffMidwayStoresNothingAndKeepsTheLastWholeVersi
   ASSERT_TRUE(art);
   EXPECT_EQ(art->status, 200);
   EXPECT_EQ(art->body, "the whole first version") << "a truncated upload replaced the stored artifact";
-  for (const Json& a : d.GetJson("/v1/jobs/" + job)["artifacts"]) {
-    if (a["name"] == "cut.bin") { EXPECT_EQ(a["bytes"], 23) << a.dump(); }
+  const Json with_cut = d.GetJson("/v1/jobs/" + job);  // kept: the loop reads into it
+  bool listed = false;
+  for (const Json& a : with_cut["artifacts"]) {
+    if (a["name"] != "cut.bin") continue;
+    listed = true;
+    EXPECT_EQ(a["bytes"], 23) << a.dump();
   }
+  EXPECT_TRUE(listed) << with_cut["artifacts"].dump();
   for (const auto& entry : fs::recursive_directory_iterator(d.data_dir() + "/data/artifacts/" + job)) {
     EXPECT_EQ(entry.path().filename().string().find("part"), std::string::npos) << entry.path();
   }
@@ -446,7 +451,8 @@ TEST(ServerHardening, OversizedJobsAreRefusedAtSubmit) {
 }
 
 TEST(ServerHardening, TrainingsWhoseCheckpointWouldExceedTheArtifactLimitAreRefusedAtSubmit) {
-  Daemon d({"--max-artifact", "2000000"});
+  // Checkpoints kept after success: the test reads the one the worker uploaded.
+  Daemon d({"--max-artifact", "2000000", "--checkpoint-retention", "-1"});
   d.Start();
   const Json fits = TinyExperiment("fits", 400, false, 100);
   const std::string exp = Submit(d, fits);
