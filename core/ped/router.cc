@@ -22,12 +22,9 @@ PedestrianRouter::PedestrianRouter(std::shared_ptr<const layout::Layout> layout,
   }
 }
 
-int PedestrianRouter::FieldCell(const geom::Vec2& p, int end) const {
+int PedestrianRouter::NearestFiniteCell(int cx, int cy, int end) const {
   const layout::Grid& g = layout_->grid;
   const auto& f = fields_[end];
-  const int cx = g.CellX(p.x()), cy = g.CellY(p.y());
-  if (g.InBounds(cx, cy) && std::isfinite(f[g.Index(cx, cy)])) return g.Index(cx, cy);
-  // Pushed close to a wall (below the field's clearance): the best finite cell nearby.
   int best = -1;
   float best_d = std::numeric_limits<float>::infinity();
   for (int dy = -4; dy <= 4; ++dy) {
@@ -39,6 +36,26 @@ int PedestrianRouter::FieldCell(const geom::Vec2& p, int end) const {
     }
   }
   return best;
+}
+
+int PedestrianRouter::FieldCell(const geom::Vec2& p, int end) const {
+  const layout::Grid& g = layout_->grid;
+  const auto& f = fields_[end];
+  const int cx = g.CellX(p.x()), cy = g.CellY(p.y());
+  if (!g.InBounds(cx, cy)) return NearestFiniteCell(cx, cy, end);
+  const int c = g.Index(cx, cy);
+  if (std::isfinite(f[c])) return c;
+  // Pushed close to a wall (below the field's clearance): the best finite cell nearby. A cell off the field
+  // starts no walk, so its walk slot remembers this answer instead (-2: there is none).
+  if (!memoised_) return NearestFiniteCell(cx, cy, end);
+  std::atomic<int32_t>& slot = walk_end_[end][c];
+  int32_t known = slot.load(std::memory_order_relaxed);
+  if (known == -1) {
+    known = NearestFiniteCell(cx, cy, end);
+    if (known < 0) known = -2;
+    slot.store(known, std::memory_order_relaxed);
+  }
+  return known < 0 ? -1 : known;
 }
 
 double PedestrianRouter::Distance(const geom::Vec2& p, int end) const {
@@ -71,11 +88,10 @@ constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
 constexpr int kStay = 8;
 }  // namespace
 
-int PedestrianRouter::Descent(int c, int end) const {
+int PedestrianRouter::Descent(int cx, int cy, int end) const {
   const layout::Grid& g = layout_->grid;
   const auto& f = fields_[end];
-  const int cx = c % g.width, cy = c / g.width;
-  int next = c, dir = kStay;
+  int next = g.Index(cx, cy), dir = kStay;
   for (int d = 0; d < 8; ++d) {
     const int x = cx + kDx[d], y = cy + kDy[d];
     if (g.InBounds(x, y) && f[g.Index(x, y)] < f[next]) next = g.Index(x, y), dir = d;
@@ -88,6 +104,7 @@ int PedestrianRouter::WalkFrom(int c, int end) const {
   const auto& f = fields_[end];
   const float target = f[c] - static_cast<float>(lookahead_);
   const int max_moves = static_cast<int>(2.0 * lookahead_ / g.resolution);
+  int x = c % g.width, y = c / g.width;
   for (int k = 0; k < max_moves && f[c] > target; ++k) {
     int dir;
     if (memoised_) {
@@ -95,14 +112,16 @@ int PedestrianRouter::WalkFrom(int c, int end) const {
       std::atomic<int8_t>& slot = descent_[end][c];
       dir = slot.load(std::memory_order_relaxed);
       if (dir < 0) {
-        dir = Descent(c, end);
+        dir = Descent(x, y, end);
         slot.store(static_cast<int8_t>(dir), std::memory_order_relaxed);
       }
     } else {
-      dir = Descent(c, end);
+      dir = Descent(x, y, end);
     }
     if (dir == kStay) break;
-    c = g.Index(c % g.width + kDx[dir], c / g.width + kDy[dir]);
+    x += kDx[dir];
+    y += kDy[dir];
+    c = g.Index(x, y);
   }
   return c;
 }

@@ -36,15 +36,18 @@ class PedestrianRouter {
 
  private:
   int FieldCell(const geom::Vec2& p, int end) const;  // p's cell, or the nearest finite one in a small window
+  // The finite cell of least distance plus 0.05 per cell of offset within 4 cells of (cx, cy); -1 when none.
+  int NearestFiniteCell(int cx, int cy, int end) const;
   std::shared_ptr<const layout::Layout> layout_;
   double lookahead_;
   int WalkFrom(int c, int end) const;  // the steepest-descent walk's last cell from field cell c
-  // The walk's step from c: the direction (0-7) of the 8-neighbour lowest below c, 8 when none is.
-  int Descent(int c, int end) const;
+  // The walk's step from cell (cx, cy): the direction (0-7) of the 8-neighbour lowest below it, 8 when none is.
+  int Descent(int cx, int cy, int end) const;
   std::vector<std::vector<float>> fields_;
   bool memoised_ = true;
-  // Per end area, per cell: the walk's last cell; -1 not walked yet. Threads racing on a cell store the
-  // same value, so relaxed atomics suffice.
+  // Per end area, per cell: the walk's last cell; -1 not walked yet. For a cell off the field (infinite
+  // distance), which starts no walk: FieldCell's answer for it, -2 when it has none. Threads racing on a
+  // cell store the same value, so relaxed atomics suffice.
   std::vector<std::unique_ptr<std::atomic<int32_t>[]>> walk_end_;
   // Per end area, per cell: Descent(cell), -1 not worked out yet (the same race as walk_end_'s).
   std::vector<std::unique_ptr<std::atomic<int8_t>[]>> descent_;

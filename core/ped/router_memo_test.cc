@@ -1,5 +1,8 @@
-// PedestrianRouter's remembered carrot walks: on every shipped test layout, the carrot for random positions
-// and end areas is the walked one, cold (first query of a cell) and warm (read back).
+// PedestrianRouter's remembered carrot walks and nearest field cells: on every shipped test layout, the carrot
+// and the distance for random positions and end areas are the worked-out ones, cold (first query of a cell)
+// and warm (read back).
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 #include "core/base/rng.h"
@@ -19,7 +22,7 @@ TEST(RouterMemo, RememberedCarrotsAreTheWalkedOnes) {
     walked.set_memoised(false);
     ASSERT_GT(memo.num_ends(), 0) << name;
     Rng rng(3);
-    int away = 0;
+    int away = 0, near_walls = 0;
     for (int pass = 0; pass < 2; ++pass) {  // the second pass reads what the first remembered
       Rng points(5);
       for (int i = 0; i < 2000; ++i) {
@@ -30,9 +33,14 @@ TEST(RouterMemo, RememberedCarrotsAreTheWalkedOnes) {
         const Vec2 a = walked.Carrot(p, end, goal), b = memo.Carrot(p, end, goal);
         ASSERT_EQ(a, b) << name << " pass " << pass << " point " << i;
         away += a != goal;
+        // Within the field's clearance of a wall, the distance is the nearest finite cell's (remembered).
+        const double da = walked.Distance(p, end), db = memo.Distance(p, end);
+        ASSERT_TRUE(da == db || (std::isinf(da) && std::isinf(db))) << name << " point " << i;
+        near_walls += (*l)->Clearance(p) < 0.3 && std::isfinite(da);
       }
     }
     EXPECT_GT(away, 200) << name;  // most queries walked down a field
+    EXPECT_GT(near_walls, 20) << name;  // and some were answered by a cell beside their own
   }
 }
 
