@@ -369,13 +369,12 @@ void AddObstacleLines(const OrcaAgent& a, const OrcaObstacles& obstacles,
 
     // Skip the edge when both its end discs already lie beyond a half-plane of a nearer edge: its velocity
     // obstacle is then already excluded.
+    // Every line is tested (no early exit, the two tests combined without a branch): the outcome is as good
+    // as random to a branch predictor, which cost more than the arithmetic.
     bool covered = false;
     for (const Line& line : *lines) {
-      if (Cross(inv_tau * rel1 - line.point, line.dir) - inv_tau * r >= -kEps &&
-          Cross(inv_tau * rel2 - line.point, line.dir) - inv_tau * r >= -kEps) {
-        covered = true;
-        break;
-      }
+      covered |= (Cross(inv_tau * rel1 - line.point, line.dir) - inv_tau * r >= -kEps) &
+                 (Cross(inv_tau * rel2 - line.point, line.dir) - inv_tau * r >= -kEps);
     }
     if (covered) continue;
 
