@@ -156,6 +156,17 @@ void OrcaObstacles::PrepareRange(double range) {
         for (int k = 0; k < 4 && !faces; ++k) faces = Cross(v.unit_dir, corners[k] - v.point) < 1e-9;
         if (faces) facing.push_back(i);
       }
+      // The cell's facing edges nearest its centre first: ORCA sorts a query's edges by distance, and from
+      // any point of the cell it then finds them almost in order already.
+      const Vec2 centre = 0.5 * (lo + hi);
+      const size_t first = facing_start[static_cast<size_t>(y) * list_nx_ + x];
+      std::vector<std::pair<double, int>> by_distance;
+      for (size_t k = first; k < facing.size(); ++k) {
+        const int i = facing[k];
+        by_distance.push_back({geom::DistanceToSegment(centre, vertices_[i].point, vertices_[vertices_[i].next].point), i});
+      }
+      std::sort(by_distance.begin(), by_distance.end());
+      for (size_t k = first; k < facing.size(); ++k) facing[k] = by_distance[k - first].second;
       start[static_cast<size_t>(y) * list_nx_ + x + 1] = static_cast<int>(edges.size());
       facing_start[static_cast<size_t>(y) * list_nx_ + x + 1] = static_cast<int>(facing.size());
       if (edges.size() > kMaxEntries) return;
@@ -338,11 +349,11 @@ void FindEdgeNeighbors(const OrcaObstacles& obstacles, const Vec2& pos, double r
     const double along = std::clamp(rel.dot(v.unit_dir), 0.0, v.length);
     const double dist_sq = (rel - along * v.unit_dir).squaredNorm();
     if (dist_sq >= range_sq) continue;
-    // Inserted after every nearer or equally near edge: the candidates come in ascending index, so the list
-    // is in (distance, index) order, the one order whatever the candidates' set.
+    // Inserted in (distance, index) order, the one order whatever the candidates' set and their order (the
+    // per-cell lists give them nearly sorted, so the insertion seldom moves anything).
     out->push_back({dist_sq, i});
     auto at = out->end() - 1;
-    while (at != out->begin() && (at - 1)->dist_sq > dist_sq) {
+    while (at != out->begin() && ((at - 1)->dist_sq > dist_sq || ((at - 1)->dist_sq == dist_sq && (at - 1)->vertex > i))) {
       *at = *(at - 1);
       --at;
     }

@@ -97,7 +97,8 @@ class OrcaObstacles {
   void EdgesNear(const geom::Vec2& pos, double range, std::vector<int>* out) const;
   // EdgesNear less edges whose outer (right) side pos cannot be on: with the per-cell lists, those whose
   // line has the whole of pos's cell on its inner side by more than 1e-9 m (ORCA skips an edge with pos on
-  // its inner side, so its neighbours are the same); otherwise EdgesNear's set. Ascending.
+  // its inner side, so its neighbours are the same), nearest the cell's centre first (ties by index);
+  // otherwise EdgesNear's set, ascending.
   void FacingEdgesNear(const geom::Vec2& pos, double range, std::vector<int>* out) const;
   // Builds the per-cell edge lists for queries of range <= `range` (the agents' obstacle range). Not
   // thread-safe: call before the obstacles are shared. Skipped (the bit sets serve) when the lists would
@@ -126,7 +127,8 @@ class OrcaObstacles {
   geom::Vec2 list_origin_ = geom::Vec2::Zero();
   int list_nx_ = 0, list_ny_ = 0;
   std::vector<int> list_start_, list_edges_;
-  std::vector<int> facing_start_, facing_edges_;  // the same cells, only the edges that may face the cell
+  // The same cells, only the edges that may face the cell, nearest the cell's centre first.
+  std::vector<int> facing_start_, facing_edges_;
 };
 
 // The distance within which an agent considers obstacle edges: how far it can go within time_horizon_obst,

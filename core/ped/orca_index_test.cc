@@ -73,7 +73,8 @@ void ExpectSuperset(const World& w, bool lists) {
     // FacingEdgesNear: every edge within range whose outer side pos is on (the edges ORCA keeps), and
     // nothing EdgesNear does not give.
     obstacles.FacingEdgesNear(pos, range, &facing);
-    ASSERT_TRUE(std::is_sorted(facing.begin(), facing.end())) << w.name;
+    std::sort(facing.begin(), facing.end());  // the lists give them nearest the cell's centre first
+    ASSERT_TRUE(std::adjacent_find(facing.begin(), facing.end()) == facing.end()) << w.name;
     ASSERT_TRUE(std::includes(near.begin(), near.end(), facing.begin(), facing.end())) << w.name;
     for (int i = 0; i < static_cast<int>(obstacles.num_edges()); ++i) {
       const OrcaObstacles::Vertex& v = obstacles.vertices()[i];
