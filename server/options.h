@@ -58,10 +58,10 @@ struct ServerOptions {
   // never wait behind dashboard connections. "": workers use the API's address.
   std::string worker_listen = "127.0.0.1:0";
   bool allow_insecure_listen = false;  // serve beyond loopback without a token (refused unless set)
-  double checkpoint_retention_s = 0;  // a succeeded job's checkpoint artifact is deleted this long after it
-                                     // succeeded (negative: kept until the experiment is deleted)
   double work_retention_s = 0;      // a finished job's work folder is deleted this long after it finished
-                                    // (its checkpoint stays among the artifacts); < 0: kept for ever
+                                    // (its checkpoint is among the artifacts); < 0: kept for ever
+  double checkpoint_retention_s = 0;  // a succeeded job's checkpoint artifact is deleted this long after it
+                                      // succeeded; < 0: kept until the experiment is deleted
   double max_job_memory_gib = 0;    // memory one job may ask for (replay buffer, networks); 0: half the RAM
   double min_free_disk_mib = 100;   // below this much free space on the data folder: degraded, no new attempts
   bool quiet = false;               // no request log (DATA/logs/requests.log, rotated at 16 MiB)

@@ -127,6 +127,7 @@ void OrcaObstacles::PrepareRange(double range) {
   std::vector<int> start(static_cast<size_t>(list_nx_) * list_ny_ + 1, 0);
   std::vector<int> facing_start(start.size(), 0);
   std::vector<int> edges, facing, candidates;
+  std::vector<std::pair<double, int>> by_distance;  // a cell's facing edges by distance from its centre
   for (int y = 0; y < list_ny_; ++y) {
     for (int x = 0; x < list_nx_; ++x) {
       const Vec2 lo = list_origin_ + Vec2(x * list_cell_, y * list_cell_);
@@ -160,10 +161,10 @@ void OrcaObstacles::PrepareRange(double range) {
       // any point of the cell it then finds them almost in order already.
       const Vec2 centre = 0.5 * (lo + hi);
       const size_t first = facing_start[static_cast<size_t>(y) * list_nx_ + x];
-      std::vector<std::pair<double, int>> by_distance;
+      by_distance.clear();
       for (size_t k = first; k < facing.size(); ++k) {
-        const int i = facing[k];
-        by_distance.push_back({geom::DistanceToSegment(centre, vertices_[i].point, vertices_[vertices_[i].next].point), i});
+        const Vertex& v = vertices_[facing[k]];
+        by_distance.push_back({geom::DistanceToSegment(centre, v.point, vertices_[v.next].point), facing[k]});
       }
       std::sort(by_distance.begin(), by_distance.end());
       for (size_t k = first; k < facing.size(); ++k) facing[k] = by_distance[k - first].second;
@@ -353,7 +354,8 @@ void FindEdgeNeighbors(const OrcaObstacles& obstacles, const Vec2& pos, double r
     // per-cell lists give them nearly sorted, so the insertion seldom moves anything).
     out->push_back({dist_sq, i});
     auto at = out->end() - 1;
-    while (at != out->begin() && ((at - 1)->dist_sq > dist_sq || ((at - 1)->dist_sq == dist_sq && (at - 1)->vertex > i))) {
+    auto after = [&](const EdgeNeighbor& e) { return e.dist_sq > dist_sq || (e.dist_sq == dist_sq && e.vertex > i); };
+    while (at != out->begin() && after(*(at - 1))) {
       *at = *(at - 1);
       --at;
     }
@@ -379,9 +381,8 @@ void AddObstacleLines(const OrcaAgent& a, const OrcaObstacles& obstacles,
     const Vec2 rel2 = v2->point - a.position;
 
     // Skip the edge when both its end discs already lie beyond a half-plane of a nearer edge: its velocity
-    // obstacle is then already excluded.
-    // Every line is tested (no early exit, the two tests combined without a branch): the outcome is as good
-    // as random to a branch predictor, which cost more than the arithmetic.
+    // obstacle is then already excluded. Every line is tested (no early exit, the two tests combined without
+    // a branch): the outcome is as good as random to a branch predictor, which cost more than the arithmetic.
     bool covered = false;
     for (const Line& line : *lines) {
       covered |= (Cross(inv_tau * rel1 - line.point, line.dir) - inv_tau * r >= -kEps) &
