@@ -65,15 +65,7 @@ class Costmap {
   // Cost() for callers in a hot loop: the same value, computed inline (CellX/CellY are the Grid's formulae).
   int CellXOf(double x) const { return FloorCells(x - grid_.origin.x()); }
   int CellYOf(double y) const { return FloorCells(y - grid_.origin.y()); }
-  // floor(d / resolution), the Grid's cell formula, from a product with the reciprocal: the two quotients
-  // differ by a few units in the last place, so the product's floor is the quotient's except within
-  // kCellEps of an integer, where the division decides.
-  int FloorCells(double d) const {
-    const double q = d * inv_resolution_;
-    const double f = std::floor(q);
-    if (q - f > kCellEps && f + 1.0 - q > kCellEps) return static_cast<int>(f);
-    return static_cast<int>(std::floor(d / grid_.resolution));
-  }
+  int FloorCells(double d) const { return layout::FloorCells(d, grid_.resolution, inv_resolution_); }
   uint8_t FastCost(int ix, int iy) const {
     if (ix < 0 || iy < 0 || ix >= grid_.width || iy >= grid_.height) return kLethalCost;
     const unsigned wx = static_cast<unsigned>(ix - wx0_), wy = static_cast<unsigned>(iy - wy0_);
@@ -101,7 +93,6 @@ class Costmap {
   bool InWindow(int ix, int iy) const { return ix >= wx0_ && iy >= wy0_ && ix < wx0_ + wn_ && iy < wy0_ + wn_; }
 
  private:
-  static constexpr double kCellEps = 1e-9;  // cells: far above the products' rounding, for |d| < 1e5 cells
   const layout::Grid& grid_;
   CostmapParams params_;
   double inv_resolution_;

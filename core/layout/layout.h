@@ -32,6 +32,18 @@ struct Route {
   Area start, goal;
 };
 
+// floor(d / resolution), the Grid's cell formula, from a product with inv_resolution = 1 / resolution for
+// callers in a hot loop: the two quotients differ by a few units in the last place, so the product's floor is
+// the quotient's except within 1e-9 cells of an integer (far above the products' rounding for |d| < 1e5
+// cells), where the division decides.
+inline int FloorCells(double d, double resolution, double inv_resolution) {
+  constexpr double kCellEps = 1e-9;
+  const double q = d * inv_resolution;
+  const double f = std::floor(q);
+  if (q - f > kCellEps && f + 1.0 - q > kCellEps) return static_cast<int>(f);
+  return static_cast<int>(std::floor(d / resolution));
+}
+
 // Occupancy grid with a clearance map. Cell (ix, iy) covers [origin + (ix, iy) * resolution, + resolution).
 struct Grid {
   double resolution = 0.05;  // m per cell

@@ -8,7 +8,7 @@
 namespace socnav::ped {
 
 PedestrianRouter::PedestrianRouter(std::shared_ptr<const layout::Layout> layout, double clearance, double lookahead)
-    : layout_(std::move(layout)), lookahead_(lookahead) {
+    : layout_(std::move(layout)), lookahead_(lookahead), inv_resolution_(1.0 / layout_->grid.resolution) {
   for (const auto& end : layout_->pedestrian_ends) {
     fields_.push_back(plan::DistanceField(layout_->grid, plan::CellsInDisc(layout_->grid, end.centre, end.radius),
                                           clearance));
@@ -41,7 +41,8 @@ int PedestrianRouter::NearestFiniteCell(int cx, int cy, int end) const {
 int PedestrianRouter::FieldCell(const geom::Vec2& p, int end) const {
   const layout::Grid& g = layout_->grid;
   const auto& f = fields_[end];
-  const int cx = g.CellX(p.x()), cy = g.CellY(p.y());
+  const int cx = layout::FloorCells(p.x() - g.origin.x(), g.resolution, inv_resolution_);
+  const int cy = layout::FloorCells(p.y() - g.origin.y(), g.resolution, inv_resolution_);  // g.CellX/CellY
   if (!g.InBounds(cx, cy)) return NearestFiniteCell(cx, cy, end);
   const int c = g.Index(cx, cy);
   if (std::isfinite(f[c])) return c;

@@ -40,6 +40,7 @@ class PedestrianRouter {
   int NearestFiniteCell(int cx, int cy, int end) const;
   std::shared_ptr<const layout::Layout> layout_;
   double lookahead_;
+  double inv_resolution_;  // 1 / the grid's resolution
   int WalkFrom(int c, int end) const;  // the steepest-descent walk's last cell from field cell c
   // The walk's step from cell (cx, cy): the direction (0-7) of the 8-neighbour lowest below it, 8 when none is.
   int Descent(int cx, int cy, int end) const;
