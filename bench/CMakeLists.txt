@@ -2,6 +2,10 @@
 add_executable(bench_sim bench_sim.cc)
 target_link_libraries(bench_sim PRIVATE socnav_env socnav_layout)
 
+# bench_orca: one ORCA step alone, replayed from a crowd's recorded inputs.
+add_executable(bench_orca bench_orca.cc)
+target_link_libraries(bench_orca PRIVATE socnav_env socnav_layout)
+
 # bench_reset: env resets per second through each RRT-Connect implementation.
 add_executable(bench_reset bench_reset.cc)
 target_link_libraries(bench_reset PRIVATE socnav_env socnav_layout)

@@ -68,6 +68,10 @@ class Crowd {
   const std::vector<int>& arrivals() const { return arrivals_; }
   long goals_abandoned() const { return goals_abandoned_; }
 
+  // What ORCA was given at the last ComputeVelocities: the pedestrians' agents, then the robot's (benchmarks
+  // replay them).
+  const std::vector<OrcaAgent>& orca_agents() const { return agents_; }
+
   // For tests: replaces the pedestrians (velocities zero, new goals).
   void Place(const std::vector<geom::Vec2>& positions, Rng& rng);
 
