@@ -32,7 +32,7 @@ using Clock = std::chrono::steady_clock;
 
 double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
-// FNV-1a over the bits of the velocities.
+// The velocities' bits folded into h, 64 bits at a time, with FNV-1a's prime.
 uint64_t Mix(uint64_t h, const std::vector<geom::Vec2>& v) {
   for (const geom::Vec2& x : v) {
     uint64_t bits[2];
@@ -78,11 +78,7 @@ int main(int argc, char** argv) {
     ped::Crowd crowd(lay, scene->router, scene->obstacles, crowd_params);
     Rng rng(1);
     const geom::Vec2 robot_at = lay.robot_routes[0].start.centre;
-    ped::OrcaAgent robot;
-    robot.position = robot_at;
-    robot.radius = config.robot.radius + config.pedestrians.robot_margin;
-    robot.max_speed = config.pedestrians.max_speed;
-    robot.steered = true;
+    ped::OrcaAgent robot = env::ParticipantRobotAgent(config, robot_at, geom::Vec2::Zero());
 
     // Record.
     std::vector<std::vector<ped::OrcaAgent>> calls;

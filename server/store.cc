@@ -490,20 +490,27 @@ std::optional<ArtifactRow> Store::Artifact(int64_t job_id, const std::string& na
 }
 
 std::vector<std::pair<int64_t, ArtifactRow>> Store::TakeSucceededCheckpoints(double finished_before) {
+  const std::string which =
+      " FROM jobs j JOIN artifacts a ON a.job_id = j.id AND a.name = 'checkpoint' WHERE j.state = 'succeeded' AND "
+      "j.finished_at <= ?";
+  {
+    // The scheduler asks every sweep (every second at the default retention): the write lock only when there
+    // is something to take.
+    auto db = Reader();
+    Stmt any(db->get(), "SELECT 1" + which + " LIMIT 1");
+    any.Bind(1, finished_before);
+    if (!any.Step()) return {};
+  }
   std::lock_guard lock(write_mutex_);
   Db& db = *writer_;
   Transaction tx(db);
-  Stmt q(db.get(),
-         "SELECT a.job_id, a.name, a.path, a.bytes FROM artifacts a JOIN jobs j ON j.id = a.job_id "
-         "WHERE a.name = 'checkpoint' AND j.state = 'succeeded' AND j.finished_at <= ? ORDER BY a.job_id");
+  Stmt q(db.get(), "SELECT a.job_id, a.name, a.path, a.bytes" + which + " ORDER BY a.job_id");
   q.Bind(1, finished_before);
   std::vector<std::pair<int64_t, ArtifactRow>> out;
   while (q.Step()) out.push_back({q.Int(0), ArtifactRow{q.Text(1), q.Text(2), q.Int(3)}});
   q.Reset();
-  for (const auto& [job_id, artifact] : out) {
-    Stmt d(db.get(), "DELETE FROM artifacts WHERE job_id = ? AND name = ?");
-    d.Bind(1, job_id).Bind(2, artifact.name).Exec();
-  }
+  Stmt d(db.get(), "DELETE FROM artifacts WHERE name = 'checkpoint' AND job_id IN (SELECT j.id" + which + ")");
+  d.Bind(1, finished_before).Exec();
   tx.Commit();
   return out;
 }

@@ -253,14 +253,20 @@ TEST(ServerFaults, AnInputTheWorkerCannotFetchEndsOnlyThatAttemptAndTheJobIsRetr
   EXPECT_EQ(results["rows"][0]["episodes"], 3) << results.dump(2);
 }
 
+// Runs a tiny training to its end and returns its job's id, "" (with a failure recorded) when it did not succeed.
+std::string SucceededTraining(Daemon& d, const std::string& name) {
+  const std::string exp = Submit(d, TinyExperiment(name, 300, false));
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+  EXPECT_EQ(done["status"], "succeeded") << done.dump(2);
+  return done["status"] == "succeeded" ? done["jobs"][0]["id"].get<std::string>() : "";
+}
+
 TEST(ServerFaults, WorkFoldersAreDeletedAfterTheRetentionAndKeptWhenItIsNegative) {
   for (const double retention : {2.0, -1.0}) {
     Daemon d({"--work-retention", retention > 0 ? "2" : "-1"}, "retention");
     d.Start();
-    const std::string exp = Submit(d, TinyExperiment("retention", 300, false));
-    const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
-    ASSERT_EQ(done["status"], "succeeded") << done.dump(2);
-    const std::string job = done["jobs"][0]["id"];
+    const std::string job = SucceededTraining(d, "retention");
+    ASSERT_FALSE(job.empty());
     const std::string work = d.data_dir() + "/data/work/" + job;
     if (retention > 0) {
       // Deleted within a few seconds of the retention (the sweep runs at least once a retention period).
@@ -278,18 +284,10 @@ TEST(ServerFaults, SucceededTrainingsCheckpointsAreDeletedAfterTheRetentionAndKe
   for (const double retention : {1.0, -1.0}) {
     Daemon d({"--checkpoint-retention", retention > 0 ? "1" : "-1"}, "checkpoints");
     d.Start();
-    const std::string exp = Submit(d, TinyExperiment("checkpoints", 300, false));
-    const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
-    ASSERT_EQ(done["status"], "succeeded") << done.dump(2);
-    const std::string job = done["jobs"][0]["id"];
+    const std::string job = SucceededTraining(d, "checkpoints");
+    ASSERT_FALSE(job.empty());
     const std::string file = d.data_dir() + "/data/artifacts/" + job + "/checkpoint";
-    auto has_checkpoint = [&] {
-      const Json j = d.GetJson("/v1/jobs/" + job);
-      for (const Json& a : j["artifacts"]) {
-        if (a["name"] == "checkpoint") return true;
-      }
-      return false;
-    };
+    auto has_checkpoint = [&] { return Artifact(Job(d, job), "checkpoint").has_value(); };
     if (retention > 0) {
       EXPECT_TRUE(WaitFor([&] { return !has_checkpoint() && !fs::exists(file); }, 15s))
           << file << " still there: " << d.GetJson("/v1/jobs/" + job).dump();

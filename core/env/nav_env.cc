@@ -55,6 +55,17 @@ ped::CrowdParams CrowdParamsOf(const EnvConfig& c) {
   return cp;
 }
 
+ped::OrcaAgent ParticipantRobotAgent(const EnvConfig& config, const Vec2& position, const Vec2& velocity) {
+  ped::OrcaAgent r;
+  r.position = position;
+  r.radius = config.robot.radius + config.pedestrians.robot_margin;
+  r.velocity = velocity;
+  r.pref_velocity = Vec2::Zero();
+  r.max_speed = config.pedestrians.max_speed;
+  r.steered = true;
+  return r;
+}
+
 double PsoOverlap(const Vec2& robot, double robot_radius, const std::vector<Vec2>& pedestrians,
                   double pedestrian_radius, double personal_space) {
   double sum = 0.0;
@@ -228,15 +239,10 @@ void NavEnv::Impl::ComputePedestrianVelocities() {
     crowd.ComputeVelocities(nullptr, config.dt, rng);
     return;
   }
-  ped::OrcaAgent r;
-  r.position = robot.position;
-  r.radius = config.robot.radius + pc.robot_margin;
+  // Participant: only its position follows the real robot. Otherwise the same agent, unsteered, moving as the
+  // robot does.
+  ped::OrcaAgent r = ParticipantRobotAgent(config, robot.position, robot_orca_velocity);
   if (robot_participates) {
-    // A pedestrian-like ORCA agent that wants to stand still: only its position follows the real robot.
-    r.velocity = robot_orca_velocity;
-    r.pref_velocity = Vec2::Zero();
-    r.max_speed = pc.max_speed;
-    r.steered = true;
     crowd.ComputeVelocities(&r, config.dt, rng, &robot_orca_velocity);
   } else {
     r.velocity = robot.v * Vec2(std::cos(robot.heading), std::sin(robot.heading));

@@ -78,6 +78,10 @@ class NavEnv {
 
 // The pedestrian model's parameters as the environment configures them.
 ped::CrowdParams CrowdParamsOf(const EnvConfig& config);
+// The robot in the pedestrians' ORCA under `pedestrians.robot_agent` "participant": a pedestrian-like agent at
+// `position` with the robot's ORCA radius (robot radius + robot_margin) that wants to stand still; `velocity`
+// is the one ORCA computed for it the step before.
+ped::OrcaAgent ParticipantRobotAgent(const EnvConfig& config, const geom::Vec2& position, const geom::Vec2& velocity);
 
 // PSO term of one step: sum over pedestrians of how far the robot is inside the pedestrian's personal space
 // (the pedestrian's disc grown by s = personal_space),
