@@ -466,6 +466,12 @@ TEST(LayoutSampler, UniformIsTheIndexDrawAndFailuresFollowTheRates) {
   EXPECT_NEAR(counts[0] / 20000.0, 0.1 / total, 0.01);
   EXPECT_NEAR(counts[1] / 20000.0, 1.1 / total, 0.015);
   EXPECT_NEAR(counts[2] / 20000.0, 0.6 / total, 0.015);
+  // The average's weight: at 0.02 ten failures move a rate from 0 to 1 - 0.98^10 = 0.18, at 0.2 to 0.89.
+  LayoutSampler slow(1, LayoutSampling::kFailures), fast(1, LayoutSampling::kFailures, 0.2);
+  for (int i = 0; i < 2000; ++i) slow.Record(0, true), fast.Record(0, true);
+  for (int i = 0; i < 10; ++i) slow.Record(0, false), fast.Record(0, false);
+  EXPECT_NEAR(slow.failure_rates()[0], 1.0 - std::pow(0.98, 10), 1e-6);
+  EXPECT_NEAR(fast.failure_rates()[0], 1.0 - std::pow(0.8, 10), 1e-6);
   LayoutSampling m;
   EXPECT_TRUE(ParseLayoutSampling("failures", &m) && m == LayoutSampling::kFailures);
   EXPECT_FALSE(ParseLayoutSampling("failure", &m));

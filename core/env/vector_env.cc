@@ -1,6 +1,7 @@
 #include "core/env/vector_env.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cstring>
 
 #include "core/env/critic_state.h"
@@ -14,7 +15,10 @@ bool ParseLayoutSampling(const std::string& name, LayoutSampling* out) {
   return true;
 }
 
-LayoutSampler::LayoutSampler(int layouts, LayoutSampling mode) : mode_(mode), rates_(layouts, 1.0) {}
+LayoutSampler::LayoutSampler(int layouts, LayoutSampling mode, double average)
+    : mode_(mode), average_(average), rates_(layouts, 1.0) {
+  assert(average > 0.0 && average <= 1.0);
+}
 
 int LayoutSampler::Draw(Rng& rng) const {
   const int n = static_cast<int>(rates_.size());
@@ -31,7 +35,7 @@ int LayoutSampler::Draw(Rng& rng) const {
 
 void LayoutSampler::Record(int layout, bool success) {
   if (mode_ == LayoutSampling::kUniform) return;
-  rates_[layout] += kAverage * ((success ? 0.0 : 1.0) - rates_[layout]);
+  rates_[layout] += average_ * ((success ? 0.0 : 1.0) - rates_[layout]);
 }
 
 struct VectorEnv::Impl {
@@ -61,11 +65,11 @@ struct VectorEnv::Impl {
 };
 
 VectorEnv::VectorEnv(std::vector<std::shared_ptr<const Scene>> scenes, int num_envs, const EnvConfig& config,
-                     uint64_t seed, LayoutSampling sampling)
+                     uint64_t seed, LayoutSampling sampling, double sampling_average)
     : impl_(std::make_unique<Impl>()) {
   assert(!scenes.empty() && num_envs > 0);
   impl_->seed = seed;
-  impl_->sampler = LayoutSampler(static_cast<int>(scenes.size()), sampling);
+  impl_->sampler = LayoutSampler(static_cast<int>(scenes.size()), sampling, sampling_average);
   impl_->slots.resize(num_envs);
   for (int i = 0; i < num_envs; ++i) {
     auto& slot = impl_->slots[i];

@@ -16,8 +16,10 @@ namespace socnav::env {
 // How an episode picks its layout from the training set.
 //   uniform: each layout alike (the paper's multi-layout training: "randomly located in one of the layouts").
 //   failures: in proportion to 0.1 + the layout's recent failure rate (an exponential average over its
-//     episodes, weight 0.02 per episode, starting at 1), so that layouts the policy has mastered give their
-//     share to those it has not; a mastered layout keeps at least 0.1 / (0.1 n + sum of rates) of the draws.
+//     episodes, weight `average` per episode, 0.02 by default, starting at 1), so that layouts the policy has
+//     mastered give their share to those it has not; a mastered layout keeps at least 0.1 / (0.1 n + sum of
+//     rates) of the draws. At 0.02 the average remembers about 50 of a layout's episodes, so a training that
+//     gives each layout fewer than that hardly departs from uniform; a larger weight forgets faster.
 enum class LayoutSampling { kUniform, kFailures };
 // "uniform" / "failures"; false for other names.
 bool ParseLayoutSampling(const std::string& name, LayoutSampling* out);
@@ -25,7 +27,8 @@ bool ParseLayoutSampling(const std::string& name, LayoutSampling* out);
 // The draw of a layout index, and the failure rates "failures" keeps.
 class LayoutSampler {
  public:
-  LayoutSampler(int layouts, LayoutSampling mode);
+  // `average`: the weight of a layout's latest episode in its failure rate, in (0, 1].
+  LayoutSampler(int layouts, LayoutSampling mode, double average = kAverage);
   LayoutSampling mode() const { return mode_; }
   // uniform: rng.Index(layouts), exactly; failures: one rng.Uniform() against the weights.
   int Draw(Rng& rng) const;
@@ -35,10 +38,11 @@ class LayoutSampler {
   void set_failure_rates(const std::vector<double>& rates) { rates_ = rates; }
 
   static constexpr double kFloor = 0.1;     // weight every layout keeps
-  static constexpr double kAverage = 0.02;  // weight of the latest episode in a layout's rate
+  static constexpr double kAverage = 0.02;  // default weight of the latest episode in a layout's rate
 
  private:
   LayoutSampling mode_;
+  double average_;
   std::vector<double> rates_;
 };
 
@@ -47,7 +51,8 @@ class VectorEnv {
   // `scenes`: the training set (an episode's layout is drawn from it by `sampling`). Not thread-safe: the
   // trainer overlaps stepping with learning on its own threads.
   VectorEnv(std::vector<std::shared_ptr<const Scene>> scenes, int num_envs, const EnvConfig& config,
-            uint64_t seed, LayoutSampling sampling = LayoutSampling::kUniform);
+            uint64_t seed, LayoutSampling sampling = LayoutSampling::kUniform,
+            double sampling_average = LayoutSampler::kAverage);
   ~VectorEnv();
 
   // Resets every slot. Fails when a layout cannot host an episode.

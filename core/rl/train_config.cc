@@ -86,7 +86,7 @@ Status SacConfig::Validate() const {
 Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
   TrainConfig c;
   if (Status s = CheckKeys(spec, "",
-                           {"kind", "name", "seed", "layouts", "layout_sampling", "pedestrians", "env_steps",
+                           {"kind", "name", "seed", "layouts", "layout_sampling", "layout_sampling_average", "pedestrians", "env_steps",
                             "num_envs", "env_threads", "eval_every", "eval_episodes", "eval_pedestrians",
                             "checkpoint_every", "log_every", "sac", "env"});
       !s.ok())
@@ -114,6 +114,12 @@ Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
   if (c.layout_sampling != "uniform" && c.layout_sampling != "failures") {
     return Status::Error("layout_sampling: expected \"uniform\" or \"failures\", got \"" + c.layout_sampling + "\"");
   }
+  if (spec.contains("layout_sampling_average") && c.layout_sampling != "failures") {
+    return Status::Error("layout_sampling_average: only with layout_sampling \"failures\" (it is \"" +
+                         c.layout_sampling + "\")");
+  }
+  if (!(s = ReadNumber(spec, "layout_sampling_average", "", 1e-6, 1.0, &c.layout_sampling_average, false)).ok())
+    return s;
   if (spec.contains("pedestrians")) {
     const auto& p = spec["pedestrians"];
     if (p.is_number_integer()) {
@@ -177,7 +183,7 @@ nlohmann::json TrainConfig::ToJson() const {
                              {"engine", sac.engine}};
   nlohmann::json peds = pedestrians_min == pedestrians_max ? nlohmann::json(pedestrians_min)
                                                            : nlohmann::json::array({pedestrians_min, pedestrians_max});
-  return {{"kind", "train"},
+  nlohmann::json j = {{"kind", "train"},
           {"name", name},
           {"seed", seed},
           {"layouts", layouts},
@@ -193,6 +199,8 @@ nlohmann::json TrainConfig::ToJson() const {
           {"log_every", log_every},
           {"sac", sac_json},
           {"env", env}};
+  if (layout_sampling == "failures") j["layout_sampling_average"] = layout_sampling_average;
+  return j;
 }
 
 }  // namespace socnav::rl

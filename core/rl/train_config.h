@@ -73,6 +73,9 @@ struct TrainConfig {
   std::vector<std::string> layouts;     // layout names; an episode draws one by layout_sampling
   // "uniform" (the paper's) or "failures": layouts drawn by their recent failure rate (env::LayoutSampling).
   std::string layout_sampling = "uniform";
+  // With "failures": the weight of a layout's latest episode in its failure rate, (0, 1]. Given with
+  // "uniform", an error: it would change nothing.
+  double layout_sampling_average = 0.02;
   int pedestrians_min = -1;             // per training episode; -1 = each layout's default count
   int pedestrians_max = -1;
   long env_steps = 200000;              // environment steps in total (summed over environments)

@@ -42,6 +42,9 @@ nlohmann::json Identity(const TrainConfig& c) {
   if (j["sac"].value("critic_pedestrians", 0) == 0) j["sac"].erase("critic_pedestrians");
   // Nor layout_sampling: "uniform" is what they ran with.
   if (j.value("layout_sampling", "uniform") == "uniform") j.erase("layout_sampling");
+  // Nor layout_sampling_average: 0.02 (the only weight there was), and nothing at all under "uniform".
+  if (!j.contains("layout_sampling") || j.value("layout_sampling_average", 0.02) == 0.02)
+    j.erase("layout_sampling_average");
   return j;
 }
 
@@ -243,7 +246,8 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
   }
   env::LayoutSampling sampling = env::LayoutSampling::kUniform;
   env::ParseLayoutSampling(config.layout_sampling, &sampling);  // validated by TrainConfig::FromJson
-  m.vec = std::make_unique<env::VectorEnv>(m.scenes, config.num_envs, m.env_config, config.seed, sampling);
+  m.vec = std::make_unique<env::VectorEnv>(m.scenes, config.num_envs, m.env_config, config.seed, sampling,
+                                           config.layout_sampling_average);
   if (Status s = m.vec->Reset(); !s.ok()) return s;
 
   m.actor_dim = env::LidarHistory::Dim(config.sac.lidar_history);

@@ -70,7 +70,8 @@ void ExpectExactResume(const nlohmann::json& spec) {
   ASSERT_TRUE(config.ok()) << config.status().message();
   const int critic_pedestrians = spec["sac"].value("critic_pedestrians", 0);
   const std::string tag = std::to_string(history) + spec.value("layout_sampling", "uniform") +
-                          std::to_string(spec["sac"].value("n_step", 1)) + "c" + std::to_string(critic_pedestrians);
+                          std::to_string(spec["sac"].value("n_step", 1)) + "c" + std::to_string(critic_pedestrians) +
+                          (spec.contains("layout_sampling_average") ? "avg" : "");
 
   TestSink sink_a(TempDir("a" + tag));
   auto a = Trainer::Create(*config, &sink_a);
@@ -121,9 +122,17 @@ void ExpectExactResume(const nlohmann::json& spec) {
   {
     nlohmann::json other = spec;
     other["layout_sampling"] = spec.value("layout_sampling", "uniform") == "uniform" ? "failures" : "uniform";
+    other.erase("layout_sampling_average");  // "uniform" takes none
     auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
     ASSERT_TRUE(c.ok());
     EXPECT_FALSE((*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint").ok()) << "layout_sampling";
+  }
+  if (spec.value("layout_sampling", "uniform") == "failures") {
+    nlohmann::json other = spec;
+    other["layout_sampling_average"] = spec.value("layout_sampling_average", 0.02) == 0.02 ? 0.1 : 0.02;
+    auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
+    ASSERT_TRUE(c.ok());
+    EXPECT_FALSE((*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint").ok()) << "layout_sampling_average";
   }
 
   // The exported policy is evaluated with the history it was trained with: the evaluator's observation
@@ -219,6 +228,9 @@ TEST(Trainer, ResumeIsExactWithFailureSampling) {
     }
   }
   EXPECT_GT(rate_points, 0);
+  // A faster average resumes exactly too.
+  spec["layout_sampling_average"] = 0.1;
+  ExpectExactResume(spec);
 }
 
 TEST(Trainer, BadSpecsGetErrorsNamingTheField) {
@@ -251,6 +263,21 @@ TEST(Trainer, BadSpecsGetErrorsNamingTheField) {
   s = ValidateTrainJob(spec);
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.message().find("layout_sampling"), std::string::npos) << s.message();
+  // The failure average: only with "failures", and in (0, 1].
+  spec = SmallSpec();
+  spec["layout_sampling_average"] = 0.1;
+  s = ValidateTrainJob(spec);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("layout_sampling_average: only with layout_sampling \"failures\""), std::string::npos)
+      << s.message();
+  spec["layout_sampling"] = "failures";
+  EXPECT_TRUE(ValidateTrainJob(spec).ok());
+  for (const nlohmann::json bad : {nlohmann::json(0.0), nlohmann::json(1.5), nlohmann::json("fast")}) {
+    spec["layout_sampling_average"] = bad;
+    s = ValidateTrainJob(spec);
+    ASSERT_FALSE(s.ok()) << bad;
+    EXPECT_NE(s.message().find("layout_sampling_average"), std::string::npos) << s.message();
+  }
   EXPECT_TRUE(ValidateTrainJob(SmallSpec()).ok());
 }
 
