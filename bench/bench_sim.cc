@@ -54,8 +54,13 @@ int main(int argc, char** argv) {
   for (const Workload& w : workloads) {
     if (!only.empty() && only != w.layout) continue;
     env::EnvConfig config;
+    const auto build_start = std::chrono::steady_clock::now();
     const auto scene = bench::LoadScene(w.layout, config);
     if (!scene) return 1;
+    // The layout's load and scene build (obstacles and their index, the pedestrians' fields and walks, the
+    // planners): once per layout in a worker, not part of any step or reset.
+    const double scene_ms =
+        1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - build_start).count();
     // A layout that allows fewer runs at its maximum, once (WALLS-A allows 4, WALLS-H 12).
     const int peds = std::min(w.pedestrians, scene->layout->max_pedestrians);
     if (!done.insert({w.layout, peds}).second) continue;
@@ -120,7 +125,8 @@ int main(int argc, char** argv) {
                           {"us_per_step", {{"pedestrians", p.pedestrians * us}, {"robot", p.robot * us},
                                            {"physics", p.physics * us}, {"lidar", p.lidar * us},
                                            {"rest", p.rest * us}}},
-                          {"ms_per_reset", 1e3 * reset_s / episodes}};
+                          {"ms_per_reset", 1e3 * reset_s / episodes},
+                          {"ms_scene_build", scene_ms}};
       if (k == 1 && search == "both") {
         const auto& q = runs[0].env->GetProfile();
         r["pedestrians_index_over_scan"] = (p.pedestrians / p.steps) / (q.pedestrians / q.steps);
@@ -130,9 +136,9 @@ int main(int argc, char** argv) {
       results.push_back(r);
       if (!json) {
         std::printf("%-8s %2d peds %-5s: %8.0f steps/s (%8.0f without resets)  per step us: peds %6.2f robot %.2f "
-                    "physics %.2f lidar %.2f rest %.2f; reset %.2f ms\n",
+                    "physics %.2f lidar %.2f rest %.2f; reset %.2f ms; scene build %.0f ms\n",
                     w.layout, peds, mode, steps / total, steps / (total - reset_s), p.pedestrians * us, p.robot * us,
-                    p.physics * us, p.lidar * us, p.rest * us, 1e3 * reset_s / episodes);
+                    p.physics * us, p.lidar * us, p.rest * us, 1e3 * reset_s / episodes, scene_ms);
       }
     }
   }

@@ -209,8 +209,17 @@ Status Validate(const Layout& layout) {
 double Layout::Clearance(const Vec2& p) const {
   double best = std::numeric_limits<double>::infinity();
   for (const auto& s : segments) best = std::min(best, geom::DistanceToSegment(p, s.a, s.b));
-  for (const auto& poly : obstacles) {
-    if (geom::PointInPolygon(p, poly)) return -best;
+  // A point outside a polygon's box is outside the polygon: the crossing test's horizontal line through it
+  // meets no edge (above or below the box) or an even number of edges, all on one side (left or right of the
+  // box; 1e-6 m keeps the crossings' rounding on that side).
+  const bool bounded = obstacle_bounds.size() == obstacles.size();
+  constexpr double kSide = 1e-6;
+  for (size_t k = 0; k < obstacles.size(); ++k) {
+    if (bounded) {
+      const Bounds& b = obstacle_bounds[k];
+      if (p.y() < b.lo.y() || p.y() > b.hi.y() || p.x() < b.lo.x() - kSide || p.x() > b.hi.x() + kSide) continue;
+    }
+    if (geom::PointInPolygon(p, obstacles[k])) return -best;
   }
   return best;
 }
@@ -237,6 +246,13 @@ void RasteriseObstacles(Layout& layout, double resolution) {
   g.width = static_cast<int>(std::ceil(size.x() / resolution - 1e-9));
   g.height = static_cast<int>(std::ceil(size.y() / resolution - 1e-9));
   g.occupied.assign(static_cast<size_t>(g.width) * g.height, 0);
+  layout.obstacle_bounds.clear();
+  for (const auto& poly : layout.obstacles) {
+    Layout::Bounds b{Vec2::Constant(std::numeric_limits<double>::infinity()),
+                     Vec2::Constant(-std::numeric_limits<double>::infinity())};
+    for (const auto& v : poly) b.lo = b.lo.cwiseMin(v), b.hi = b.hi.cwiseMax(v);
+    layout.obstacle_bounds.push_back(b);
+  }
   // Scanline fill of each polygon by cell centres (even-odd within one polygon).
   for (const auto& poly : layout.obstacles) {
     double ymin = 1e300, ymax = -1e300;

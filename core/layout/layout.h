@@ -98,6 +98,12 @@ struct Layout {
   int default_pedestrians = 0;
   int max_pedestrians = 0;
   Grid grid;
+  // obstacles[k]'s bounding box, made with the grid (RasteriseObstacles). Clearance tests whether p lies
+  // inside an obstacle only where p is within its box; empty (every obstacle tested) until made.
+  struct Bounds {
+    Vec2 lo, hi;
+  };
+  std::vector<Bounds> obstacle_bounds;
 
   // Exact distance from p to the nearest wall edge; negative when p is inside an obstacle.
   double Clearance(const Vec2& p) const;

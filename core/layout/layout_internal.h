@@ -14,7 +14,8 @@ namespace socnav::layout {
 // Fills grid.clearance from grid.occupied (exact Euclidean distance transform).
 void ComputeClearance(Grid& grid);
 
-// Rasterises `layout.obstacles` into layout.grid at `resolution` and computes clearance.
+// Rasterises `layout.obstacles` into layout.grid at `resolution`, computes clearance and the obstacles' bounding
+// boxes (layout.obstacle_bounds).
 void RasteriseObstacles(Layout& layout, double resolution);
 
 // Fills `layout.outlines` from `boxes` (merged) and `polygons` (kept), then `layout.segments`.

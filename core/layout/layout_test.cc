@@ -38,6 +38,42 @@ TEST(Layout, ParsesMinimalCorridor) {
 const std::vector<std::string> kShipped = {"CIRCLE",  "WALLS-A", "WALLS-B", "WALLS-C", "WALLS-D",
                                            "WALLS-E", "WALLS-F", "WALLS-G", "WALLS-H", "WALLS-I"};
 
+// Clearance skips the inside test of obstacles whose bounding box lies away from the point: on every shipped
+// layout and a few generated ones, the same value, bit for bit, as testing every obstacle, on random points
+// and on points at the obstacles' vertices and box edges.
+TEST(ShippedLayouts, ClearanceWithObstacleBoxesIsTheFullTests) {
+  std::vector<std::string> names = LayoutNames();
+  for (const char* g : {"PROC-1", "PROC-7", "FLAT-3", "FLAT-12"}) names.push_back(g);
+  for (const auto& name : names) {
+    auto l = LoadNamed(name);
+    ASSERT_TRUE(l.ok()) << name << ": " << l.status().message();
+    ASSERT_EQ((*l)->obstacle_bounds.size(), (*l)->obstacles.size()) << name;
+    Layout unbounded = **l;
+    unbounded.obstacle_bounds.clear();
+    std::mt19937_64 gen(7);
+    std::uniform_real_distribution<double> ux((*l)->world_min.x() - 0.5, (*l)->world_max.x() + 0.5);
+    std::uniform_real_distribution<double> uy((*l)->world_min.y() - 0.5, (*l)->world_max.y() + 0.5);
+    std::vector<Vec2> points;
+    for (int i = 0; i < 3000; ++i) points.emplace_back(ux(gen), uy(gen));
+    for (size_t k = 0; k < (*l)->obstacles.size() && k < 200; ++k) {
+      const auto& b = (*l)->obstacle_bounds[k];
+      for (const Vec2& v : (*l)->obstacles[k]) points.push_back(v);
+      points.emplace_back(b.lo.x(), 0.5 * (b.lo.y() + b.hi.y()));
+      points.emplace_back(b.hi.x(), 0.5 * (b.lo.y() + b.hi.y()));
+      points.emplace_back(0.5 * (b.lo.x() + b.hi.x()), b.lo.y());
+      points.emplace_back(0.5 * (b.lo.x() + b.hi.x()), b.hi.y());
+    }
+    int inside = 0;
+    for (const Vec2& p : points) {
+      const double a = (*l)->Clearance(p), b = unbounded.Clearance(p);
+      ASSERT_EQ(std::signbit(a), std::signbit(b)) << name << " at " << p.transpose();
+      ASSERT_EQ(a, b) << name << " at " << p.transpose();
+      inside += a < 0.0;
+    }
+    EXPECT_GT(inside, 0) << name;  // some points fell inside obstacles
+  }
+}
+
 TEST(ShippedLayouts, EveryLayoutLoadsUnderItsFileName) {
   const auto names = LayoutNames();
   for (const auto& name : kShipped) {

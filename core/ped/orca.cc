@@ -187,15 +187,16 @@ long OrcaObstacles::ListCell(const Vec2& pos) const {
   return static_cast<long>(cy) * list_nx_ + cx;
 }
 
-void OrcaObstacles::FacingEdgesNear(const Vec2& pos, double range, std::vector<int>* out) const {
+OrcaObstacles::EdgeSpan OrcaObstacles::FacingEdgesNear(const Vec2& pos, double range,
+                                                       std::vector<int>* scratch) const {
   if (indexed_ && nx_ != 0 && pos.allFinite() && range <= list_range_) {
-    out->clear();
-    if (const long c = ListCell(pos); c >= 0) {
-      out->assign(facing_edges_.begin() + facing_start_[c], facing_edges_.begin() + facing_start_[c + 1]);
-    }
-    return;
+    const long c = ListCell(pos);
+    if (c < 0) return {nullptr, nullptr};
+    const int* at = facing_edges_.data();
+    return {at + facing_start_[c], at + facing_start_[c + 1]};
   }
-  EdgesNear(pos, range, out);
+  EdgesNear(pos, range, scratch);
+  return {scratch->data(), scratch->data() + scratch->size()};
 }
 
 void OrcaObstacles::EdgesNear(const Vec2& pos, double range, std::vector<int>* out) const {
@@ -314,7 +315,9 @@ bool NeighborBefore(const AgentNeighbor& a, const AgentNeighbor& b, const std::v
   return CompareState(agents[a.index], agents[b.index]) < 0;
 }
 
-// Up to max_neighbors other agents strictly within neighbor_dist of agents[self], nearest first.
+// Up to max_neighbors other agents strictly within neighbor_dist of agents[self], nearest first. Every agent
+// within range is written down without a branch on the (unpredictable) range test, then sorted stably and
+// cut at max_neighbors: the list an insertion that drops the last beyond the cap would keep.
 void FindAgentNeighbors(const std::vector<OrcaAgent>& agents, int self, const OrcaParams& params,
                         std::vector<AgentNeighbor>* out) {
   out->clear();
@@ -322,16 +325,25 @@ void FindAgentNeighbors(const std::vector<OrcaAgent>& agents, int self, const Or
   const size_t cap = static_cast<size_t>(params.max_neighbors);
   const double range_sq = params.neighbor_dist * params.neighbor_dist;
   const Vec2& pos = agents[self].position;
-  for (int j = 0; j < static_cast<int>(agents.size()); ++j) {
-    if (j == self) continue;
-    const AgentNeighbor cand{(agents[j].position - pos).squaredNorm(), j};
-    if (!(cand.dist_sq < range_sq)) continue;
-    if (out->size() == cap && !NeighborBefore(cand, out->back(), agents)) continue;
-    if (out->size() == cap) out->pop_back();
-    auto at = out->end();
-    while (at != out->begin() && NeighborBefore(cand, *(at - 1), agents)) --at;
-    out->insert(at, cand);
+  const int n = static_cast<int>(agents.size());
+  out->resize(n);
+  AgentNeighbor* list = out->data();
+  size_t k = 0;
+  for (int j = 0; j < n; ++j) {
+    const double dist_sq = (agents[j].position - pos).squaredNorm();
+    list[k] = {dist_sq, j};
+    k += (j != self) & (dist_sq < range_sq);
   }
+  for (size_t a = 1; a < k; ++a) {
+    const AgentNeighbor cand = list[a];
+    size_t b = a;
+    while (b > 0 && NeighborBefore(cand, list[b - 1], agents)) {
+      list[b] = list[b - 1];
+      --b;
+    }
+    list[b] = cand;
+  }
+  out->resize(std::min(k, cap));
 }
 
 // The obstacle edges within `range` of pos whose outer (right) side faces pos, nearest first (ties by index):
@@ -341,8 +353,7 @@ void FindEdgeNeighbors(const OrcaObstacles& obstacles, const Vec2& pos, double r
   out->clear();
   const double range_sq = range * range;
   const auto& verts = obstacles.vertices();
-  obstacles.FacingEdgesNear(pos, range, candidates);
-  for (const int i : *candidates) {
+  for (const int i : obstacles.FacingEdgesNear(pos, range, candidates)) {
     const OrcaObstacles::Vertex& v = verts[i];
     const Vec2 rel = pos - v.point;
     const double side = Cross(v.unit_dir, rel);  // signed distance to the edge's line, > 0 inside

@@ -98,8 +98,16 @@ class OrcaObstacles {
   // EdgesNear less edges whose outer (right) side pos cannot be on: with the per-cell lists, those whose
   // line has the whole of pos's cell on its inner side by more than 1e-9 m (ORCA skips an edge with pos on
   // its inner side, so its neighbours are the same), nearest the cell's centre first (ties by index);
-  // otherwise EdgesNear's set, ascending.
-  void FacingEdgesNear(const geom::Vec2& pos, double range, std::vector<int>* out) const;
+  // otherwise EdgesNear's set, ascending. The edges are read in place from the lists where those serve
+  // (nothing is copied), else gathered into *scratch; the span is valid while the obstacles and *scratch are.
+  struct EdgeSpan {
+    const int* first;
+    const int* last;
+    const int* begin() const { return first; }
+    const int* end() const { return last; }
+    size_t size() const { return static_cast<size_t>(last - first); }
+  };
+  EdgeSpan FacingEdgesNear(const geom::Vec2& pos, double range, std::vector<int>* scratch) const;
   // Builds the per-cell edge lists for queries of range <= `range` (the agents' obstacle range). Not
   // thread-safe: call before the obstacles are shared. Skipped (the bit sets serve) when the lists would
   // exceed 2^22 entries.

@@ -52,7 +52,7 @@ void ExpectSuperset(const World& w, bool lists) {
   if (lists) obstacles.PrepareRange(4.3);
   ASSERT_GT(obstacles.num_edges(), 0u) << w.name;
   Rng rng(17);
-  std::vector<int> near, facing;
+  std::vector<int> near, facing, scratch;
   size_t listed = 0, total = 0, listed_at_range = 0, facing_at_range = 0;
   for (int k = 0; k < 2000; ++k) {
     const Vec2 pos(rng.Uniform(w.box.min().x(), w.box.max().x()), rng.Uniform(w.box.min().y(), w.box.max().y()));
@@ -72,7 +72,8 @@ void ExpectSuperset(const World& w, bool lists) {
     total += obstacles.num_edges();
     // FacingEdgesNear: every edge within range whose outer side pos is on (the edges ORCA keeps), and
     // nothing EdgesNear does not give.
-    obstacles.FacingEdgesNear(pos, range, &facing);
+    const OrcaObstacles::EdgeSpan span = obstacles.FacingEdgesNear(pos, range, &scratch);
+    facing.assign(span.begin(), span.end());
     std::sort(facing.begin(), facing.end());  // the lists give them nearest the cell's centre first
     ASSERT_TRUE(std::adjacent_find(facing.begin(), facing.end()) == facing.end()) << w.name;
     ASSERT_TRUE(std::includes(near.begin(), near.end(), facing.begin(), facing.end())) << w.name;

@@ -1,11 +1,18 @@
 #include "core/ped/router.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include "core/plan/planner.h"
 
 namespace socnav::ped {
+
+namespace {
+constexpr int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1};
+constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
+constexpr int kStay = 8;
+}  // namespace
 
 PedestrianRouter::PedestrianRouter(std::shared_ptr<const layout::Layout> layout, double clearance, double lookahead)
     : layout_(std::move(layout)), lookahead_(lookahead), inv_resolution_(1.0 / layout_->grid.resolution) {
@@ -18,6 +25,66 @@ PedestrianRouter::PedestrianRouter(std::shared_ptr<const layout::Layout> layout,
     for (size_t i = 0; i < n; ++i) {
       walk_end_.back()[i].store(-1, std::memory_order_relaxed);
       descent_.back()[i].store(-1, std::memory_order_relaxed);
+    }
+    WorkOutWalks(static_cast<int>(fields_.size()) - 1);
+  }
+}
+
+void PedestrianRouter::WorkOutWalks(int end) {
+  const layout::Grid& g = layout_->grid;
+  const auto& f = fields_[end];
+  const int n = static_cast<int>(f.size());
+  std::atomic<int8_t>* descent = descent_[end].get();
+  std::atomic<int32_t>* walk_end = walk_end_[end].get();
+  // The descent forest: each finite cell's step, and its children (cells whose step lands on it) in CSR form.
+  std::vector<int32_t> parent(n, -1), first_child(n + 1, 0);
+  for (int y = 0; y < g.height; ++y) {
+    for (int x = 0; x < g.width; ++x) {
+      const int c = g.Index(x, y);
+      if (!std::isfinite(f[c])) continue;
+      const int dir = Descent(x, y, end);
+      descent[c].store(static_cast<int8_t>(dir), std::memory_order_relaxed);
+      if (dir != kStay) {
+        parent[c] = g.Index(x + kDx[dir], y + kDy[dir]);
+        ++first_child[parent[c] + 1];
+      }
+    }
+  }
+  for (int c = 0; c < n; ++c) first_child[c + 1] += first_child[c];
+  std::vector<int32_t> children(first_child[n]), fill(first_child.begin(), first_child.end() - 1);
+  for (int c = 0; c < n; ++c) {
+    if (parent[c] >= 0) children[fill[parent[c]]++] = c;
+  }
+  // Depth first from every root (a cell with no lower neighbour), the path from the root in `path`. A walk
+  // from path[d] runs down the path while its distance is above target, at most max_moves cells: the
+  // distances strictly fall towards the root, so it ends at the last path cell at or below target (binary
+  // search), or max_moves cells down, or at the root, whichever comes first on the way.
+  const int max_moves = static_cast<int>(2.0 * lookahead_ / g.resolution);
+  std::vector<int32_t> path;
+  std::vector<float> path_f;
+  std::vector<int32_t> next_child;  // per path entry: the next child to visit
+  for (int root = 0; root < n; ++root) {
+    if (!std::isfinite(f[root]) || parent[root] >= 0) continue;
+    path.assign(1, root);
+    path_f.assign(1, f[root]);
+    next_child.assign(1, first_child[root]);
+    walk_end[root].store(root, std::memory_order_relaxed);
+    while (!path.empty()) {
+      const int c = path.back();
+      if (next_child.back() == first_child[c + 1]) {
+        path.pop_back();
+        path_f.pop_back();
+        next_child.pop_back();
+        continue;
+      }
+      const int child = children[next_child.back()++];
+      path.push_back(child);
+      path_f.push_back(f[child]);
+      next_child.push_back(first_child[child]);
+      const int d = static_cast<int>(path.size()) - 1;
+      const float target = f[child] - static_cast<float>(lookahead_);
+      const int below = static_cast<int>(std::upper_bound(path_f.begin(), path_f.end(), target) - path_f.begin()) - 1;
+      walk_end[child].store(path[std::max({below, d - max_moves, 0})], std::memory_order_relaxed);
     }
   }
 }
@@ -82,12 +149,6 @@ geom::Vec2 PedestrianRouter::Carrot(const geom::Vec2& p, int end, const geom::Ve
   }
   return g.CellCentre(c % g.width, c / g.width);
 }
-
-namespace {
-constexpr int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1};
-constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
-constexpr int kStay = 8;
-}  // namespace
 
 int PedestrianRouter::Descent(int cx, int cy, int end) const {
   const layout::Grid& g = layout_->grid;

@@ -44,5 +44,30 @@ TEST(RouterMemo, RememberedCarrotsAreTheWalkedOnes) {
   }
 }
 
+// The walks worked out when the router is built: from every cell of the grid, to every end area, the carrot
+// is the one walked step by step.
+TEST(RouterMemo, EveryCellsWorkedOutWalkIsTheWalkedOne) {
+  for (const char* name : {"WALLS-H", "REAL-HOME", "FLAT-3"}) {
+    auto l = layout::LoadNamed(name);
+    ASSERT_TRUE(l.ok()) << l.status().message();
+    PedestrianRouter walked(*l, 0.35), memo(*l, 0.35);
+    walked.set_memoised(false);
+    const layout::Grid& g = (*l)->grid;
+    const Vec2 goal(1e3, 1e3);
+    long away = 0;
+    for (int end = 0; end < memo.num_ends(); ++end) {
+      for (int y = 0; y < g.height; ++y) {
+        for (int x = 0; x < g.width; ++x) {
+          const Vec2 p = g.CellCentre(x, y);
+          const Vec2 a = walked.Carrot(p, end, goal), b = memo.Carrot(p, end, goal);
+          ASSERT_EQ(a, b) << name << " end " << end << " cell (" << x << ", " << y << ")";
+          away += a != goal;
+        }
+      }
+    }
+    EXPECT_GT(away, static_cast<long>(g.width) * g.height / 4) << name;  // most cells walked down a field
+  }
+}
+
 }  // namespace
 }  // namespace socnav::ped

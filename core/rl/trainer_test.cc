@@ -272,7 +272,7 @@ TEST(Trainer, BadSpecsGetErrorsNamingTheField) {
       << s.message();
   spec["layout_sampling"] = "failures";
   EXPECT_TRUE(ValidateTrainJob(spec).ok());
-  for (const nlohmann::json bad : {nlohmann::json(0.0), nlohmann::json(1.5), nlohmann::json("fast")}) {
+  for (const nlohmann::json& bad : {nlohmann::json(0.0), nlohmann::json(1.5), nlohmann::json("fast")}) {
     spec["layout_sampling_average"] = bad;
     s = ValidateTrainJob(spec);
     ASSERT_FALSE(s.ok()) << bad;
