@@ -1,6 +1,7 @@
 #include "core/layout/layout.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -206,22 +207,45 @@ Status Validate(const Layout& layout) {
 
 }  // namespace
 
+namespace {
+// Whether a polygon with box b may contain p. A point outside the box is outside the polygon: the crossing
+// test's horizontal line through it meets no edge (above or below the box) or an even number of edges, all on
+// one side (left or right of the box; 1e-6 m keeps the crossings' rounding on that side).
+bool MayContain(const Layout::Bounds& b, const Vec2& p) {
+  constexpr double kSide = 1e-6;
+  return !(p.y() < b.lo.y() || p.y() > b.hi.y() || p.x() < b.lo.x() - kSide || p.x() > b.hi.x() + kSide);
+}
+}  // namespace
+
 double Layout::Clearance(const Vec2& p) const {
   double best = std::numeric_limits<double>::infinity();
   for (const auto& s : segments) best = std::min(best, geom::DistanceToSegment(p, s.a, s.b));
-  // A point outside a polygon's box is outside the polygon: the crossing test's horizontal line through it
-  // meets no edge (above or below the box) or an even number of edges, all on one side (left or right of the
-  // box; 1e-6 m keeps the crossings' rounding on that side).
+  // Obstacles whose box lies away from p are skipped (MayContain).
   const bool bounded = obstacle_bounds.size() == obstacles.size();
-  constexpr double kSide = 1e-6;
   for (size_t k = 0; k < obstacles.size(); ++k) {
-    if (bounded) {
-      const Bounds& b = obstacle_bounds[k];
-      if (p.y() < b.lo.y() || p.y() > b.hi.y() || p.x() < b.lo.x() - kSide || p.x() > b.hi.x() + kSide) continue;
-    }
+    if (bounded && !MayContain(obstacle_bounds[k], p)) continue;
     if (geom::PointInPolygon(p, obstacles[k])) return -best;
   }
   return best;
+}
+
+bool Layout::ClearOf(const Vec2& p, double clearance) const {
+  assert(clearance > 0.0);
+  // An edge whose box lies farther than the clearance (by more than the distance's rounding) in x or y is
+  // farther than the clearance: its nearest point lies in its box.
+  const double reach = clearance + 1e-6;
+  for (const auto& s : segments) {
+    if (p.x() < std::min(s.a.x(), s.b.x()) - reach || p.x() > std::max(s.a.x(), s.b.x()) + reach ||
+        p.y() < std::min(s.a.y(), s.b.y()) - reach || p.y() > std::max(s.a.y(), s.b.y()) + reach)
+      continue;
+    if (geom::DistanceToSegment(p, s.a, s.b) < clearance) return false;
+  }
+  const bool bounded = obstacle_bounds.size() == obstacles.size();
+  for (size_t k = 0; k < obstacles.size(); ++k) {
+    if (bounded && !MayContain(obstacle_bounds[k], p)) continue;
+    if (geom::PointInPolygon(p, obstacles[k])) return false;
+  }
+  return true;
 }
 
 bool SampleInArea(const Layout& l, const Area& area, double clearance, Rng& rng, Vec2* out) {
@@ -230,7 +254,7 @@ bool SampleInArea(const Layout& l, const Area& area, double clearance, Rng& rng,
     const double a = rng.Uniform(-M_PI, M_PI);
     const Vec2 p = area.centre + r * Vec2(std::cos(a), std::sin(a));
     if (p.x() < l.world_min.x() || p.y() < l.world_min.y() || p.x() > l.world_max.x() || p.y() > l.world_max.y()) continue;
-    if (l.Clearance(p) >= clearance) {
+    if (clearance > 0.0 ? l.ClearOf(p, clearance) : l.Clearance(p) >= clearance) {
       *out = p;
       return true;
     }

@@ -107,6 +107,9 @@ struct Layout {
 
   // Exact distance from p to the nearest wall edge; negative when p is inside an obstacle.
   double Clearance(const Vec2& p) const;
+  // Clearance(p) >= clearance, for clearance > 0, without the distance to every edge: it stops at the first
+  // edge nearer than that and skips edges whose box lies farther.
+  bool ClearOf(const Vec2& p, double clearance) const;
 };
 
 // Draws a point uniformly in `area` that lies in the world with at least `clearance` m to every wall (200

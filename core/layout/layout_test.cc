@@ -40,8 +40,8 @@ const std::vector<std::string> kShipped = {"CIRCLE",  "WALLS-A", "WALLS-B", "WAL
 
 // Clearance skips the inside test of obstacles whose bounding box lies away from the point: on every shipped
 // layout and a few generated ones, the same value, bit for bit, as testing every obstacle, on random points
-// and on points at the obstacles' vertices and box edges.
-TEST(ShippedLayouts, ClearanceWithObstacleBoxesIsTheFullTests) {
+// and on points at the obstacles' vertices and box edges; and ClearOf agrees with it at every clearance.
+TEST(ShippedLayouts, ClearanceWithObstacleBoxesIsTheFullTestsAndClearOfAgrees) {
   std::vector<std::string> names = LayoutNames();
   for (const char* g : {"PROC-1", "PROC-7", "FLAT-3", "FLAT-12"}) names.push_back(g);
   for (const auto& name : names) {
@@ -69,6 +69,10 @@ TEST(ShippedLayouts, ClearanceWithObstacleBoxesIsTheFullTests) {
       ASSERT_EQ(std::signbit(a), std::signbit(b)) << name << " at " << p.transpose();
       ASSERT_EQ(a, b) << name << " at " << p.transpose();
       inside += a < 0.0;
+      // ClearOf is Clearance >= c, for clearances that cut through the points' range.
+      for (double c : {0.05, 0.35, 0.4, 1.0, std::max(1e-3, a), std::nextafter(std::max(1e-3, a), 10.0)}) {
+        ASSERT_EQ((*l)->ClearOf(p, c), a >= c) << name << " at " << p.transpose() << " c " << c;
+      }
     }
     EXPECT_GT(inside, 0) << name;  // some points fell inside obstacles
   }
