@@ -421,8 +421,9 @@ void Routes::SubmitExperiment(const Request& req, Response& res) {
     }
   }
   Problem(res, 422,
-          std::to_string(errors.size()) + " field" + (errors.size() == 1 ? "" : "s") +
-              " of the experiment spec are invalid; nothing was stored",
+          std::to_string(errors.size()) +
+              (errors.size() == 1 ? " field of the experiment spec is" : " fields of the experiment spec are") +
+              " invalid; nothing was stored",
           errors);
 }
 

@@ -377,6 +377,12 @@ TEST(ServerIntegration, InvalidSpecsGetProblemJsonAndNothingIsStored) {
     std::set<std::string> fields;
     for (const auto& e : p.value("errors", Json::array())) fields.insert(e["field"].get<std::string>());
     for (const auto& f : c.fields) EXPECT_TRUE(fields.count(f)) << c.what << ": no error for " << f << " in " << r->body;
+    if (c.status == 422) {  // the detail counts the errors, in the right number
+      const size_t n = p.value("errors", Json::array()).size();
+      const std::string counted = n == 1 ? "1 field of the experiment spec is invalid"
+                                         : std::to_string(n) + " fields of the experiment spec are invalid";
+      EXPECT_NE(p.value("detail", "").find(counted), std::string::npos) << c.what << ": " << r->body;
+    }
   }
   EXPECT_EQ(d.GetJson("/v1/experiments")["items"].size(), 0u);
   std::this_thread::sleep_for(300ms);
