@@ -7,10 +7,11 @@
 // with 6. Each workload runs twice, the same episodes, alternating in rounds so that load changes hit both:
 // the reference path ("scan": ORCA obstacle edges found by a scan of every edge, every pedestrian carrot
 // walked down its field, NavEnv's reset through OMPL's stock set-up) and today's ("index": OrcaObstacles'
-// grid index with the per-cell edge lists of the scene's obstacle range, the router's remembered carrot
-// walks, the reset's faster planner, which skips RRT-Connect where start and goal are apart on the clearance
-// grid). The two produce the same trajectories (orca_index_test, router_memo_test, plan_test), so only the
-// time differs.
+// grid index with the per-cell edge lists of the scene's obstacle range, the router's carrot walks worked
+// out when the scene is built, the reset's faster planner, which skips RRT-Connect where start and goal are
+// apart on the clearance grid). The two produce the same trajectories (orca_index_test, router_memo_test,
+// plan_test), so only the time differs. Each workload also reports its scene build (`ms_scene_build`: the
+// layout's load, obstacles, pedestrian fields and walks, planners), which no step or reset pays.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
