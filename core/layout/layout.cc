@@ -220,13 +220,17 @@ bool MayContain(const Layout::Bounds& b, const Vec2& p) {
 double Layout::Clearance(const Vec2& p) const {
   double best = std::numeric_limits<double>::infinity();
   for (const auto& s : segments) best = std::min(best, geom::DistanceToSegment(p, s.a, s.b));
+  return InsideAnObstacle(p) ? -best : best;
+}
+
+bool Layout::InsideAnObstacle(const Vec2& p) const {
   // Obstacles whose box lies away from p are skipped (MayContain).
   const bool bounded = obstacle_bounds.size() == obstacles.size();
   for (size_t k = 0; k < obstacles.size(); ++k) {
     if (bounded && !MayContain(obstacle_bounds[k], p)) continue;
-    if (geom::PointInPolygon(p, obstacles[k])) return -best;
+    if (geom::PointInPolygon(p, obstacles[k])) return true;
   }
-  return best;
+  return false;
 }
 
 bool Layout::ClearOf(const Vec2& p, double clearance) const {
@@ -240,12 +244,7 @@ bool Layout::ClearOf(const Vec2& p, double clearance) const {
       continue;
     if (geom::DistanceToSegment(p, s.a, s.b) < clearance) return false;
   }
-  const bool bounded = obstacle_bounds.size() == obstacles.size();
-  for (size_t k = 0; k < obstacles.size(); ++k) {
-    if (bounded && !MayContain(obstacle_bounds[k], p)) continue;
-    if (geom::PointInPolygon(p, obstacles[k])) return false;
-  }
-  return true;
+  return !InsideAnObstacle(p);
 }
 
 bool SampleInArea(const Layout& l, const Area& area, double clearance, Rng& rng, Vec2* out) {

@@ -110,6 +110,8 @@ struct Layout {
   // Clearance(p) >= clearance, for clearance > 0, without the distance to every edge: it stops at the first
   // edge nearer than that and skips edges whose box lies farther.
   bool ClearOf(const Vec2& p, double clearance) const;
+  // Whether p lies inside one of `obstacles` (testing only those whose box may hold it).
+  bool InsideAnObstacle(const Vec2& p) const;
 };
 
 // Draws a point uniformly in `area` that lies in the world with at least `clearance` m to every wall (200

@@ -1,6 +1,7 @@
 #include "core/ped/router.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <limits>
 
@@ -21,11 +22,7 @@ PedestrianRouter::PedestrianRouter(std::shared_ptr<const layout::Layout> layout,
                                           clearance));
     const size_t n = fields_.back().size();
     walk_end_.emplace_back(new std::atomic<int32_t>[n]);
-    descent_.emplace_back(new std::atomic<int8_t>[n]);
-    for (size_t i = 0; i < n; ++i) {
-      walk_end_.back()[i].store(-1, std::memory_order_relaxed);
-      descent_.back()[i].store(-1, std::memory_order_relaxed);
-    }
+    for (size_t i = 0; i < n; ++i) walk_end_.back()[i].store(-1, std::memory_order_relaxed);
     WorkOutWalks(static_cast<int>(fields_.size()) - 1);
   }
 }
@@ -34,7 +31,6 @@ void PedestrianRouter::WorkOutWalks(int end) {
   const layout::Grid& g = layout_->grid;
   const auto& f = fields_[end];
   const int n = static_cast<int>(f.size());
-  std::atomic<int8_t>* descent = descent_[end].get();
   std::atomic<int32_t>* walk_end = walk_end_[end].get();
   // The descent forest: each finite cell's step, and its children (cells whose step lands on it) in CSR form.
   std::vector<int32_t> parent(n, -1), first_child(n + 1, 0);
@@ -43,7 +39,6 @@ void PedestrianRouter::WorkOutWalks(int end) {
       const int c = g.Index(x, y);
       if (!std::isfinite(f[c])) continue;
       const int dir = Descent(x, y, end);
-      descent[c].store(static_cast<int8_t>(dir), std::memory_order_relaxed);
       if (dir != kStay) {
         parent[c] = g.Index(x + kDx[dir], y + kDy[dir]);
         ++first_child[parent[c] + 1];
@@ -136,17 +131,9 @@ geom::Vec2 PedestrianRouter::Carrot(const geom::Vec2& p, int end, const geom::Ve
   const auto& f = fields_[end];
   int c = FieldCell(p, end);
   if (c < 0 || f[c] <= lookahead_) return goal;
-  if (memoised_) {
-    std::atomic<int32_t>& slot = walk_end_[end][c];
-    int32_t last = slot.load(std::memory_order_relaxed);
-    if (last < 0) {
-      last = WalkFrom(c, end);
-      slot.store(last, std::memory_order_relaxed);
-    }
-    c = last;
-  } else {
-    c = WalkFrom(c, end);
-  }
+  // A field cell's walk end was worked out with the router (WorkOutWalks).
+  c = memoised_ ? walk_end_[end][c].load(std::memory_order_relaxed) : WalkFrom(c, end);
+  assert(c >= 0);
   return g.CellCentre(c % g.width, c / g.width);
 }
 
@@ -168,18 +155,7 @@ int PedestrianRouter::WalkFrom(int c, int end) const {
   const int max_moves = static_cast<int>(2.0 * lookahead_ / g.resolution);
   int x = c % g.width, y = c / g.width;
   for (int k = 0; k < max_moves && f[c] > target; ++k) {
-    int dir;
-    if (memoised_) {
-      // Walks from nearby cells soon run down the same cells: each cell's step is worked out once.
-      std::atomic<int8_t>& slot = descent_[end][c];
-      dir = slot.load(std::memory_order_relaxed);
-      if (dir < 0) {
-        dir = Descent(x, y, end);
-        slot.store(static_cast<int8_t>(dir), std::memory_order_relaxed);
-      }
-    } else {
-      dir = Descent(x, y, end);
-    }
+    const int dir = Descent(x, y, end);
     if (dir == kStay) break;
     x += kDx[dir];
     y += kDy[dir];

@@ -28,9 +28,10 @@ class PedestrianRouter {
   // within the lookahead, else a point down the field. Falls back to the goal when p is off the field.
   geom::Vec2 Carrot(const geom::Vec2& p, int end, const geom::Vec2& goal) const;
 
-  // The carrot walk is a function of the start cell alone: every field cell's walk end and step are worked
-  // out when the router is built (WorkOutWalks) and read back (the same carrots). Off: every carrot is walked
-  // step by step, as originally (benchmarks). Set it before the router is shared between threads.
+  // The carrot walk is a function of the start cell alone: every field cell's walk end is worked out when
+  // the router is built (WorkOutWalks) and read back (the same carrots), and so is the nearest field cell of
+  // a cell off the field, the first time it is asked. Off: every carrot is walked step by step, as
+  // originally (benchmarks). Set it before the router is shared between threads.
   void set_memoised(bool on) { memoised_ = on; }
 
  private:
@@ -41,10 +42,9 @@ class PedestrianRouter {
   double lookahead_;
   double inv_resolution_;  // 1 / the grid's resolution
   int WalkFrom(int c, int end) const;  // the steepest-descent walk's last cell from field cell c
-  // Fills end area `end`'s walk_end_ and descent_ for every field cell, as WalkFrom and Descent would: the
-  // descent steps form a forest, and one depth-first pass over it finds every walk's end by a binary search
-  // along the path from the root (O(cells log depth), against a walk of up to 2 lookahead / resolution
-  // cells per query).
+  // Fills end area `end`'s walk_end_ for every field cell, as WalkFrom would: the descent steps form a
+  // forest, and one depth-first pass over it finds every walk's end by a binary search along the path from
+  // the root (O(cells log depth), against a walk of up to 2 lookahead / resolution cells per query).
   void WorkOutWalks(int end);
   // The walk's step from cell (cx, cy): the direction (0-7) of the 8-neighbour lowest below it, 8 when none is.
   int Descent(int cx, int cy, int end) const;
@@ -54,8 +54,6 @@ class PedestrianRouter {
   // distance), which starts no walk: FieldCell's answer for it once asked, -1 before, -2 when it has none.
   // Threads racing on a cell store the same value, so relaxed atomics suffice.
   std::vector<std::unique_ptr<std::atomic<int32_t>[]>> walk_end_;
-  // Per end area, per cell: Descent(cell) for a field cell (worked out when built), -1 off the field.
-  std::vector<std::unique_ptr<std::atomic<int8_t>[]>> descent_;
 };
 
 }  // namespace socnav::ped

@@ -42,9 +42,8 @@ nlohmann::json Identity(const TrainConfig& c) {
   if (j["sac"].value("critic_pedestrians", 0) == 0) j["sac"].erase("critic_pedestrians");
   // Nor layout_sampling: "uniform" is what they ran with.
   if (j.value("layout_sampling", "uniform") == "uniform") j.erase("layout_sampling");
-  // Nor layout_sampling_average: 0.02 (the only weight there was), and nothing at all under "uniform".
-  if (!j.contains("layout_sampling") || j.value("layout_sampling_average", 0.02) == 0.02)
-    j.erase("layout_sampling_average");
+  // Nor layout_sampling_average (ToJson writes it under "failures" only): 0.02, the only weight there was.
+  if (j.value("layout_sampling_average", 0.02) == 0.02) j.erase("layout_sampling_average");
   return j;
 }
 
