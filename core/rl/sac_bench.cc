@@ -151,14 +151,16 @@ int main(int argc, char** argv) {
   spec.lidar_beams = 128;
   spec.action_low = {-0.2, -0.5};
   spec.action_high = {1.0, 0.5};
-  struct Case { const char* head; int hidden; int batch; double lidar_near; };
-  // The T1 benchmark's configuration (the defaults) first, then the paper-sized networks.
+  struct Case { const char* head; int hidden; int batch; double lidar_near; const char* critic_norm = "none"; };
+  // The T1 benchmark's configuration (the defaults) first, then the paper-sized networks (the last with
+  // layer-normalised critics, sac.critic_norm).
   std::vector<Case> cases = {{"mlp", 128, 128, 0.5}};
   if (all) {
     cases.push_back({"mlp", 128, 128, 0.0});
     cases.push_back({"mlp", 256, 256, 0.5});
     cases.push_back({"mlp", 256, 256, 0.0});
     cases.push_back({"conv", 256, 256, 0.0});
+    cases.push_back({"mlp", 256, 256, 0.5, "layer"});
   }
   rl::ReplayBuffer buf(4096, spec.obs_dim, 2);
   Rng data(1);
@@ -184,6 +186,7 @@ int main(int argc, char** argv) {
       config.hidden = c.hidden;
       config.batch_size = c.batch;
       config.lidar_near = c.lidar_near;
+      config.critic_norm = c.critic_norm;
       config.engine = "torch";
       rl::SacAgent old_agent(config, spec, 1);
       config.engine = "fused";
@@ -203,8 +206,8 @@ int main(int argc, char** argv) {
           new_agent.Update(b, rng);
           ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
         }
-        std::printf("threads %d  %-4s h%-3d batch %-3d near %.1f | fused %6.2f ms\n", t, c.head, c.hidden, c.batch,
-                    c.lidar_near, Median(ms));
+        std::printf("threads %d  %-4s h%-3d batch %-3d near %.1f norm %-5s | fused %6.2f ms\n", t, c.head, c.hidden,
+                    c.batch, c.lidar_near, c.critic_norm, Median(ms));
         continue;
       }
       const int feat = spec.obs_dim + (c.lidar_near > 0 ? spec.lidar_beams : 0);
@@ -271,6 +274,7 @@ int main(int argc, char** argv) {
                           {"hidden", c.hidden},
                           {"batch_size", c.batch},
                           {"lidar_near", c.lidar_near},
+                          {"critic_norm", c.critic_norm},
                           {"floor_ms", floor},
                           {"floor_gemms", floor_gemms.size()},
                           {"floor_gflops", Flops(floor_gemms) / floor * 1e-6},
@@ -293,9 +297,9 @@ int main(int argc, char** argv) {
       }
       results.push_back(r);
       if (!json) {
-        std::printf("threads %d  %-4s h%-3d batch %-3d near %.1f | floor %6.2f ms (%2zu GEMMs, %5.1f GFLOP/s; fused's %6.2f) | "
-                    "torch %6.2f ms = %4.2fx floor",
-                    t, c.head, c.hidden, c.batch, c.lidar_near, floor, floor_gemms.size(),
+        std::printf("threads %d  %-4s h%-3d batch %-3d near %.1f norm %-5s | floor %6.2f ms (%2zu GEMMs, %5.1f GFLOP/s; "
+                    "fused's %6.2f) | torch %6.2f ms = %4.2fx floor",
+                    t, c.head, c.hidden, c.batch, c.lidar_near, c.critic_norm, floor, floor_gemms.size(),
                     Flops(floor_gemms) / floor * 1e-6, fused_floor, old_med, old_med / floor);
         if (!conv) std::printf(" | fused %6.2f ms = %4.2fx floor, %4.2fx torch", new_med, new_med / floor, new_med / old_med);
         if (two_lanes) {

@@ -71,6 +71,66 @@ SOCNAV_VECTOR_LOOP void ReluMask(float* dh, const float* h, size_t n) {
   for (size_t i = 0; i < n; ++i) dh[i] = h[i] > 0.0f ? dh[i] : 0.0f;
 }
 
+// Sums in eight interleaved partial sums, added at the end: a fixed order (so the same on every machine)
+// that the compiler can keep in one vector register.
+SOCNAV_VECTOR_LOOP inline float Sum8(const float* x, int n) {
+  float p[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  int i = 0;
+  for (; i + 8 <= n; i += 8)
+    for (int k = 0; k < 8; ++k) p[k] += x[i + k];
+  float s = ((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7]));
+  for (; i < n; ++i) s += x[i];
+  return s;
+}
+SOCNAV_VECTOR_LOOP inline float SqDevSum8(const float* x, float mean, int n) {
+  float p[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  int i = 0;
+  for (; i + 8 <= n; i += 8)
+    for (int k = 0; k < 8; ++k) p[k] += (x[i + k] - mean) * (x[i + k] - mean);
+  float s = ((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7]));
+  for (; i < n; ++i) s += (x[i] - mean) * (x[i] - mean);
+  return s;
+}
+SOCNAV_VECTOR_LOOP inline float Dot8(const float* x, const float* y, int n) {
+  float p[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  int i = 0;
+  for (; i + 8 <= n; i += 8)
+    for (int k = 0; k < 8; ++k) p[k] += x[i + k] * y[i + k];
+  float s = ((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7]));
+  for (; i < n; ++i) s += x[i] * y[i];
+  return s;
+}
+
+// Row by row over z (n x out): u = (z - mean) / sqrt(var + eps) (torch's LayerNorm without scale or shift:
+// the biased variance, eps 1e-5), h = max(u, 0), inv_std = 1 / sqrt(var + eps). u may be z (in place).
+SOCNAV_VECTOR_LOOP void LayerNormRelu(const float* z, int n, int out, float* u, float* h, float* inv_std) {
+  const float inv_out = 1.0f / static_cast<float>(out);
+  for (int r = 0; r < n; ++r) {
+    const float* zr = z + static_cast<size_t>(r) * out;
+    float* ur = u + static_cast<size_t>(r) * out;
+    float* hr = h + static_cast<size_t>(r) * out;
+    const float mean = Sum8(zr, out) * inv_out;
+    const float inv = 1.0f / std::sqrt(SqDevSum8(zr, mean, out) * inv_out + 1e-5f);
+    for (int o = 0; o < out; ++o) {
+      ur[o] = (zr[o] - mean) * inv;
+      hr[o] = std::max(ur[o], 0.0f);
+    }
+    inv_std[r] = inv;
+  }
+}
+
+// The backward of LayerNormRelu's normalisation, in place: du (n x out), the gradient at u, becomes the
+// gradient at z: inv_std (du - mean(du) - u mean(du u)), row by row.
+SOCNAV_VECTOR_LOOP void LayerNormBackward(float* du, const float* u, const float* inv_std, int n, int out) {
+  const float inv_out = 1.0f / static_cast<float>(out);
+  for (int r = 0; r < n; ++r) {
+    float* dr = du + static_cast<size_t>(r) * out;
+    const float* ur = u + static_cast<size_t>(r) * out;
+    const float mean_d = Sum8(dr, out) * inv_out, mean_du = Dot8(dr, ur, out) * inv_out, k = inv_std[r];
+    for (int o = 0; o < out; ++o) dr[o] = k * (dr[o] - mean_d - ur[o] * mean_du);
+  }
+}
+
 float Softplus(float x) { return x > 20.0f ? x : std::log1p(std::exp(x)); }
 
 }  // namespace
@@ -116,6 +176,7 @@ FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
   };
   actor_size_ = layout(actor_net_, feat_actor_, {kActDim, kActDim});
   critic_size_ = layout(critic_net_, feat_dim_ + kActDim, {1});
+  critic_net_.norm = c.critic_norm == "layer";
   actor_grad_.assign(actor_size_, 0.0f);
   critic_grad_.assign(2 * critic_size_, 0.0f);
   alpha_grad_.assign(1, 0.0f);
@@ -146,11 +207,20 @@ void FusedSac::Features(const float* obs, int n, float* feat) const {
 }
 
 void FusedSac::TrunkForward(const Net& net, const float* p, const float* feat, const float* act, int n,
-                            std::vector<std::vector<float>>& hs) const {
+                            Acts& acts) const {
   const int h = config_.hidden, f = feat_dim_;
-  hs.resize(net.trunk.size());
-  for (size_t l = 0; l < net.trunk.size(); ++l) {
+  const size_t layers = net.trunk.size();
+  // Without the norm the layers write their post-ReLU output straight into h; with it, z goes into u's
+  // buffer first and is normalised from there into u and h.
+  auto& hs = net.norm ? acts.u : acts.h;
+  acts.h.resize(layers);
+  if (net.norm) {
+    acts.u.resize(layers);
+    acts.inv_std.resize(layers);
+  }
+  for (size_t l = 0; l < layers; ++l) {
     const Dense& d = net.trunk[l];
+    acts.h[l].resize(static_cast<size_t>(n) * h);
     hs[l].resize(static_cast<size_t>(n) * h);
     if (l == 0) {
       // The first layer reads [features, action] without building it: the weight's column blocks. The actor
@@ -159,43 +229,52 @@ void FusedSac::TrunkForward(const Net& net, const float* p, const float* feat, c
       Gemm(false, true, n, h, k, 1.0f, feat, f, p + d.w, d.in, 0.0f, hs[0].data(), h);
       if (act) Gemm(false, true, n, h, kActDim, 1.0f, act, kActDim, p + d.w + f, d.in, 1.0f, hs[0].data(), h);
     } else {
-      Gemm(false, true, n, h, h, 1.0f, hs[l - 1].data(), h, p + d.w, h, 0.0f, hs[l].data(), h);
+      Gemm(false, true, n, h, h, 1.0f, acts.h[l - 1].data(), h, p + d.w, h, 0.0f, hs[l].data(), h);
     }
-    BiasAct(hs[l].data(), p + d.b, n, h, true);
+    BiasAct(hs[l].data(), p + d.b, n, h, !net.norm);
+    if (net.norm) {
+      acts.inv_std[l].resize(n);
+      // In place on u: each element is read before it is written.
+      LayerNormRelu(acts.u[l].data(), n, h, acts.u[l].data(), acts.h[l].data(), acts.inv_std[l].data());
+    }
   }
 }
 
-void FusedSac::CriticForward(const float* p, const float* feat, const float* act, int n,
-                             std::vector<std::vector<float>>& hs, float* q) const {
+void FusedSac::TrunkLayerBackward(const Net& net, const Acts& acts, size_t l, int n, float* dh) const {
+  const int h = config_.hidden;
+  ReluMask(dh, acts.h[l].data(), static_cast<size_t>(n) * h);
+  if (net.norm) LayerNormBackward(dh, acts.u[l].data(), acts.inv_std[l].data(), n, h);
+}
+
+void FusedSac::CriticForward(const float* p, const float* feat, const float* act, int n, Acts& hs, float* q) const {
   TrunkForward(critic_net_, p, feat, act, n, hs);
   const Dense& out = critic_net_.heads[0];
-  Gemm(false, true, n, 1, config_.hidden, 1.0f, hs.back().data(), config_.hidden, p + out.w, config_.hidden, 0.0f, q, 1);
+  Gemm(false, true, n, 1, config_.hidden, 1.0f, hs.h.back().data(), config_.hidden, p + out.w, config_.hidden, 0.0f, q, 1);
   BiasAct(q, p + out.b, n, 1, false);
 }
 
-void FusedSac::CriticBackward(const float* p, float* g, const float* feat, const float* act, int n,
-                              const std::vector<std::vector<float>>& hs, const float* dq, float* da,
-                              std::vector<float>& dh, std::vector<float>& dh2) const {
+void FusedSac::CriticBackward(const float* p, float* g, const float* feat, const float* act, int n, const Acts& hs,
+                              const float* dq, float* da, std::vector<float>& dh, std::vector<float>& dh2) const {
   const int h = config_.hidden, f = feat_dim_;
   const Dense& out = critic_net_.heads[0];
   const size_t nh = static_cast<size_t>(n) * h;
   dh.resize(nh);
   dh2.resize(nh);
   if (g) {
-    Gemm(true, false, 1, h, n, 1.0f, dq, 1, hs.back().data(), h, 0.0f, g + out.w, h);
+    Gemm(true, false, 1, h, n, 1.0f, dq, 1, hs.h.back().data(), h, 0.0f, g + out.w, h);
     ColSum(dq, n, 1, g + out.b);
   }
   Gemm(false, false, n, h, 1, 1.0f, dq, 1, p + out.w, h, 0.0f, dh.data(), h);
-  ReluMask(dh.data(), hs.back().data(), nh);
+  TrunkLayerBackward(critic_net_, hs, critic_net_.trunk.size() - 1, n, dh.data());
   for (size_t l = critic_net_.trunk.size(); l-- > 0;) {
     const Dense& d = critic_net_.trunk[l];
     if (l > 0) {
       if (g) {
-        Gemm(true, false, h, h, n, 1.0f, dh.data(), h, hs[l - 1].data(), h, 0.0f, g + d.w, h);
+        Gemm(true, false, h, h, n, 1.0f, dh.data(), h, hs.h[l - 1].data(), h, 0.0f, g + d.w, h);
         ColSum(dh.data(), n, h, g + d.b);
       }
       Gemm(false, false, n, h, h, 1.0f, dh.data(), h, p + d.w, h, 0.0f, dh2.data(), h);
-      ReluMask(dh2.data(), hs[l - 1].data(), nh);
+      TrunkLayerBackward(critic_net_, hs, l - 1, n, dh2.data());
       dh.swap(dh2);
     } else {
       if (g) {
@@ -303,7 +382,7 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
   // Actor forward on feat -> mean_, raw_ (pre-tanh log std), then a_ = tanh(u_) and logp_ for eps.
   auto actor_sample = [&](const float* feat, const float* eps) {
     TrunkForward(actor_net_, actor_, feat, nullptr, n, hs_a_);
-    const float* hl = hs_a_.back().data();
+    const float* hl = hs_a_.h.back().data();
     Gemm(false, true, n, kActDim, h, 1.0f, hl, h, actor_ + mean_head.w, h, 0.0f, mean_.data(), kActDim);
     BiasAct(mean_.data(), actor_ + mean_head.b, n, kActDim, false);
     Gemm(false, true, n, kActDim, h, 1.0f, hl, h, actor_ + std_head.w, h, 0.0f, raw_.data(), kActDim);
@@ -396,7 +475,7 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
     graw_[i] = (gu * std::exp(ls) * eps_pi[i] - dlogp) * half_range * (1.0f - t * t);
   }
   {
-    const float* hl = hs_a_.back().data();
+    const float* hl = hs_a_.h.back().data();
     float* g = actor_grad_.data();
     const size_t nh = static_cast<size_t>(n) * h;
     dh_.resize(nh);
@@ -410,7 +489,7 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
     ReluMask(dh_.data(), hl, nh);
     for (size_t l = actor_net_.trunk.size(); l-- > 0;) {
       const Dense& d = actor_net_.trunk[l];
-      const float* x = l > 0 ? hs_a_[l - 1].data() : feat_o_.data();
+      const float* x = l > 0 ? hs_a_.h[l - 1].data() : feat_o_.data();
       Gemm(true, false, h, d.in, n, 1.0f, dh_.data(), h, x, l > 0 ? h : feat_dim_, 0.0f, g + d.w, d.in);
       ColSum(dh_.data(), n, h, g + d.b);
       if (l > 0) {

@@ -16,6 +16,8 @@
 // per parameter: exp_avg, exp_avg_sq; the step count is shared by a network's parameters).
 //
 // Only the "mlp" lidar head (with or without near features) is implemented; the conv head uses the torch engine.
+// sac.critic_norm "layer" is torch's LayerNorm(hidden, elementwise_affine = false, eps = 1e-5) after every
+// critic trunk Linear, written out here (forward and backward).
 #pragma once
 
 #include <cstddef>
@@ -109,19 +111,25 @@ class FusedSac {
   struct Net {
     std::vector<Dense> trunk;
     std::vector<Dense> heads;  // actor: mean, log_std; critic: out
+    bool norm = false;         // layer normalisation before every trunk ReLU (sac.critic_norm "layer")
+  };
+  // A trunk's activations for one batch: h[l] = post-ReLU of layer l; with the norm also u[l] = the
+  // normalised pre-activation and inv_std[l] (n) = 1 / sqrt(var + eps) of each row, which its backward needs.
+  struct Acts {
+    std::vector<std::vector<float>> h, u, inv_std;
   };
   void Features(const float* obs, int n, float* feat) const;
-  // Trunk forward from features (n x F) [and actions (n x 2) for a critic]; hs[l] = post-ReLU of layer l.
-  void TrunkForward(const Net& net, const float* p, const float* feat, const float* act, int n,
-                    std::vector<std::vector<float>>& hs) const;
-  void CriticForward(const float* p, const float* feat, const float* act, int n, std::vector<std::vector<float>>& hs,
-                     float* q) const;
+  // Trunk forward from features (n x F) [and actions (n x 2) for a critic].
+  void TrunkForward(const Net& net, const float* p, const float* feat, const float* act, int n, Acts& hs) const;
+  void CriticForward(const float* p, const float* feat, const float* act, int n, Acts& hs, float* q) const;
   // Back from dq (n) through a critic whose activations are hs; accumulates dW into g when g != nullptr and
   // writes dq/da into da (n x 2) when da != nullptr.
   // dh, dh2: that critic's own scratch (n x hidden).
-  void CriticBackward(const float* p, float* g, const float* feat, const float* act, int n,
-                      const std::vector<std::vector<float>>& hs, const float* dq, float* da, std::vector<float>& dh,
-                      std::vector<float>& dh2) const;
+  void CriticBackward(const float* p, float* g, const float* feat, const float* act, int n, const Acts& hs,
+                      const float* dq, float* da, std::vector<float>& dh, std::vector<float>& dh2) const;
+  // dh (n x hidden), the gradient at layer l's output, becomes the gradient at its pre-activation: the
+  // ReLU's mask, then with the norm its backward.
+  void TrunkLayerBackward(const Net& net, const Acts& hs, size_t l, int n, float* dh) const;
   // a() and b(), side by side when lanes_ is 2.
   void Both(TaskRef a, TaskRef b);
 
@@ -138,7 +146,7 @@ class FusedSac {
   int batch_ = 0;
   std::vector<float> feat_o_, feat_n_, mean_, raw_, a_, logp_, u_, y_, q1_, q2_, dq1_, dq2_, da_, da2_, gmean_,
       graw_, dh_, dh2_, dh_b_, dh2_b_;
-  std::vector<std::vector<float>> hs_a_, hs_1_, hs_2_;
+  Acts hs_a_, hs_1_, hs_2_;
   int lanes_ = 1;
   std::unique_ptr<Lane> lane_;
 };

@@ -261,10 +261,12 @@ struct EnginePair {
   NetSpec s;
   std::unique_ptr<SacAgent> torch_agent, fused_agent;
   ReplayBuffer buf;
-  // critic_state: floats at the end of every row that only the critics read.
-  explicit EnginePair(int layers, int critic_state = 0) : buf(256, 24 + critic_state, 2) {
+  // critic_state: floats at the end of every row that only the critics read; norm: sac.critic_norm.
+  explicit EnginePair(int layers, int critic_state = 0, const char* norm = "none")
+      : buf(256, 24 + critic_state, 2) {
     c.hidden = 32;
     c.hidden_layers = layers;
+    c.critic_norm = norm;
     c.batch_size = 16;
     c.buffer_size = 256;
     s.obs_dim = 24 + critic_state;
@@ -294,11 +296,18 @@ struct EnginePair {
 
 // The fused engine computes the torch engine's update: after 20 updates on the same batches and noise every
 // parameter (actor, critics, targets, log_alpha) and every statistic agree to float rounding. A wrong
-// gradient term (the entropy term of the actor, min's routing, a bias) or a wrong Adam step moves parameters
-// by ~lr = 3e-4 per update, far beyond the tolerance.
+// gradient term (the entropy term of the actor, min's routing, a bias, the layer norm's backward) or a wrong
+// Adam step moves parameters by ~lr = 3e-4 per update, far beyond the tolerance.
 TEST(SacAgent, FusedEngineMatchesTorchEngine) {
-  for (auto [layers, critic_state] : {std::pair{1, 0}, std::pair{2, 0}, std::pair{3, 0}, std::pair{2, 7}}) {
-    EnginePair p(layers, critic_state);
+  struct Case {
+    int layers, critic_state;
+    const char* norm;
+  };
+  for (auto [layers, critic_state, norm] : {Case{1, 0, "none"}, Case{2, 0, "none"}, Case{3, 0, "none"},
+                                            Case{2, 7, "none"}, Case{1, 0, "layer"}, Case{2, 0, "layer"},
+                                            Case{3, 7, "layer"}}) {
+    SCOPED_TRACE(std::string(norm) + " norm, " + std::to_string(layers) + " layers");
+    EnginePair p(layers, critic_state, norm);
     EXPECT_EQ(p.MaxDiff(), 0.0);
     Rng rt(3), rf(3);
     Batch b;

@@ -24,7 +24,7 @@ Status ReadIntInto(const nlohmann::json& j, const char* key, const std::string& 
 Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (Status s = CheckKeys(j, path,
                            {"batch_size", "hidden", "hidden_layers", "lidar_head", "conv_channels", "conv_features", "lidar_near",
-                            "lidar_history", "n_step", "critic_pedestrians",
+                            "lidar_history", "n_step", "critic_pedestrians", "critic_norm",
                             "gamma", "tau", "actor_lr", "critic_lr", "alpha_lr", "init_alpha", "target_entropy",
                             "updates_per_step", "warmup_steps", "buffer_size", "threads", "log_std_min",
                             "log_std_max", "engine"});
@@ -43,6 +43,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (!(s = ReadNumber(j, "gamma", path, 0.0, 0.9999999, &c->gamma, false)).ok()) return s;
   if (!(s = ReadIntInto(j, "n_step", path, 1, 10, &c->n_step)).ok()) return s;
   if (!(s = ReadIntInto(j, "critic_pedestrians", path, 0, 16, &c->critic_pedestrians)).ok()) return s;
+  if (!(s = ReadString(j, "critic_norm", path, &c->critic_norm, false)).ok()) return s;
   if (!(s = ReadNumber(j, "tau", path, 1e-9, 1.0, &c->tau, false)).ok()) return s;
   if (!(s = ReadNumber(j, "actor_lr", path, 1e-12, 1.0, &c->actor_lr, false)).ok()) return s;
   if (!(s = ReadNumber(j, "critic_lr", path, 1e-12, 1.0, &c->critic_lr, false)).ok()) return s;
@@ -74,6 +75,9 @@ Status SacConfig::Validate() const {
   if (n_step < 1 || n_step > 10) return Status::Error("n_step: must be in [1, 10], got " + std::to_string(n_step));
   if (critic_pedestrians < 0 || critic_pedestrians > 16) {
     return Status::Error("critic_pedestrians: must be in [0, 16], got " + std::to_string(critic_pedestrians));
+  }
+  if (critic_norm != "none" && critic_norm != "layer") {
+    return Status::Error("critic_norm: must be \"none\" or \"layer\", got \"" + critic_norm + "\"");
   }
   if (buffer_size < batch_size) {
     return Status::Error("buffer_size: " + std::to_string(buffer_size) + " is below batch_size " +
@@ -167,6 +171,7 @@ nlohmann::json TrainConfig::ToJson() const {
                              {"lidar_history", sac.lidar_history},
                              {"n_step", sac.n_step},
                              {"critic_pedestrians", sac.critic_pedestrians},
+                             {"critic_norm", sac.critic_norm},
                              {"gamma", sac.gamma},
                              {"tau", sac.tau},
                              {"actor_lr", sac.actor_lr},

@@ -43,6 +43,11 @@ struct SacConfig {
   // exported policy is the actor alone and takes the same observation as with 0. 0 = the paper's critics,
   // trained bit for bit as before the key existed.
   int critic_pedestrians = 0;
+  // Normalisation in the critics' hidden layers: "none" (the paper's MLP) or "layer" (each hidden layer's
+  // pre-activations normalised over the layer to mean 0 and variance 1, without learned scale or shift,
+  // before the ReLU; Ba et al. 2016's layer normalisation, which keeps the critics' regression well scaled as
+  // their targets move). The actor, and so the exported policy, is the same either way.
+  std::string critic_norm = "none";
   double tau = 0.005;               // Polyak factor of the target critics, (0, 1]
   double actor_lr = 3e-4;           // Adam learning rates, (0, 1]
   double critic_lr = 3e-4;

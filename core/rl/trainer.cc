@@ -40,6 +40,8 @@ nlohmann::json Identity(const TrainConfig& c) {
   if (j["sac"].value("n_step", 1) == 1) j["sac"].erase("n_step");
   // Nor critic_pedestrians: 0.
   if (j["sac"].value("critic_pedestrians", 0) == 0) j["sac"].erase("critic_pedestrians");
+  // Nor critic_norm: "none".
+  if (j["sac"].value("critic_norm", "none") == "none") j["sac"].erase("critic_norm");
   // Nor layout_sampling: "uniform" is what they ran with.
   if (j.value("layout_sampling", "uniform") == "uniform") j.erase("layout_sampling");
   // Nor layout_sampling_average (ToJson writes it under "failures" only): 0.02, the only weight there was.

@@ -71,7 +71,8 @@ void ExpectExactResume(const nlohmann::json& spec) {
   const int critic_pedestrians = spec["sac"].value("critic_pedestrians", 0);
   const std::string tag = std::to_string(history) + spec.value("layout_sampling", "uniform") +
                           std::to_string(spec["sac"].value("n_step", 1)) + "c" + std::to_string(critic_pedestrians) +
-                          (spec.contains("layout_sampling_average") ? "avg" : "");
+                          (spec.contains("layout_sampling_average") ? "avg" : "") +
+                          spec["sac"].value("critic_norm", "none");
 
   TestSink sink_a(TempDir("a" + tag));
   auto a = Trainer::Create(*config, &sink_a);
@@ -117,6 +118,15 @@ void ExpectExactResume(const nlohmann::json& spec) {
     ASSERT_TRUE(c.ok());
     Status refused = (*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint");
     EXPECT_FALSE(refused.ok()) << key;
+    EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
+  }
+  {
+    nlohmann::json other = spec;
+    other["sac"]["critic_norm"] = spec["sac"].value("critic_norm", "none") == "none" ? "layer" : "none";
+    auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
+    ASSERT_TRUE(c.ok());
+    Status refused = (*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint");
+    EXPECT_FALSE(refused.ok()) << "critic_norm";
     EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
   }
   {
@@ -206,6 +216,30 @@ TEST(Trainer, ResumeIsExactWithACriticThatSeesPedestrians) {
   auto r = TrainConfig::FromJson(bad);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("critic_pedestrians"), std::string::npos) << r.status().message();
+}
+
+// Layer-normalised critics: the run resumes exactly, a checkpoint without the norm is refused (and the other
+// way round: ExpectExactResume tries both), the exported actor is the plain one (the norm is in the critics
+// only), and a norm that does not exist is named.
+TEST(Trainer, ResumeIsExactWithLayerNormalisedCritics) {
+  nlohmann::json spec = SmallSpec();
+  spec["sac"]["critic_norm"] = "layer";
+  ExpectExactResume(spec);
+  TestSink sink(TempDir("norm-export"));
+  auto t = Trainer::Create(*TrainConfig::FromJson(spec), &sink);
+  ASSERT_TRUE(t.ok());
+  ASSERT_TRUE((*t)->Run(300).ok());
+  ASSERT_TRUE((*t)->Export(sink.WorkDir()).ok());
+  std::ifstream is(sink.WorkDir() + "/policy.json");
+  const nlohmann::json doc = nlohmann::json::parse(is);
+  EXPECT_EQ(doc["obs_dim"], 143);
+  EXPECT_EQ(doc["info"]["sac"]["critic_norm"], "layer");
+  nlohmann::json bad = spec;
+  bad["sac"]["critic_norm"] = "batch";
+  auto r = TrainConfig::FromJson(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("critic_norm: must be \"none\" or \"layer\", got \"batch\""), std::string::npos)
+      << r.status().message();
 }
 
 // Layouts drawn by their failure rates: the rates are part of the checkpoint, the run resumes exactly, and the
