@@ -9,7 +9,8 @@ experiments, so seeds submitted as separate experiments join) and layout: S % as
 seed's S (the mean of its runs), and PC / OC / TO % over all episodes. Only the layouts asked for are
 shown: a learner study is judged on training layouts and the validation layout. --families adds, for each
 layout family named (results.json "families"), the median and worst-decile mean of S over its layouts, one
-column per pedestrian count the family was evaluated with when there are several.
+column per pedestrian count the family was evaluated with when there are several, and a second table gives
+the same by seed (each seed's S on a layout is the mean of its runs there) with the mean over the layouts.
 When the experiments ran under different profiles (pedestrians, env options), a policy's rows are kept apart
 per profile and its name carries the profile. --merge shows the policies listed as one, NAME, each as a seed:
 exported models of one training's seeds (a model's runs take the seed its policy file records); a merged
@@ -81,6 +82,8 @@ source = {}  # (cell, seed) -> the experiment it came from
 family_stats = {}  # (policy label, family, pedestrians) -> S statistics over its layouts
 merged_layouts = defaultdict(lambda: defaultdict(lambda: [0, 0]))  # (label, family, peds) -> layout -> [S, n]
 family_counts = defaultdict(set)  # family -> the pedestrian counts it was evaluated with
+# (label, family, peds) -> seed -> layout -> [S, n]: the family's layouts by seed
+seed_layouts = defaultdict(lambda: defaultdict(lambda: defaultdict(lambda: [0, 0])))
 for d, res, spec in results:
     for f in res.get('families', []):
         if f"{res['experiment']}:{f['policy']}" in skipped:
@@ -99,11 +102,21 @@ for d, res, spec in results:
             pooled = merged_layouts[(label(merged[r['policy']], profile_of(spec, r)), family, r['pedestrians'])][r['layout']]
             pooled[0] += sum(run['success'] for run in r['per_run'])
             pooled[1] += sum(run['episodes'] for run in r['per_run'])
+        policy = next((p for p in spec.get('policies', []) if p.get('name') == r['policy']), {})
+        model_seed = policy.get('model_info', {}).get('seed')
+        if family in families and r.get('episodes'):
+            family_counts[family].add(r['pedestrians'])
+            for run in r['per_run']:
+                seed = run.get('seed', 0)
+                if seed is None and model_seed is not None:
+                    seed = model_seed
+                k = (label(merged.get(r['policy'], r['policy']), profile_of(spec, r)), family, r['pedestrians'])
+                per = seed_layouts[k][seed][r['layout']]
+                per[0] += run['success']
+                per[1] += run['episodes']
         if r['layout'] not in layouts or not r.get('episodes'):
             continue
         profiles.add(profile_of(spec, r))
-        policy = next((p for p in spec.get('policies', []) if p.get('name') == r['policy']), {})
-        model_seed = policy.get('model_info', {}).get('seed')
         for run in r['per_run']:
             key = (label(merged.get(r['policy'], r['policy']), profile_of(spec, r)), r['layout'], r['pedestrians'])
             seed = run.get('seed', 0)
@@ -153,6 +166,17 @@ for p in policies:
     out.append(f'| {p} | ' + ' | '.join(row) + f' | {mean} | ' +
                f"{100.0 * tot['pedestrian_collision'] / n:.1f} / {100.0 * tot['obstacle_collision'] / n:.1f} / "
                f"{100.0 * tot['timeout'] / n:.1f} |")
+if family_columns:
+    out += ['', '| policy | family | seed | layouts | S median | S mean | S worst decile |', '|---|---|---|---|---|---|---|']
+    for p in policies:
+        for f, n in family_columns:
+            for seed, per_layout in sorted(seed_layouts.get((p, f, n), {}).items(), key=lambda x: str(x[0])):
+                v = [100.0 * k / m for k, m in per_layout.values() if m]
+                if len(v) < 2:
+                    continue
+                st = distribution(v)
+                out.append(f"| {p} | {column_name[(f, n)]} | {seed} | {len(v)} | {st['median']:.1f} | "
+                           f"{sum(v) / len(v):.1f} | {st['worst_decile_mean']:.1f} |")
 text = '\n'.join(out) + '\n\nPedestrian profile: ' + ', '.join(sorted(profiles)) + '. Experiments: ' + \
        '; '.join(names) + '.\n'
 if a.out:
