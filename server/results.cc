@@ -39,7 +39,7 @@ std::string ProfileOf(const Json& env) {
   return "paper";
 }
 
-// The family of a generated layout (rows name them PROC-<seed> or FLAT-<seed>; PROC-TEST-N, FLAT-VAL-N and
+// The family of a generated layout (rows name them PROC-<seed>, FLAT-<seed> or ROOMS-<seed>; PROC-TEST-N, FLAT-VAL-N and
 // the like are resolved to seeds at submit): "<prefix>-TEST" for the test seeds, "<prefix>-VAL" for the
 // validation seeds, the prefix alone for the rest; "" for any other layout.
 std::string LayoutFamily(const std::string& layout) {

@@ -514,7 +514,8 @@ Result<std::shared_ptr<const Layout>> LoadNamed(const std::string& name) {
 }
 
 const std::vector<std::string>& TrainingSetNames() {
-  static const std::vector<std::string> names = {"T1", "T2", "T3", "T4", "PROC", "T1+PROC", "FLAT", "T1+PROC+FLAT"};
+  static const std::vector<std::string> names = {"T1", "T2", "T3", "T4", "PROC", "T1+PROC", "FLAT", "T1+PROC+FLAT",
+                                                  "ROOMS", "T1+PROC+FLAT+ROOMS"};
   return names;
 }
 
@@ -536,6 +537,16 @@ std::vector<std::string> TrainingSet(const std::string& name) {
   if (name == "T1+PROC+FLAT") {
     std::vector<std::string> out = TrainingSet("T1+PROC");
     for (const std::string& f : TrainingSet("FLAT")) out.push_back(f);
+    return out;
+  }
+  if (name == "ROOMS") {
+    std::vector<std::string> out;
+    for (uint64_t k = 0; k < kProcTrainCount; ++k) out.push_back(RoomsName(kProcTrainFirst + k));
+    return out;
+  }
+  if (name == "T1+PROC+FLAT+ROOMS") {
+    std::vector<std::string> out = TrainingSet("T1+PROC+FLAT");
+    for (const std::string& f : TrainingSet("ROOMS")) out.push_back(f);
     return out;
   }
   return {};

@@ -128,14 +128,15 @@ Result<std::shared_ptr<const Layout>> LoadLayoutFile(const std::string& path);
 std::string LayoutDir();
 // Names of the shipped layouts (files LayoutDir()/NAME.json), sorted.
 std::vector<std::string> LayoutNames();
-// A shipped layout by name, or a generated one ("PROC-<seed>", "FLAT-<seed>": procedural.h); compiled once
+// A shipped layout by name, or a generated one ("PROC-<seed>", "FLAT-<seed>", "ROOMS-<seed>": procedural.h); compiled once
 // per process and shared (thread-safe).
 Result<std::shared_ptr<const Layout>> LoadNamed(const std::string& name);
 
 // Training sets of the paper: T1 = WALLS-A+B+F, T2 = A+B+D, T3 = A+D+F, T4 = A+D+E; procedural ones: PROC =
 // PROC-1 .. PROC-100 (kProcTrainCount, procedural.h), T1+PROC = T1's three then PROC's hundred, FLAT =
-// FLAT-1 .. FLAT-100 (apartments), T1+PROC+FLAT = T1+PROC then FLAT's hundred (an episode draws uniformly
-// from the list). Empty for other names.
+// FLAT-1 .. FLAT-100 (apartments), T1+PROC+FLAT = T1+PROC then FLAT's hundred, ROOMS = ROOMS-1 .. ROOMS-100
+// (apartments of rooms opening into each other), T1+PROC+FLAT+ROOMS = T1+PROC+FLAT then ROOMS's hundred (an
+// episode draws uniformly from the list). Empty for other names.
 std::vector<std::string> TrainingSet(const std::string& name);
 // The names TrainingSet knows, in the order above.
 const std::vector<std::string>& TrainingSetNames();

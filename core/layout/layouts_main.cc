@@ -8,6 +8,8 @@
 //                                 the generation time
 //   socnav-layouts flat FIRST COUNT [OUTDIR] [--json]
 //                                 the same for the apartments FLAT-FIRST .. FLAT-(FIRST+COUNT-1)
+//   socnav-layouts rooms FIRST COUNT [OUTDIR] [--json]
+//                                 the same for the apartments of rooms ROOMS-FIRST .. ROOMS-(FIRST+COUNT-1)
 //
 // Exit status 0 when every layout loaded (and every picture was written), 1 otherwise, 2 on bad usage.
 #include <chrono>
@@ -37,11 +39,13 @@ void PrintSummary(const Layout& l) {
 int Usage() {
   std::fprintf(stderr, "usage: socnav-layouts check\n       socnav-layouts svg OUTDIR\n"
                        "       socnav-layouts proc FIRST COUNT [OUTDIR] [--json]\n"
-                       "       socnav-layouts flat FIRST COUNT [OUTDIR] [--json]\n");
+                       "       socnav-layouts flat FIRST COUNT [OUTDIR] [--json]\n"
+                       "       socnav-layouts rooms FIRST COUNT [OUTDIR] [--json]\n");
   return 2;
 }
 
-int Proc(int argc, char** argv, bool flat) {
+// family: "proc", "flat" or "rooms".
+int Proc(int argc, char** argv, const std::string& family) {
   std::vector<std::string> args;
   bool json = false;
   for (int i = 2; i < argc; ++i) {
@@ -58,7 +62,9 @@ int Proc(int argc, char** argv, bool flat) {
   double total_ms = 0.0, worst_ms = 0.0;
   for (long k = 0; k < count; ++k) {
     const uint64_t seed = first + static_cast<unsigned long long>(k);
-    const std::string name = flat ? socnav::layout::FlatName(seed) : socnav::layout::ProcName(seed);
+    const std::string name = family == "flat"    ? socnav::layout::FlatName(seed)
+                             : family == "rooms" ? socnav::layout::RoomsName(seed)
+                                                 : socnav::layout::ProcName(seed);
     const auto t0 = std::chrono::steady_clock::now();
     auto g = socnav::layout::GenerateNamed(name);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -96,8 +102,7 @@ int Proc(int argc, char** argv, bool flat) {
 int main(int argc, char** argv) {
   if (argc < 2) return Usage();
   const std::string command = argv[1];
-  if (command == "proc") return Proc(argc, argv, false);
-  if (command == "flat") return Proc(argc, argv, true);
+  if (command == "proc" || command == "flat" || command == "rooms") return Proc(argc, argv, command);
   if (command != "check" && command != "svg") return Usage();
   if (command == "svg" && argc != 3) return Usage();
   if (command == "check" && argc != 2) return Usage();

@@ -124,11 +124,11 @@ Status ProcParams::Validate() const {
            range("max_pedestrians", max_pedestrians, pedestrians, 16, "")}) {
     if (!s.ok()) return s;
   }
-  if (kinds.empty()) return Status::Error("kinds: must name at least one skeleton (L, T, X, U, hall, flat)");
+  if (kinds.empty()) return Status::Error("kinds: must name at least one skeleton (L, T, X, U, hall, flat, rooms)");
   for (size_t i = 0; i < kinds.size(); ++i) {
     const std::string& k = kinds[i];
-    if (k != "L" && k != "T" && k != "X" && k != "U" && k != "hall" && k != "flat") {
-      return Status::Error(ju::Join("kinds", i) + ": unknown skeleton \"" + k + "\" (L, T, X, U, hall, flat)");
+    if (k != "L" && k != "T" && k != "X" && k != "U" && k != "hall" && k != "flat" && k != "rooms") {
+      return Status::Error(ju::Join("kinds", i) + ": unknown skeleton \"" + k + "\" (L, T, X, U, hall, flat, rooms)");
     }
   }
   return Status::Ok();
@@ -181,8 +181,9 @@ class Builder {
     else if (kind == "X") X();
     else if (kind == "U") U();
     else if (kind == "flat") Flat();
+    else if (kind == "rooms") RoomGrid();
     else Hall();
-    if (kind != "flat") Rooms();  // a flat places its own rooms
+    if (kind != "flat" && kind != "rooms") Rooms();  // the apartments place their own rooms
     return "";
   }
 
@@ -396,6 +397,178 @@ class Builder {
       }
     }
   }
+  // An apartment without a hall: a grid of 2-3 x 2-3 rooms (2.5-5 m a side, shrunk to fit the world) behind
+  // interior walls of wall_thickness, some cells left solid (the outline of a real flat is rarely a
+  // rectangle), at most max_rooms. The rooms open into each other: through a door of door_width in every wall
+  // of a random spanning tree of the rooms' adjacency, and in a quarter of the other shared walls (loops).
+  // A third of the doors sit flush against a corner (one jamb is the side wall); one opening in five is a
+  // wall that stops short, leaving a gap of 1.2-2 m at one end. Furniture as in a flat, against an outer
+  // wall, kept 1 m from every opening.
+  void RoomGrid() {
+    auto thickness = [&] { return Round(U(p_.wall_thickness_min, p_.wall_thickness_max)); };
+    const int nc = 2 + static_cast<int>(rng_.Index(2)), nr = 2 + static_cast<int>(rng_.Index(2));
+    std::vector<double> cw(nc), rh(nr), tx(nc - 1), ty(nr - 1);
+    for (double& v : cw) v = Round(U(2.5, 5.0));
+    for (double& v : rh) v = Round(U(2.5, 5.0));
+    for (double& v : tx) v = thickness();
+    for (double& v : ty) v = thickness();
+    // Shrunk to fit 0.3 m inside the border (never below 2.5 m a room: 3 x 2.5 + 2 x 0.25 < 16 - 0.6).
+    auto fit = [&](std::vector<double>& sizes, const std::vector<double>& walls) {
+      double sum = 0, wall = 0;
+      for (double v : sizes) sum += v;
+      for (double v : walls) wall += v;
+      const double room = W_ - 0.6 - wall;
+      if (sum > room) {
+        for (double& v : sizes) v = Round(std::max(2.5, v * room / sum));
+        sum = 0;
+        for (double v : sizes) sum += v;
+      }
+      return sum + wall;
+    };
+    const double gw = fit(cw, tx), gh = fit(rh, ty);
+    const double ox = Round(U(0.3, std::max(0.3, W_ - 0.3 - gw))), oy = Round(U(0.3, std::max(0.3, W_ - 0.3 - gh)));
+    std::vector<Rect> cell(static_cast<size_t>(nc * nr));
+    for (int j = 0, id = 0; j < nr; ++j) {
+      double y = oy;
+      for (int k = 0; k < j; ++k) y += rh[k] + ty[k];
+      for (int i = 0; i < nc; ++i, ++id) {
+        double x = ox;
+        for (int k = 0; k < i; ++k) x += cw[k] + tx[k];
+        cell[id] = {Round(x), Round(y), Round(x + cw[i]), Round(y + rh[j])};
+      }
+    }
+    const int n = nc * nr;
+    auto neighbours = [&](int id) {
+      std::vector<int> out;
+      const int i = id % nc, j = id / nc;
+      if (i > 0) out.push_back(id - 1);
+      if (i + 1 < nc) out.push_back(id + 1);
+      if (j > 0) out.push_back(id - nc);
+      if (j + 1 < nr) out.push_back(id + nc);
+      return out;
+    };
+    std::vector<bool> kept(n, true);
+    auto connected = [&] {
+      int first = -1, count = 0, seen_count = 0;
+      for (int id = 0; id < n; ++id) if (kept[id]) { if (first < 0) first = id; ++count; }
+      if (first < 0) return false;
+      std::vector<bool> seen(n, false);
+      std::vector<int> stack = {first};
+      seen[first] = true;
+      while (!stack.empty()) {
+        const int c = stack.back();
+        stack.pop_back();
+        ++seen_count;
+        for (int m : neighbours(c)) if (kept[m] && !seen[m]) { seen[m] = true; stack.push_back(m); }
+      }
+      return seen_count == count;
+    };
+    auto kept_count = [&] { return static_cast<int>(std::count(kept.begin(), kept.end(), true)); };
+    // Solid cells: each with chance 0.2 while at least 3 rooms stay, then as many as max_rooms needs; a cell
+    // whose removal would cut the rooms apart stays.
+    for (int pass = 0; pass < 2; ++pass) {
+      for (int id = 0; id < n; ++id) {
+        const int c = static_cast<int>(rng_.Index(static_cast<size_t>(n)));
+        if (!kept[c] || kept_count() <= 3) continue;
+        if (pass == 0 ? rng_.Uniform() >= 0.2 : kept_count() <= p_.max_rooms) continue;
+        kept[c] = false;
+        if (!connected()) kept[c] = true;
+      }
+    }
+    for (int id = 0; id < n && kept_count() > p_.max_rooms; ++id) {
+      if (!kept[id]) continue;
+      kept[id] = false;
+      if (!connected()) kept[id] = true;
+    }
+    // The walls between kept neighbours, in a random order; a spanning tree of them gets openings, and a
+    // quarter of the rest.
+    std::vector<std::pair<int, int>> walls;
+    for (int id = 0; id < n; ++id) {
+      if (!kept[id]) continue;
+      for (int m : neighbours(id)) if (m > id && kept[m]) walls.push_back({id, m});
+    }
+    for (size_t k = walls.size(); k > 1; --k) std::swap(walls[k - 1], walls[rng_.Index(k)]);
+    std::vector<int> root(n);
+    for (int id = 0; id < n; ++id) root[id] = id;
+    std::function<int(int)> find = [&](int v) { return root[v] == v ? v : root[v] = find(root[v]); };
+    std::vector<Rect> openings;
+    for (auto [a, b] : walls) {
+      const bool tree = find(a) != find(b);
+      if (tree) root[find(a)] = find(b);
+      else if (rng_.Uniform() >= 0.25) continue;
+      const Rect& ra = cell[a];
+      const Rect& rb = cell[b];
+      const bool across_x = b == a + 1;  // side by side: the wall runs along y
+      const double lo = across_x ? ra.y0 : ra.x0, hi = across_x ? ra.y1 : ra.x1;
+      const double len = hi - lo;
+      double s0, s1;
+      if (rng_.Uniform() < 0.2 && len >= 2.5) {  // a wall that stops short
+        const double gap = Round(U(1.2, std::min(2.0, len - 0.8)));
+        const bool at_lo = rng_.Uniform() < 0.5;
+        s0 = at_lo ? lo : Round(hi - gap);
+        s1 = at_lo ? Round(lo + gap) : hi;
+      } else {
+        const double d = Round(std::min(len - 0.4, U(p_.door_width_min, p_.door_width_max)));
+        const double corner = rng_.Uniform();
+        if (corner < 1.0 / 6.0) s0 = lo;
+        else if (corner < 1.0 / 3.0) s0 = Round(hi - d);
+        else s0 = Round(U(lo + 0.2, hi - 0.2 - d));
+        s1 = Round(s0 + d);
+        plan_->features.door_widths.push_back(d);
+      }
+      const Rect o = across_x ? Rect{ra.x1, s0, rb.x0, s1} : Rect{s0, ra.y1, s1, rb.y0};
+      plan_->free.push_back(o);
+      openings.push_back(o);
+    }
+    int furniture = 0;
+    const int furniture_max =
+        static_cast<int>(rng_.Index(static_cast<size_t>(p_.clutter_max - p_.clutter_min + 1))) + p_.clutter_min;
+    for (int id = 0; id < n; ++id) {
+      if (!kept[id]) continue;
+      const Rect& room = cell[id];
+      plan_->free.push_back(room);
+      ++plan_->features.rooms;
+      Rect open = room;
+      if (furniture < furniture_max && rng_.Uniform() < 0.6) {
+        // Against one of the room's outer walls (no kept neighbour there): 0 west, 1 east, 2 south, 3 north.
+        const int i = id % nc, j = id / nc;
+        std::vector<int> sides;
+        if (i == 0 || !kept[id - 1]) sides.push_back(0);
+        if (i + 1 == nc || !kept[id + 1]) sides.push_back(1);
+        if (j == 0 || !kept[id - nc]) sides.push_back(2);
+        if (j + 1 == nr || !kept[id + nc]) sides.push_back(3);
+        if (!sides.empty()) {
+          const int side = sides[rng_.Index(sides.size())];
+          const bool along_x = side >= 2;  // the wall runs along x
+          const double depth = along_x ? room.y1 - room.y0 : room.x1 - room.x0;
+          const double span = along_x ? room.x1 - room.x0 : room.y1 - room.y0;
+          if (depth >= 3.0 && span >= 2.0) {
+            const double bd = Round(std::min(depth - 2.2, U(0.4, 0.9)));
+            const double bw = Round(U(0.6, std::min(1.8, span - 1.0)));
+            const double lo = along_x ? room.x0 : room.y0;
+            const double b0 = Round(U(lo, lo + span - bw));
+            Rect box = side == 0   ? Rect{room.x0, b0, room.x0 + bd, b0 + bw}
+                       : side == 1 ? Rect{room.x1 - bd, b0, room.x1, b0 + bw}
+                       : side == 2 ? Rect{b0, room.y0, b0 + bw, room.y0 + bd}
+                                   : Rect{b0, room.y1 - bd, b0 + bw, room.y1};
+            bool clear = true;
+            for (const Rect& o : openings) clear = clear && !box.Overlaps(o, 1.0);
+            if (clear) {
+              plan_->solid.push_back(box);
+              ++plan_->features.clutter;
+              ++furniture;
+              if (side == 0) open.x0 = box.x1;
+              else if (side == 1) open.x1 = box.x0;
+              else if (side == 2) open.y0 = box.y1;
+              else open.y1 = box.y0;
+            }
+          }
+        }
+      }
+      RoomPlaces(open);
+    }
+  }
+
   // A room's robot place at its centre and two pedestrian places towards its far corners.
   void RoomPlaces(const Rect& room) {
     const Vec2 centre(0.5 * (room.x0 + room.x1), 0.5 * (room.y0 + room.y1));
@@ -591,7 +764,7 @@ Result<ProcLayout> Attempt(const ProcParams& params, const std::string& kind, Rn
     for (double d : plan.features.door_widths) desc << " " << d;
     desc << " m";
   }
-  if (kind == "flat") {
+  if (kind == "flat" || kind == "rooms") {
     if (plan.features.clutter) desc << ", " << plan.features.clutter << " furniture";
   } else if (plan.features.pillars + plan.features.clutter) {
     desc << ", " << plan.features.pillars << " pillars, " << plan.features.clutter << " crates";
@@ -646,14 +819,43 @@ ProcParams FlatParams() {
   return p;
 }
 
+namespace {
+
+// The generated families: name prefix -> parameters.
+const std::vector<std::pair<std::string, ProcParams>>& Families() {
+  static const std::vector<std::pair<std::string, ProcParams>> families = {
+      {"PROC", ProcParams{}}, {"FLAT", FlatParams()}, {"ROOMS", RoomsParams()}};
+  return families;
+}
+
+// "FLAT-12" -> "FLAT" and the rest after the dash; "" when the name starts with no family's prefix.
+std::string FamilyPrefix(const std::string& name, std::string* rest) {
+  for (const auto& [prefix, params] : Families()) {
+    if (name.size() > prefix.size() + 1 && name.compare(0, prefix.size(), prefix) == 0 && name[prefix.size()] == '-') {
+      *rest = name.substr(prefix.size() + 1);
+      return prefix;
+    }
+  }
+  return "";
+}
+
+}  // namespace
+
+ProcParams RoomsParams() {
+  ProcParams p = FlatParams();
+  p.kinds = {"rooms"};
+  return p;
+}
+
 bool ParseGeneratedName(const std::string& name, std::string* prefix, uint64_t* seed) {
-  if (name.size() < 6 || (name.compare(0, 5, "PROC-") != 0 && name.compare(0, 5, "FLAT-") != 0)) return false;
-  const std::string digits = name.substr(5);
+  std::string digits;
+  const std::string family = FamilyPrefix(name, &digits);
+  if (family.empty()) return false;
   if (digits.size() > 10 || (digits.size() > 1 && digits[0] == '0')) return false;
   if (!std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; })) return false;
   const uint64_t v = std::stoull(digits);
   if (v > kProcMaxSeed) return false;
-  *prefix = name.substr(0, 4);
+  *prefix = family;
   *seed = v;
   return true;
 }
@@ -665,22 +867,26 @@ bool ParseProcName(const std::string& name, uint64_t* seed) {
 
 std::string ProcName(uint64_t seed) { return "PROC-" + std::to_string(seed); }
 std::string FlatName(uint64_t seed) { return "FLAT-" + std::to_string(seed); }
+std::string RoomsName(uint64_t seed) { return "ROOMS-" + std::to_string(seed); }
 
 Result<ProcLayout> GenerateNamed(const std::string& name) {
   uint64_t seed = 0;
   std::string prefix;
   if (!ParseGeneratedName(name, &prefix, &seed)) {
-    return Status::Error("layout name '" + name + "': not PROC-<seed> or FLAT-<seed> with a seed in [0, 2147483647]");
+    return Status::Error("layout name '" + name +
+                         "': not PROC-<seed>, FLAT-<seed> or ROOMS-<seed> with a seed in [0, 2147483647]");
   }
-  return GenerateLayout(seed, prefix == "FLAT" ? FlatParams() : ProcParams{}, name, seed >= kProcTestFirst);
+  for (const auto& [family, params] : Families()) {
+    if (family == prefix) return GenerateLayout(seed, params, name, seed >= kProcTestFirst);
+  }
+  return Status::Error("layout name '" + name + "': no family " + prefix);
 }
 
 std::vector<std::string> ProcFamily(const std::string& name) {
   uint64_t first = 0;
-  std::string rest;
-  const bool flat = name.rfind("FLAT-", 0) == 0;
-  if (!flat && name.rfind("PROC-", 0) != 0) return {};
-  const std::string tail = name.substr(5);
+  std::string rest, tail;
+  const std::string prefix = FamilyPrefix(name, &tail);
+  if (prefix.empty()) return {};
   if (tail.rfind("TEST-", 0) == 0) first = kProcTestFirst, rest = tail.substr(5);
   else if (tail.rfind("VAL-", 0) == 0) first = kProcValidationFirst, rest = tail.substr(4);
   else return {};
@@ -691,7 +897,7 @@ std::vector<std::string> ProcFamily(const std::string& name) {
   std::vector<std::string> out;
   for (int i = 0; i < n; ++i) {
     const uint64_t seed = first + static_cast<uint64_t>(i);
-    out.push_back(flat ? FlatName(seed) : ProcName(seed));
+    out.push_back(prefix + "-" + std::to_string(seed));
   }
   return out;
 }

@@ -74,7 +74,7 @@ struct ProcParams {
 
 // What a generated layout is made of, for reporting results by feature.
 struct ProcFeatures {
-  std::string kind;                  // the skeleton: L, T, X, U, hall or flat
+  std::string kind;                  // the skeleton: L, T, X, U, hall, flat or rooms
   std::vector<double> corridor_widths;  // m, of each corridor arm
   std::vector<double> door_widths;   // m, of each door (rooms, hall exits)
   int rooms = 0, pillars = 0, clutter = 0;
@@ -97,19 +97,25 @@ Result<ProcLayout> GenerateLayout(uint64_t seed, const ProcParams& params, const
 // robot routes of 5-18 m (docs/layouts.md, "Apartments").
 ProcParams FlatParams();
 
-// A generated layout's name: "PROC-<seed>" (the default ProcParams) or "FLAT-<seed>" (FlatParams()), the
-// seed decimal, no sign or leading zeros, <= kProcMaxSeed. Both families share the seed ranges above.
-// ParseGeneratedName gives the prefix ("PROC" or "FLAT") and the seed; ParseProcName the seed of either.
+// The parameters of the family "ROOMS-<seed>": FlatParams() with kinds = {"rooms"}, apartments without a
+// hall whose 3-8 rooms open into each other (docs/layouts.md, "Apartments of rooms").
+ProcParams RoomsParams();
+
+// A generated layout's name: "PROC-<seed>" (the default ProcParams), "FLAT-<seed>" (FlatParams()) or
+// "ROOMS-<seed>" (RoomsParams()), the seed decimal, no sign or leading zeros, <= kProcMaxSeed. The families
+// share the seed ranges above. ParseGeneratedName gives the prefix ("PROC", "FLAT" or "ROOMS") and the seed;
+// ParseProcName the seed of any.
 bool ParseGeneratedName(const std::string& name, std::string* prefix, uint64_t* seed);
 bool ParseProcName(const std::string& name, uint64_t* seed);
 std::string ProcName(uint64_t seed);
 std::string FlatName(uint64_t seed);
+std::string RoomsName(uint64_t seed);
 // The layout of a generated name (what LoadNamed returns for it, with its features).
 Result<ProcLayout> GenerateNamed(const std::string& name);
 
 // Evaluation families: "PROC-TEST-<N>" names the first N test layouts (seeds kProcTestFirst ..
-// kProcTestFirst + N - 1), N in [1, 1000]; "PROC-VAL-<N>" the first N validation layouts; "FLAT-TEST-<N>"
-// and "FLAT-VAL-<N>" the same seeds of the apartment family. Returns the layout names, or an empty list
+// kProcTestFirst + N - 1), N in [1, 1000]; "PROC-VAL-<N>" the first N validation layouts; "FLAT-TEST-<N>",
+// "FLAT-VAL-<N>", "ROOMS-TEST-<N>" and "ROOMS-VAL-<N>" the same seeds of the apartment families. Returns the layout names, or an empty list
 // when `name` is no family.
 std::vector<std::string> ProcFamily(const std::string& name);
 

@@ -157,6 +157,52 @@ TEST(Procedural, FlatsAreApartmentsWhoseRoutesPassNarrowDoors) {
   }
 }
 
+// The apartments of rooms: no hall, 3-8 rooms that open into each other through doors of 0.7-1 m (and some
+// walls that stop short), robot routes from room to room, and every promise of the other skeletons.
+TEST(Procedural, RoomsAreApartmentsWithoutAHallWhoseRoutesPassDoors) {
+  const ProcParams p = RoomsParams();
+  int routes = 0, through_doors = 0, doors = 0, rooms = 0;
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    auto g = GenerateLayout(seed, p, RoomsName(seed), false);
+    ASSERT_TRUE(g.ok()) << g.status().message();
+    const Layout& l = *g->layout;
+    const std::string name = l.name;
+    EXPECT_EQ(g->features.kind, "rooms") << name;
+    EXPECT_TRUE(g->features.corridor_widths.empty()) << name << ": no hall, no corridor";
+    EXPECT_EQ(l.world_max, Vec2(16, 16)) << name;
+    EXPECT_EQ(l.max_pedestrians, kProcMaxPedestrians) << name;
+    EXPECT_GE(g->features.rooms, 3) << name;
+    EXPECT_LE(g->features.rooms, p.max_rooms) << name;
+    rooms += g->features.rooms;
+    for (double d : g->features.door_widths) {
+      EXPECT_GE(d, 0.7 - 1e-9) << name;
+      EXPECT_LE(d, 1.0 + 1e-9) << name;
+      ++doors;
+    }
+    ASSERT_FALSE(l.robot_routes.empty()) << name;
+    for (const Route& r : l.robot_routes) {
+      ExpectRouteInRange(l, r, p);
+      ++routes;
+      if (PathLength(l.grid, r.start.centre, r.goal.centre, 0.55) < 0) ++through_doors;
+    }
+    double capacity = 0;
+    for (const Area& a : l.pedestrian_starts) {
+      EXPECT_GE(FreeFraction(l, a, 0.3), 0.9) << name;
+      capacity += std::max(1.0, a.radius * a.radius / (0.65 * 0.65));
+    }
+    EXPECT_GE(capacity, kProcMaxPedestrians) << name;
+  }
+  // Rooms open into each other: a spanning tree's worth of openings at least, most of them doors, and most
+  // routes need a door (no path at 0.55 m clearance).
+  EXPECT_GE(doors, (rooms - 20) * 3 / 4) << doors << " doors in " << rooms << " rooms";
+  EXPECT_GE(through_doors, routes * 3 / 4) << through_doors << " of " << routes << " routes pass a door";
+  std::printf("ROOMS-1..20: %d rooms, %d doors, %d of %d routes pass a door\n", rooms, doors, through_doors, routes);
+  // The other families are untouched: flats stay flats.
+  auto flat = GenerateNamed(FlatName(3));
+  ASSERT_TRUE(flat.ok());
+  EXPECT_EQ(flat->features.kind, "flat");
+}
+
 TEST(Procedural, ParamsAreValidatedWithClearErrors) {
   auto ok = ProcParams::FromJson(Json::parse(R"({"corridor_width_min": 1.5, "kinds": ["U", "hall"]})"));
   ASSERT_TRUE(ok.ok()) << ok.status().message();
@@ -179,7 +225,7 @@ TEST(Procedural, ParamsAreValidatedWithClearErrors) {
 
   auto kind = ProcParams::FromJson(Json::parse(R"({"kinds": ["L", "Z"]})"));
   ASSERT_FALSE(kind.ok());
-  EXPECT_NE(kind.status().message().find("kinds[1]: unknown skeleton \"Z\" (L, T, X, U, hall, flat)"), std::string::npos)
+  EXPECT_NE(kind.status().message().find("kinds[1]: unknown skeleton \"Z\" (L, T, X, U, hall, flat, rooms)"), std::string::npos)
       << kind.status().message();
 
   auto not_int = ProcParams::FromJson(Json::parse(R"({"routes": 1.5})"));
@@ -266,6 +312,34 @@ TEST(Procedural, NamesSetsAndFamilies) {
   auto flat_test = LoadNamed("FLAT-1000000");
   ASSERT_TRUE(flat_test.ok()) << flat_test.status().message();
   EXPECT_TRUE((*flat_test)->test);
+
+  // The apartments of rooms: ROOMS-<seed>, the same ranges, their sets and families.
+  EXPECT_TRUE(ParseGeneratedName("ROOMS-12", &prefix, &seed));
+  EXPECT_EQ(prefix, "ROOMS");
+  EXPECT_EQ(seed, 12u);
+  for (const char* no : {"ROOMS-", "ROOMS-012", "rooms-1", "ROOM-1", "ROOMSX-1", "ROOMS-1.5"}) {
+    EXPECT_FALSE(ParseProcName(no, &seed)) << no;
+  }
+  auto rooms = LoadNamed("ROOMS-12");
+  ASSERT_TRUE(rooms.ok()) << rooms.status().message();
+  auto rooms_direct = GenerateLayout(12, RoomsParams(), "ROOMS-12", false);
+  ASSERT_TRUE(rooms_direct.ok()) << rooms_direct.status().message();
+  EXPECT_EQ((*rooms)->obstacles.size(), rooms_direct->layout->obstacles.size());
+  EXPECT_EQ(TrainingSet("ROOMS").front(), "ROOMS-1");
+  EXPECT_EQ(TrainingSet("ROOMS").size(), kProcTrainCount);
+  const auto four = TrainingSet("T1+PROC+FLAT+ROOMS");
+  ASSERT_EQ(four.size(), 3 * kProcTrainCount + 3);
+  EXPECT_EQ(four[3 + 2 * kProcTrainCount], "ROOMS-1");
+  EXPECT_EQ(ProcFamily("ROOMS-VAL-2"), (std::vector<std::string>{"ROOMS-500000", "ROOMS-500001"}));
+  EXPECT_EQ(ProcFamily("ROOMS-TEST-1"), (std::vector<std::string>{"ROOMS-1000000"}));
+  EXPECT_TRUE(ProcFamily("ROOMS-TEST-0").empty());
+  auto rooms_test = LoadNamed("ROOMS-1000000");
+  ASSERT_TRUE(rooms_test.ok()) << rooms_test.status().message();
+  EXPECT_TRUE((*rooms_test)->test);
+  auto unknown = GenerateNamed("ROOM-3");
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.status().message().find("not PROC-<seed>, FLAT-<seed> or ROOMS-<seed>"), std::string::npos)
+      << unknown.status().message();
 }
 
 }  // namespace
