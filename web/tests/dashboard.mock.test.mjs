@@ -129,8 +129,8 @@ describe("dashboard against the mock API", { skip }, () => {
   });
 
   test("layout gallery draws the generated samples with their descriptions", async () => {
-    const names = await checkGeneratedLayouts(page, mock.url, ["PROC-1", "PROC-2", "PROC-3", "PROC-4", "FLAT-1", "FLAT-2", "FLAT-3", "FLAT-4"]);
-    assert.equal(names.length, 8);
+    const names = await checkGeneratedLayouts(page, mock.url, ["PROC-1", "PROC-2", "PROC-3", "PROC-4", "FLAT-1", "FLAT-2", "FLAT-3", "FLAT-4", "ROOMS-1", "ROOMS-2"]);
+    assert.equal(names.length, 10);
   });
 
   test("one layout drawn large, with its figures", async () => {

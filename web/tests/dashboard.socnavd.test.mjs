@@ -187,10 +187,11 @@ describe("dashboard against the real socnavd", { skip }, () => {
     assert.ok(n >= 1, "the daemon serves layouts");
   });
 
-  test("layout gallery shows generated samples: procedural layouts and apartments", async () => {
-    const names = await checkGeneratedLayouts(page, base, ["PROC-1", "PROC-2", "PROC-3", "PROC-4", "FLAT-1", "FLAT-2", "FLAT-3", "FLAT-4"]);
+  test("layout gallery shows generated samples: procedural layouts, apartments and apartments of rooms", async () => {
+    const names = await checkGeneratedLayouts(page, base, ["PROC-1", "PROC-2", "PROC-3", "PROC-4", "FLAT-1", "FLAT-2", "FLAT-3", "FLAT-4", "ROOMS-1", "ROOMS-2"]);
     const text = await page.locator("#generated-gallery").innerText();
     assert.match(text, /Procedural flat layout/, "the apartments say what they are");
+    assert.match(text, /Procedural rooms layout/, "so do the apartments of rooms");
     console.log(`# generated samples drawn: ${names.join(", ")}`);
     await shot(page, "socnavd-generated-layouts");
   });

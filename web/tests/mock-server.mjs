@@ -39,7 +39,7 @@ export function startMock({ port = 0, host = "127.0.0.1", dist = join(here, ".."
   const curves = load("curves.json");
   const results = load("results.json");
   const layouts = load("layouts.json");
-  // Shipped layouts from the repository's files; the gallery's generated samples (PROC-1..4, FLAT-1..4) as
+  // Shipped layouts from the repository's files; the gallery's generated samples (PROC-1..4, FLAT-1..4, ROOMS-1..2) as
   // the daemon served them (GET /v1/layouts/NAME of socnavd, saved as generated-geometry.json).
   const geometry = { ...load("layout-geometry.json"), ...load("generated-geometry.json") };
   const episodes = load("episodes.json");

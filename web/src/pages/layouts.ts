@@ -73,14 +73,15 @@ export async function renderLayouts(root: HTMLElement, ctx: PageContext): Promis
   if (!items.length) grid.append(h("p", { class: "muted" }, "The daemon reports no layouts."));
   root.append(grid);
   // Generated layouts are named, not listed: a few training seeds of each family, drawn as the daemon
-  // generates them (docs/layouts.md, "Procedural layouts" and "Apartments").
+  // generates them (docs/layouts.md, "Procedural layouts", "Apartments" and "Apartments of rooms").
   const generated = h("div", { class: "gallery", id: "generated-gallery" });
   generated.append(...kGeneratedSamples.map((name) => card({ name, description: "generated" }, ctx)));
   root.append(
     h("h2", null, "Generated layouts (samples)"),
     h("p", { class: "muted small" },
-      "PROC-<seed> (corridors, junctions, U-turns, halls, rooms) and FLAT-<seed> (apartments) work wherever a " +
-      "layout name does; training seeds 1-100, validation from 500000, test from 1000000."),
+      "PROC-<seed> (corridors, junctions, U-turns, halls, rooms), FLAT-<seed> (apartments along a hall) and " +
+      "ROOMS-<seed> (apartments of rooms opening into each other) work wherever a layout name does; training " +
+      "seeds 1-100, validation from 500000, test from 1000000."),
     generated,
   );
   await Promise.allSettled([...items.map((s) => layoutGeometry(s.name)), ...kGeneratedSamples.map(layoutGeometry)]);
@@ -88,7 +89,9 @@ export async function renderLayouts(root: HTMLElement, ctx: PageContext): Promis
 }
 
 /** The generated layouts the gallery shows: the first training seeds of each family. */
-export const kGeneratedSamples = ["PROC-1", "PROC-2", "PROC-3", "PROC-4", "FLAT-1", "FLAT-2", "FLAT-3", "FLAT-4"];
+export const kGeneratedSamples = [
+  "PROC-1", "PROC-2", "PROC-3", "PROC-4", "FLAT-1", "FLAT-2", "FLAT-3", "FLAT-4", "ROOMS-1", "ROOMS-2",
+];
 
 export async function renderLayout(root: HTMLElement, ctx: PageContext, name: string): Promise<void> {
   root.append(h("p", { class: "crumbs" }, h("a", { href: "#/layouts" }, "Layouts"), " / ", name));
