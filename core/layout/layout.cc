@@ -529,26 +529,21 @@ std::vector<std::string> TrainingSet(const std::string& name) {
     for (uint64_t k = 0; k < kProcTrainCount; ++k) out.push_back(ProcName(kProcTrainFirst + k));
     return out;
   }
-  if (name == "FLAT") {
+  // A set named "BASE+FAMILY": BASE's layouts, then FAMILY's.
+  auto joined = [](const std::string& base, const std::string& family) {
+    std::vector<std::string> out = TrainingSet(base);
+    for (const std::string& f : TrainingSet(family)) out.push_back(f);
+    return out;
+  };
+  if (name == "FLAT" || name == "ROOMS") {
     std::vector<std::string> out;
-    for (uint64_t k = 0; k < kProcTrainCount; ++k) out.push_back(FlatName(kProcTrainFirst + k));
+    for (uint64_t k = 0; k < kProcTrainCount; ++k) {
+      out.push_back(name == "FLAT" ? FlatName(kProcTrainFirst + k) : RoomsName(kProcTrainFirst + k));
+    }
     return out;
   }
-  if (name == "T1+PROC+FLAT") {
-    std::vector<std::string> out = TrainingSet("T1+PROC");
-    for (const std::string& f : TrainingSet("FLAT")) out.push_back(f);
-    return out;
-  }
-  if (name == "ROOMS") {
-    std::vector<std::string> out;
-    for (uint64_t k = 0; k < kProcTrainCount; ++k) out.push_back(RoomsName(kProcTrainFirst + k));
-    return out;
-  }
-  if (name == "T1+PROC+FLAT+ROOMS") {
-    std::vector<std::string> out = TrainingSet("T1+PROC+FLAT");
-    for (const std::string& f : TrainingSet("ROOMS")) out.push_back(f);
-    return out;
-  }
+  if (name == "T1+PROC+FLAT") return joined("T1+PROC", "FLAT");
+  if (name == "T1+PROC+FLAT+ROOMS") return joined("T1+PROC+FLAT", "ROOMS");
   return {};
 }
 

@@ -114,39 +114,45 @@ TEST(Procedural, LayoutsKeepTheirPromises) {
   EXPECT_GT(doors, 10);
 }
 
+// What both apartment families promise of a layout `g` of params `p`: a 16 m world, doors of 0.7-1 m, routes
+// in range (counted into *routes, and into *through_doors those that a door of at most 1 m is on: no path at
+// 0.55 m clearance), pedestrian start areas that are free and hold max_pedestrians.
+void ExpectApartmentPromises(const ProcLayout& g, const ProcParams& p, int* routes, int* through_doors) {
+  const Layout& l = *g.layout;
+  const std::string name = l.name;
+  EXPECT_EQ(l.world_max, Vec2(16, 16)) << name;
+  EXPECT_EQ(l.max_pedestrians, kProcMaxPedestrians) << name;
+  for (double d : g.features.door_widths) {
+    EXPECT_GE(d, 0.7 - 1e-9) << name;
+    EXPECT_LE(d, 1.0 + 1e-9) << name;
+  }
+  EXPECT_FALSE(l.robot_routes.empty()) << name;
+  for (const Route& r : l.robot_routes) {
+    ExpectRouteInRange(l, r, p);
+    ++*routes;
+    if (PathLength(l.grid, r.start.centre, r.goal.centre, 0.55) < 0) ++*through_doors;
+  }
+  double capacity = 0;
+  for (const Area& a : l.pedestrian_starts) {
+    EXPECT_GE(FreeFraction(l, a, 0.3), 0.9) << name;
+    capacity += std::max(1.0, a.radius * a.radius / (0.65 * 0.65));
+  }
+  EXPECT_GE(capacity, kProcMaxPedestrians) << name;
+}
+
 // The apartment family: rooms along a hall behind doors of 0.7-1 m, robot routes from room to room that
-// need those doors, and every promise of the other skeletons.
+// need those doors (the living room's opening may be as wide as the hall), and every promise of the other
+// skeletons.
 TEST(Procedural, FlatsAreApartmentsWhoseRoutesPassNarrowDoors) {
   const ProcParams p = FlatParams();
   int routes = 0, through_doors = 0;
   for (uint64_t seed = 1; seed <= 20; ++seed) {
     auto g = GenerateLayout(seed, p, FlatName(seed), false);
     ASSERT_TRUE(g.ok()) << g.status().message();
-    const Layout& l = *g->layout;
-    const std::string name = l.name;
-    EXPECT_EQ(g->features.kind, "flat") << name;
-    EXPECT_EQ(l.world_max, Vec2(16, 16)) << name;
-    EXPECT_EQ(l.max_pedestrians, kProcMaxPedestrians) << name;
-    EXPECT_GE(g->features.rooms, 2) << name;
-    ASSERT_GE(g->features.door_widths.size(), 2u) << name;
-    for (double d : g->features.door_widths) {
-      EXPECT_GE(d, 0.7 - 1e-9) << name;
-      EXPECT_LE(d, 1.0 + 1e-9) << name;
-    }
-    ASSERT_FALSE(l.robot_routes.empty()) << name;
-    for (const Route& r : l.robot_routes) {
-      ExpectRouteInRange(l, r, p);
-      // A door of at most 1 m leaves no 0.55 m clearance: a route that loses its path at that clearance goes
-      // through one (the living room's opening may be as wide as the hall).
-      ++routes;
-      if (PathLength(l.grid, r.start.centre, r.goal.centre, 0.55) < 0) ++through_doors;
-    }
-    double capacity = 0;
-    for (const Area& a : l.pedestrian_starts) {
-      EXPECT_GE(FreeFraction(l, a, 0.3), 0.9) << name;
-      capacity += std::max(1.0, a.radius * a.radius / (0.65 * 0.65));
-    }
-    EXPECT_GE(capacity, kProcMaxPedestrians) << name;
+    EXPECT_EQ(g->features.kind, "flat") << g->layout->name;
+    EXPECT_GE(g->features.rooms, 2) << g->layout->name;
+    EXPECT_GE(g->features.door_widths.size(), 2u) << g->layout->name;
+    ExpectApartmentPromises(*g, p, &routes, &through_doors);
   }
   EXPECT_GE(through_doors, routes * 3 / 4) << through_doors << " of " << routes << " routes pass a door";
   // The other families are untouched by the flat's parameters: the defaults draw no flats.
@@ -165,32 +171,14 @@ TEST(Procedural, RoomsAreApartmentsWithoutAHallWhoseRoutesPassDoors) {
   for (uint64_t seed = 1; seed <= 20; ++seed) {
     auto g = GenerateLayout(seed, p, RoomsName(seed), false);
     ASSERT_TRUE(g.ok()) << g.status().message();
-    const Layout& l = *g->layout;
-    const std::string name = l.name;
+    const std::string name = g->layout->name;
     EXPECT_EQ(g->features.kind, "rooms") << name;
     EXPECT_TRUE(g->features.corridor_widths.empty()) << name << ": no hall, no corridor";
-    EXPECT_EQ(l.world_max, Vec2(16, 16)) << name;
-    EXPECT_EQ(l.max_pedestrians, kProcMaxPedestrians) << name;
     EXPECT_GE(g->features.rooms, 3) << name;
     EXPECT_LE(g->features.rooms, p.max_rooms) << name;
     rooms += g->features.rooms;
-    for (double d : g->features.door_widths) {
-      EXPECT_GE(d, 0.7 - 1e-9) << name;
-      EXPECT_LE(d, 1.0 + 1e-9) << name;
-      ++doors;
-    }
-    ASSERT_FALSE(l.robot_routes.empty()) << name;
-    for (const Route& r : l.robot_routes) {
-      ExpectRouteInRange(l, r, p);
-      ++routes;
-      if (PathLength(l.grid, r.start.centre, r.goal.centre, 0.55) < 0) ++through_doors;
-    }
-    double capacity = 0;
-    for (const Area& a : l.pedestrian_starts) {
-      EXPECT_GE(FreeFraction(l, a, 0.3), 0.9) << name;
-      capacity += std::max(1.0, a.radius * a.radius / (0.65 * 0.65));
-    }
-    EXPECT_GE(capacity, kProcMaxPedestrians) << name;
+    doors += static_cast<int>(g->features.door_widths.size());
+    ExpectApartmentPromises(*g, p, &routes, &through_doors);
   }
   // Rooms open into each other: a spanning tree's worth of openings at least, most of them doors, and most
   // routes need a door (no path at 0.55 m clearance).

@@ -175,6 +175,19 @@ void ExpectExactResume(const nlohmann::json& spec) {
 
 TEST(Trainer, ResumedRunEndsWithTheWeightsOfAnUninterruptedOne) { ExpectExactResume(SmallSpec()); }
 
+// Trains `spec` for 300 steps in TempDir(dir) and returns the policy.json it exports (null on a failure,
+// which is also reported).
+nlohmann::json ExportAfter300Steps(const nlohmann::json& spec, const std::string& dir) {
+  TestSink sink(TempDir(dir));
+  auto t = Trainer::Create(*TrainConfig::FromJson(spec), &sink);
+  if (!t.ok() || !(*t)->Run(300).ok() || !(*t)->Export(sink.WorkDir()).ok()) {
+    ADD_FAILURE() << dir << ": training or export failed";
+    return nullptr;
+  }
+  std::ifstream is(sink.WorkDir() + "/policy.json");
+  return nlohmann::json::parse(is);
+}
+
 // With previous lidar frames in the observation, the frames are part of the checkpoint.
 TEST(Trainer, ResumeIsExactWithALidarHistory) {
   nlohmann::json spec = SmallSpec();
@@ -202,13 +215,7 @@ TEST(Trainer, ResumeIsExactWithACriticThatSeesPedestrians) {
   spec["sac"]["critic_pedestrians"] = 2;
   spec["sac"]["lidar_history"] = 1;
   ExpectExactResume(spec);
-  TestSink sink(TempDir("critic-export"));
-  auto t = Trainer::Create(*TrainConfig::FromJson(spec), &sink);
-  ASSERT_TRUE(t.ok());
-  ASSERT_TRUE((*t)->Run(300).ok());
-  ASSERT_TRUE((*t)->Export(sink.WorkDir()).ok());
-  std::ifstream is(sink.WorkDir() + "/policy.json");
-  const nlohmann::json doc = nlohmann::json::parse(is);
+  const nlohmann::json doc = ExportAfter300Steps(spec, "critic-export");
   EXPECT_EQ(doc["obs_dim"], 143 + 128);  // the env's observation and one lidar frame; no critic state
   EXPECT_EQ(doc["info"]["sac"]["critic_pedestrians"], 2);
   nlohmann::json bad = spec;
@@ -225,13 +232,7 @@ TEST(Trainer, ResumeIsExactWithLayerNormalisedCritics) {
   nlohmann::json spec = SmallSpec();
   spec["sac"]["critic_norm"] = "layer";
   ExpectExactResume(spec);
-  TestSink sink(TempDir("norm-export"));
-  auto t = Trainer::Create(*TrainConfig::FromJson(spec), &sink);
-  ASSERT_TRUE(t.ok());
-  ASSERT_TRUE((*t)->Run(300).ok());
-  ASSERT_TRUE((*t)->Export(sink.WorkDir()).ok());
-  std::ifstream is(sink.WorkDir() + "/policy.json");
-  const nlohmann::json doc = nlohmann::json::parse(is);
+  const nlohmann::json doc = ExportAfter300Steps(spec, "norm-export");
   EXPECT_EQ(doc["obs_dim"], 143);
   EXPECT_EQ(doc["info"]["sac"]["critic_norm"], "layer");
   nlohmann::json bad = spec;
