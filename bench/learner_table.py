@@ -135,7 +135,9 @@ for d, res, spec in results:
 for key, per_layout in merged_layouts.items():
     if len(per_layout) >= 2:
         family_stats[key] = distribution([100.0 * k / n for k, n in per_layout.values()])
-policies = sorted({p for p, _, _ in cells}, key=lambda p: (p != 'T1', p))
+# Every policy with a cell on the layouts asked for or a family figure (an experiment may evaluate families only).
+policies = sorted({p for p, _, _ in cells} | {p for p, _, _ in family_stats} | {p for p, _, _ in seed_layouts},
+                  key=lambda p: (p != 'T1', p))
 # One column per (family, pedestrian count); the count is named only where a family has several.
 family_columns = [(f, n) for f in families for n in sorted(family_counts[f])]
 column_name = {(f, n): f'{f} at {n} pedestrians' if len(family_counts[f]) > 1 else f for f, n in family_columns}
@@ -163,9 +165,9 @@ for p in policies:
         row.append(f"{st['median']:.1f} / {st['worst_decile_mean']:.1f}" if st else '-')
     n = max(tot['episodes'], 1)
     mean = f"{sum(means) / len(means):.1f}" if means else '-'
-    out.append(f'| {p} | ' + ' | '.join(row) + f' | {mean} | ' +
-               f"{100.0 * tot['pedestrian_collision'] / n:.1f} / {100.0 * tot['obstacle_collision'] / n:.1f} / "
-               f"{100.0 * tot['timeout'] / n:.1f} |")
+    outcomes = (f"{100.0 * tot['pedestrian_collision'] / n:.1f} / {100.0 * tot['obstacle_collision'] / n:.1f} / "
+                f"{100.0 * tot['timeout'] / n:.1f}" if tot['episodes'] else '-')
+    out.append(f'| {p} | ' + ' | '.join(row) + f' | {mean} | {outcomes} |')
 if family_columns:
     out += ['', '| policy | family | seed | layouts | S median | S mean | S worst decile |', '|---|---|---|---|---|---|---|']
     for p in policies:

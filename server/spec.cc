@@ -113,14 +113,15 @@ class Checker {
 };
 
 // Pedestrians of a training policy: a count or [min, max].
-void CheckPedestrianRange(Checker& c, const Json& v, const std::string& field, int max_peds) {
+// max_peds bounds a count and a range's min; max_hi (default max_peds) a range's max.
+void CheckPedestrianRange(Checker& c, const Json& v, const std::string& field, int max_peds, int max_hi = -1) {
   if (v.is_array()) {
     if (v.size() != 2) {
       c.Error(field, "expected a count or a [min, max] range");
       return;
     }
     auto lo = c.Int(v[0], At(field, size_t{0}), 0, max_peds);
-    auto hi = c.Int(v[1], At(field, size_t{1}), 0, max_peds);
+    auto hi = c.Int(v[1], At(field, size_t{1}), 0, max_hi < 0 ? max_peds : max_hi);
     if (lo && hi && *lo > *hi) c.Error(field, "min must not exceed max");
     return;
   }
@@ -207,7 +208,13 @@ std::vector<std::string> TrainLayouts(Checker& c, const Json& train, const std::
   return out;
 }
 
-int MaxPedestrians(const LayoutCatalog& layouts, const std::vector<std::string>& names) {
+// The least (or, with `most`, the greatest) pedestrians.max of the layouts named.
+int MaxPedestrians(const LayoutCatalog& layouts, const std::vector<std::string>& names, bool most = false) {
+  if (most) {
+    int m = 0;
+    for (const auto& n : names) m = std::max(m, layouts.MaxPedestrians(n));
+    return names.empty() ? 64 : m;
+  }
   int m = 64;
   for (const auto& n : names) m = std::min(m, layouts.MaxPedestrians(n));
   return m;
@@ -225,7 +232,11 @@ void CheckTrain(Checker& c, const Json& train, const std::string& path, const La
   if (!train.contains("pedestrians")) {
     c.Error(At(path, "pedestrians"), "required");
   } else {
-    CheckPedestrianRange(c, train["pedestrians"], At(path, "pedestrians"), MaxPedestrians(layouts, names));
+    // pedestrians_fit "layout" (the worker's validator checks its value): each layout draws up to its own
+    // maximum, so a range's max may reach the largest maximum; its min must fit every layout.
+    const bool per_layout = train.value("pedestrians_fit", Json()).is_string() && train["pedestrians_fit"] == "layout";
+    CheckPedestrianRange(c, train["pedestrians"], At(path, "pedestrians"), MaxPedestrians(layouts, names),
+                         per_layout ? MaxPedestrians(layouts, names, true) : -1);
   }
   c.IntKey(train, "env_steps", path, 100, limits.max_env_steps, true);
   if (auto it = train.find("seeds"); it != train.end()) {

@@ -99,6 +99,24 @@ TEST(SpecTest, EveryBadFieldIsNamed) {
   }
 }
 
+// A training's pedestrian range must fit every layout; under pedestrians_fit "layout" only its min must, and
+// its max may reach the largest layout's maximum.
+TEST(SpecTest, PedestrianRangesFitEveryLayoutOrEachLayoutUnderFitLayout) {
+  LayoutCatalog catalog = Catalog();
+  catalog.max_pedestrians["WALLS-A"] = 4;
+  Json spec = Json::parse(R"({
+    "name": "fit",
+    "policies": [{"name": "p", "train": {"layouts": ["WALLS-A", "WALLS-F"], "pedestrians": [3, 6], "env_steps": 300}}],
+    "evaluate": {"layouts": {"WALLS-H": [3]}}})");
+  EXPECT_TRUE(HasField(ValidateExperiment(spec, catalog), "policies[0].train.pedestrians[1]"));
+  spec["policies"][0]["train"]["pedestrians_fit"] = "layout";
+  EXPECT_TRUE(ValidateExperiment(spec, catalog).empty());
+  spec["policies"][0]["train"]["pedestrians"] = {5, 6};
+  EXPECT_TRUE(HasField(ValidateExperiment(spec, catalog), "policies[0].train.pedestrians[0]"));
+  spec["policies"][0]["train"]["pedestrians"] = {3, 17};
+  EXPECT_TRUE(HasField(ValidateExperiment(spec, catalog), "policies[0].train.pedestrians[1]"));
+}
+
 TEST(SpecTest, ProceduralLayoutsAndTheTestFamilyAreCells) {
   const Json spec = Json::parse(R"({
     "name": "proc",

@@ -170,6 +170,9 @@ struct EnvConfig {
   int physics_substeps = 2;         // > 0: Box2D contact updates per action step
   int pedestrians_min = -1;         // < 0: the layout's default count; else sampled in [min, max] per episode
   int pedestrians_max = -1;
+  // With [min, max]: draw from [min, min(max, the layout's pedestrians.max)] instead, so that one range serves
+  // layouts of different capacities (train.pedestrians_fit "layout"). Not in the env JSON: set by the trainer.
+  bool pedestrians_up_to_layout = false;
   std::string planner = "ompl";     // "ompl" (RRT-Connect + shortcut) or "grid" (A* on the clearance grid)
   double planner_clearance = 0.3;   // m beyond the robot radius kept by the global path where it can (choice:
                                     // less has paths hug door jambs); 0.05 m through narrower passages

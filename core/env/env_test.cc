@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -610,6 +612,60 @@ TEST(NavEnv, CentreCollisionsLetBodiesTouchContactCollisionsDoNot) {
     EXPECT_GT(env.Metrics().pso_cm, 100 * (0.58 - 0.42) - 1e-6) << "the whole depth counts in PSO";
     for (int t = 0; t < 10 && !env.Done(); ++t) r = env.Step({0.5, 0.0});
     EXPECT_EQ(r.outcome, Outcome::kPedestrianCollision);
+  }
+}
+
+// A range of pedestrian counts drawn up to each layout's own maximum (train.pedestrians_fit "layout"): WALLS-A
+// (pedestrians.max 4) draws 3 or 4 from [3, 6], an apartment all of 3-6; without the setting WALLS-A's draw of
+// 5 or 6 is the usual error.
+TEST(NavEnv, PedestriansUpToTheLayoutsMaximum) {
+  EnvConfig c;
+  c.pedestrians_min = 3;
+  c.pedestrians_max = 6;
+  c.pedestrians_up_to_layout = true;
+  for (const auto& [name, most] : {std::pair<std::string, int>{"WALLS-A", 4}, {"FLAT-3", 6}}) {
+    NavEnv env(SceneOf(name, c), c);
+    std::set<size_t> seen;
+    for (uint64_t seed = 1; seed <= 60; ++seed) {
+      ASSERT_TRUE(env.Reset(seed).ok()) << name << " seed " << seed;
+      seen.insert(env.PedestrianPositions().size());
+    }
+    EXPECT_EQ(*seen.begin(), 3u) << name;
+    EXPECT_EQ(*seen.rbegin(), static_cast<size_t>(most)) << name;
+    EXPECT_EQ(seen.size(), static_cast<size_t>(most - 2)) << name << ": every count of the range is drawn";
+  }
+  c.pedestrians_up_to_layout = false;
+  NavEnv plain(SceneOf("WALLS-A", c), c);
+  int errors = 0;
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    Status s = plain.Reset(seed);
+    if (!s.ok()) {
+      ++errors;
+      EXPECT_NE(s.message().find("exceeds the 4 that WALLS-A allows"), std::string::npos) << s.message();
+    }
+  }
+  EXPECT_GT(errors, 0);
+}
+
+// An episode whose pedestrians cannot be placed is drawn again by VectorEnv (a new layout and seed from the
+// slot's generator) rather than ending the run; the redraws are counted.
+TEST(VectorEnv, EpisodesThatCannotBeSetUpAreDrawnAgain) {
+  EnvConfig c;
+  c.pedestrians_min = 1;
+  c.pedestrians_max = 6;
+  // WALLS-A holds 4: a draw of 5 or 6 there fails to set up, WALLS-F's draws do not.
+  std::vector<std::shared_ptr<const Scene>> set = {SceneOf("WALLS-A", c), SceneOf("WALLS-F", c)};
+  VectorEnv vec(set, 4, c, 3);
+  ASSERT_TRUE(vec.Reset().ok());
+  for (int t = 0; t < 400; ++t) {
+    std::vector<Action> a;
+    for (int i = 0; i < vec.size(); ++i) a.push_back(FollowPath(vec.Env(i)));
+    ASSERT_TRUE(vec.Step(a).ok()) << "step " << t;
+  }
+  EXPECT_GT(vec.RedrawnEpisodes(), 0);
+  for (int i = 0; i < vec.size(); ++i) {
+    const NavEnv& e = vec.Env(i);
+    EXPECT_LE(static_cast<int>(e.PedestrianPositions().size()), e.Layout().max_pedestrians);
   }
 }
 

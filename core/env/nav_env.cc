@@ -204,9 +204,10 @@ Status NavEnv::Impl::Reset(uint64_t episode_seed, int pedestrians) {
   // Pedestrians.
   int n = pedestrians;
   if (n < 0) {
-    n = config.pedestrians_min >= 0
-            ? config.pedestrians_min + static_cast<int>(rng.Index(config.pedestrians_max - config.pedestrians_min + 1))
-            : layout.default_pedestrians;
+    const int hi = config.pedestrians_up_to_layout ? std::min(config.pedestrians_max, layout.max_pedestrians)
+                                                   : config.pedestrians_max;
+    n = config.pedestrians_min >= 0 ? config.pedestrians_min + static_cast<int>(rng.Index(hi - config.pedestrians_min + 1))
+                                    : layout.default_pedestrians;
   }
   if (n > layout.max_pedestrians) {
     return Status::Error("pedestrians: " + std::to_string(n) + " exceeds the " + std::to_string(layout.max_pedestrians) +

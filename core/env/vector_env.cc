@@ -56,12 +56,23 @@ struct VectorEnv::Impl {
   int critic_pedestrians = 0;
   LayoutSampler sampler{1, LayoutSampling::kUniform};
 
+  // A new episode: layout and seed drawn from the slot's generator. An episode that cannot be set up (its
+  // pedestrians do not fit beside the robot's start, no start and goal with a path) is drawn again, up to
+  // kBeginAttempts times; an episode that can is the first draw, as it always was.
+  static constexpr int kBeginAttempts = 20;
   Status Begin(Slot& s) {
-    s.current = sampler.Draw(s.rng);
-    s.episode_seed = s.rng.Next();
-    s.actions.clear();
-    return s.envs[s.current]->Reset(s.episode_seed);
+    Status last;
+    for (int attempt = 0; attempt < kBeginAttempts; ++attempt) {
+      s.current = sampler.Draw(s.rng);
+      s.episode_seed = s.rng.Next();
+      s.actions.clear();
+      last = s.envs[s.current]->Reset(s.episode_seed);
+      if (last.ok()) return last;
+      ++redrawn;
+    }
+    return last.Context("no episode in " + std::to_string(kBeginAttempts) + " draws");
   }
+  long redrawn = 0;  // episodes drawn again because they could not be set up
 };
 
 VectorEnv::VectorEnv(std::vector<std::shared_ptr<const Scene>> scenes, int num_envs, const EnvConfig& config,
@@ -80,6 +91,8 @@ VectorEnv::VectorEnv(std::vector<std::shared_ptr<const Scene>> scenes, int num_e
 }
 
 VectorEnv::~VectorEnv() = default;
+
+long VectorEnv::RedrawnEpisodes() const { return impl_->redrawn; }
 
 Status VectorEnv::Reset() {
   for (int i = 0; i < size(); ++i) {

@@ -90,7 +90,7 @@ Status SacConfig::Validate() const {
 Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
   TrainConfig c;
   if (Status s = CheckKeys(spec, "",
-                           {"kind", "name", "seed", "layouts", "layout_sampling", "layout_sampling_average", "pedestrians", "env_steps",
+                           {"kind", "name", "seed", "layouts", "layout_sampling", "layout_sampling_average", "pedestrians", "pedestrians_fit", "env_steps",
                             "num_envs", "env_threads", "eval_every", "eval_episodes", "eval_pedestrians",
                             "checkpoint_every", "log_every", "sac", "env"});
       !s.ok())
@@ -141,6 +141,13 @@ Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
     } else {
       return Status::Error("pedestrians: expected a count or [min, max]");
     }
+  }
+  if (!(s = ReadString(spec, "pedestrians_fit", "", &c.pedestrians_fit, false)).ok()) return s;
+  if (c.pedestrians_fit != "all" && c.pedestrians_fit != "layout") {
+    return Status::Error("pedestrians_fit: must be \"all\" or \"layout\", got \"" + c.pedestrians_fit + "\"");
+  }
+  if (c.pedestrians_fit == "layout" && c.pedestrians_min < 0) {
+    return Status::Error("pedestrians_fit: \"layout\" needs pedestrians (a count or [min, max])");
   }
   if (!(s = ReadInt(spec, "env_steps", "", 1, 100000000000L, &c.env_steps, false)).ok()) return s;
   if (!(s = ReadIntInto(spec, "num_envs", "", 1, 256, &c.num_envs)).ok()) return s;
@@ -205,6 +212,7 @@ nlohmann::json TrainConfig::ToJson() const {
           {"sac", sac_json},
           {"env", env}};
   if (layout_sampling == "failures") j["layout_sampling_average"] = layout_sampling_average;
+  if (pedestrians_fit == "layout") j["pedestrians_fit"] = pedestrians_fit;
   return j;
 }
 

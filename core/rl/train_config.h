@@ -83,6 +83,10 @@ struct TrainConfig {
   double layout_sampling_average = 0.02;
   int pedestrians_min = -1;             // per training episode; -1 = each layout's default count
   int pedestrians_max = -1;
+  // "all": every layout of the set must allow pedestrians_max (the paper's single count). "layout": each
+  // episode draws from [pedestrians_min, min(pedestrians_max, its layout's pedestrians.max)], so one range
+  // serves layouts of different capacities (every layout must allow pedestrians_min).
+  std::string pedestrians_fit = "all";
   long env_steps = 200000;              // environment steps in total (summed over environments)
   int num_envs = 4;                     // [1, 256]
   int env_threads = 1;                  // threads stepping the environments, [1, 64]

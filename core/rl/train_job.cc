@@ -23,9 +23,14 @@ Status ValidateTrainJob(const nlohmann::json& spec) {
     for (const std::string& name : set) {
       auto lay = layout::LoadNamed(name);
       if (!lay.ok()) return lay.status().Context("layouts[" + std::to_string(i) + "]");
-      if (config->pedestrians_max > (*lay)->max_pedestrians) {
-        return Status::Error("pedestrians: " + std::to_string(config->pedestrians_max) + " exceeds " + name +
-                             "'s maximum of " + std::to_string((*lay)->max_pedestrians));
+      // Under pedestrians_fit "layout" a layout draws up to its own maximum, which must still admit the least.
+      const bool per_layout = config->pedestrians_fit == "layout";
+      const int needed = per_layout ? config->pedestrians_min : config->pedestrians_max;
+      if (needed > (*lay)->max_pedestrians) {
+        return Status::Error("pedestrians: " + std::to_string(needed) + " exceeds " + name + "'s maximum of " +
+                             std::to_string((*lay)->max_pedestrians) +
+                             (per_layout ? " (pedestrians_fit \"layout\" needs every layout to allow the minimum)"
+                                         : " (pedestrians_fit \"layout\" lets each layout draw up to its own)"));
       }
     }
   }

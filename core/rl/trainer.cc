@@ -42,6 +42,7 @@ nlohmann::json Identity(const TrainConfig& c) {
   if (j["sac"].value("critic_pedestrians", 0) == 0) j["sac"].erase("critic_pedestrians");
   // Nor critic_norm: "none".
   if (j["sac"].value("critic_norm", "none") == "none") j["sac"].erase("critic_norm");
+  // Nor pedestrians_fit (ToJson writes it as "layout" only): "all" is what they ran with.
   // Nor layout_sampling: "uniform" is what they ran with.
   if (j.value("layout_sampling", "uniform") == "uniform") j.erase("layout_sampling");
   // Nor layout_sampling_average (ToJson writes it under "failures" only): 0.02, the only weight there was.
@@ -228,6 +229,7 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
   if (config.pedestrians_min >= 0) {
     m.env_config.pedestrians_min = config.pedestrians_min;
     m.env_config.pedestrians_max = config.pedestrians_max;
+    m.env_config.pedestrians_up_to_layout = config.pedestrians_fit == "layout";
   }
   if (Status s = m.env_config.Validate(); !s.ok()) return s.Context("env");
   // Layout names, with the paper's training sets expanded (T1 = WALLS-A+B+F, ...).
@@ -532,6 +534,7 @@ nlohmann::json Trainer::PerfSummary() const {
           {"collect_us_per_vector_step",
            m.total_steps_run ? 1e6 * m.total_collect_s / (m.total_steps_run / m.config.num_envs) : 0.0},
           {"wall_s_per_100k_steps", m.total_steps_run ? wall * 100000.0 / m.total_steps_run : 0.0},
+          {"redrawn_episodes", m.vec ? m.vec->RedrawnEpisodes() : 0},
           {"blas_core", BlasCore()}};
 }
 

@@ -72,7 +72,7 @@ void ExpectExactResume(const nlohmann::json& spec) {
   const std::string tag = std::to_string(history) + spec.value("layout_sampling", "uniform") +
                           std::to_string(spec["sac"].value("n_step", 1)) + "c" + std::to_string(critic_pedestrians) +
                           (spec.contains("layout_sampling_average") ? "avg" : "") +
-                          spec["sac"].value("critic_norm", "none");
+                          spec["sac"].value("critic_norm", "none") + spec.value("pedestrians_fit", "all");
 
   TestSink sink_a(TempDir("a" + tag));
   auto a = Trainer::Create(*config, &sink_a);
@@ -136,6 +136,13 @@ void ExpectExactResume(const nlohmann::json& spec) {
     auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
     ASSERT_TRUE(c.ok());
     EXPECT_FALSE((*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint").ok()) << "layout_sampling";
+  }
+  if (spec.value("pedestrians_fit", "all") == "layout") {
+    nlohmann::json other = spec;
+    other.erase("pedestrians_fit");
+    auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
+    ASSERT_TRUE(c.ok());
+    EXPECT_FALSE((*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint").ok()) << "pedestrians_fit";
   }
   if (spec.value("layout_sampling", "uniform") == "failures") {
     nlohmann::json other = spec;
@@ -223,6 +230,42 @@ TEST(Trainer, ResumeIsExactWithACriticThatSeesPedestrians) {
   auto r = TrainConfig::FromJson(bad);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("critic_pedestrians"), std::string::npos) << r.status().message();
+}
+
+// Pedestrian counts drawn up to each layout's maximum: the run resumes exactly and a checkpoint of the other
+// setting is refused; the validator asks every layout for the minimum only under "layout", names the layout
+// otherwise, and names bad values.
+TEST(Trainer, PedestriansUpToEachLayoutsMaximum) {
+  nlohmann::json spec = SmallSpec();
+  spec["layouts"] = {"WALLS-A", "WALLS-F"};
+  spec["pedestrians"] = {2, 6};  // WALLS-A allows 4, WALLS-F 6
+  spec["pedestrians_fit"] = "layout";
+  EXPECT_TRUE(ValidateTrainJob(spec).ok()) << ValidateTrainJob(spec).message();
+  ExpectExactResume(spec);
+  nlohmann::json all = spec;
+  all.erase("pedestrians_fit");
+  Status s = ValidateTrainJob(all);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("pedestrians: 6 exceeds WALLS-A's maximum of 4 (pedestrians_fit \"layout\" lets each"),
+            std::string::npos) << s.message();
+  nlohmann::json high = spec;
+  high["pedestrians"] = {5, 6};
+  s = ValidateTrainJob(high);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("pedestrians: 5 exceeds WALLS-A's maximum of 4 (pedestrians_fit \"layout\" needs"),
+            std::string::npos) << s.message();
+  nlohmann::json bad = spec;
+  bad["pedestrians_fit"] = "most";
+  s = ValidateTrainJob(bad);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("pedestrians_fit: must be \"all\" or \"layout\", got \"most\""), std::string::npos)
+      << s.message();
+  nlohmann::json bare = SmallSpec();
+  bare.erase("pedestrians");
+  bare["pedestrians_fit"] = "layout";
+  s = ValidateTrainJob(bare);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("pedestrians_fit: \"layout\" needs pedestrians"), std::string::npos) << s.message();
 }
 
 // Layer-normalised critics: the run resumes exactly, a checkpoint without the norm is refused (and the other
