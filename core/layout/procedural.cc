@@ -450,7 +450,11 @@ class Builder {
     std::vector<bool> kept(n, true);
     auto connected = [&] {
       int first = -1, count = 0, seen_count = 0;
-      for (int id = 0; id < n; ++id) if (kept[id]) { if (first < 0) first = id; ++count; }
+      for (int id = 0; id < n; ++id) {
+        if (!kept[id]) continue;
+        if (first < 0) first = id;
+        ++count;
+      }
       if (first < 0) return false;
       std::vector<bool> seen(n, false);
       std::vector<int> stack = {first};
@@ -459,7 +463,11 @@ class Builder {
         const int c = stack.back();
         stack.pop_back();
         ++seen_count;
-        for (int m : neighbours(c)) if (kept[m] && !seen[m]) { seen[m] = true; stack.push_back(m); }
+        for (int m : neighbours(c)) {
+          if (!kept[m] || seen[m]) continue;
+          seen[m] = true;
+          stack.push_back(m);
+        }
       }
       return seen_count == count;
     };
