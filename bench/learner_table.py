@@ -98,7 +98,6 @@ for d, res, spec in results:
             continue
         family = family_of(r['layout'])
         if r['policy'] in merged and family in families and r.get('episodes'):
-            family_counts[family].add(r['pedestrians'])
             pooled = merged_layouts[(label(merged[r['policy']], profile_of(spec, r)), family, r['pedestrians'])][r['layout']]
             pooled[0] += sum(run['success'] for run in r['per_run'])
             pooled[1] += sum(run['episodes'] for run in r['per_run'])

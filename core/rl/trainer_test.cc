@@ -109,24 +109,16 @@ void ExpectExactResume(const nlohmann::json& spec) {
   // A checkpoint of another config (another width, lidar history, n-step or critic state) is refused with a
   // message, never silently used.
   const int n_step = spec["sac"].value("n_step", 1);
-  for (auto [key, value] : {std::pair{"hidden", 16}, std::pair{"lidar_history", history == 0 ? 1 : 0},
-                            std::pair{"n_step", n_step == 1 ? 2 : 1},
-                            std::pair{"critic_pedestrians", critic_pedestrians == 0 ? 2 : 0}}) {
+  const bool norm = spec["sac"].value("critic_norm", "none") == "layer";
+  for (const auto& [key, value] : std::vector<std::pair<const char*, nlohmann::json>>{
+           {"hidden", 16}, {"lidar_history", history == 0 ? 1 : 0}, {"n_step", n_step == 1 ? 2 : 1},
+           {"critic_pedestrians", critic_pedestrians == 0 ? 2 : 0}, {"critic_norm", norm ? "none" : "layer"}}) {
     nlohmann::json other = spec;
     other["sac"][key] = value;
     auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
     ASSERT_TRUE(c.ok());
     Status refused = (*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint");
     EXPECT_FALSE(refused.ok()) << key;
-    EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
-  }
-  {
-    nlohmann::json other = spec;
-    other["sac"]["critic_norm"] = spec["sac"].value("critic_norm", "none") == "none" ? "layer" : "none";
-    auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
-    ASSERT_TRUE(c.ok());
-    Status refused = (*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint");
-    EXPECT_FALSE(refused.ok()) << "critic_norm";
     EXPECT_NE(refused.message().find("different config"), std::string::npos) << refused.message();
   }
   {
