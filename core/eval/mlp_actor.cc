@@ -1,5 +1,6 @@
 #include "core/eval/mlp_actor.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -87,7 +88,17 @@ Result<MlpActor> MlpActor::FromJson(const nlohmann::json& doc, const std::string
     if (!head.contains("convs") || !head["convs"].is_array() || head["convs"].empty()) {
       return Status::Error(source + ": lidar_head.convs: expected a non-empty array");
     }
-    int channels = 1, length = a.lidar_beams_;
+    if (head.contains("near_scale")) {
+      if (!head["near_scale"].is_number() || !(head["near_scale"].get<double>() > 0.0)) {
+        return Status::Error(source + ": lidar_head.near_scale: expected a number > 0");
+      }
+      a.near_scale_ = head["near_scale"].get<float>();
+    }
+    if (a.obs_dim_ - a.lidar_history_ * a.lidar_beams_ < a.lidar_offset_ + a.lidar_beams_) {
+      return Status::Error(source + ": lidar_history: the previous frames overlap the lidar slice");
+    }
+    int channels = (1 + a.lidar_history_) * (a.near_scale_ > 0.0f ? 2 : 1), length = a.lidar_beams_;
+    if (channels > 1) a.conv_input_.resize(static_cast<size_t>(channels) * a.lidar_beams_);
     for (size_t i = 0; i < head["convs"].size(); ++i) {
       const auto& c = head["convs"][i];
       const std::string path = source + ": lidar_head.convs[" + std::to_string(i) + "]";
@@ -111,7 +122,7 @@ Result<MlpActor> MlpActor::FromJson(const nlohmann::json& doc, const std::string
     if (Status s = ReadDense(head["linear"], source + ": lidar_head.linear", channels * length, &a.conv_linear_);
         !s.ok())
       return s;
-    features = a.obs_dim_ - a.lidar_beams_ + static_cast<int>(a.conv_linear_.b.size());
+    features = a.obs_dim_ - (1 + a.lidar_history_) * a.lidar_beams_ + static_cast<int>(a.conv_linear_.b.size());
   } else if (type != "mlp") {
     return Status::Error(source + ": lidar_head.type: expected \"mlp\" or \"conv\", got \"" + type + "\"");
   } else if (head.contains("near_scale")) {
@@ -162,8 +173,20 @@ std::array<float, 2> MlpActor::Mean(const float* obs) const {
     }
   } else {
     // Convolutions over the lidar slice; layout channel-major (c * length + t), as torch flattens (C, L).
+    // Input channels: the current ranges, the previous frames', then (near_scale) exp(-x / near_scale) of each.
+    const int frames = 1 + lidar_history_, history = obs_dim_ - lidar_history_ * lidar_beams_;
     const float* input = obs + lidar_offset_;
     int length = lidar_beams_;
+    if (!conv_input_.empty()) {
+      const size_t span = static_cast<size_t>(frames) * length;
+      std::copy(input, input + length, conv_input_.begin());
+      std::copy(obs + history, obs + history + span - length, conv_input_.begin() + length);
+      if (near_scale_ > 0.0f) {
+        const float k = -1.0f / near_scale_;
+        for (size_t i = 0; i < span; ++i) conv_input_[span + i] = std::exp(conv_input_[i] * k);
+      }
+      input = conv_input_.data();
+    }
     for (size_t l = 0; l < convs_.size(); ++l) {
       const Conv& c = convs_[l];
       const int out_len = (length - c.kernel) / c.stride + 1;
@@ -185,7 +208,7 @@ std::array<float, 2> MlpActor::Mean(const float* obs) const {
     const int flat = static_cast<int>(conv_linear_.w.cols());
     Eigen::VectorXf lidar_features =
         (conv_linear_.w * Eigen::Map<const Eigen::VectorXf>(input, flat) + conv_linear_.b).cwiseMax(0.0f);
-    const int rest = obs_dim_ - lidar_offset_ - lidar_beams_;
+    const int rest = history - lidar_offset_ - lidar_beams_;
     x.head(lidar_offset_) = Eigen::Map<const Eigen::VectorXf>(obs, lidar_offset_);
     x.segment(lidar_offset_, rest) = Eigen::Map<const Eigen::VectorXf>(obs + lidar_offset_ + lidar_beams_, rest);
     x.tail(lidar_features.size()) = lidar_features;

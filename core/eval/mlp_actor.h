@@ -6,15 +6,18 @@
 //    "lidar_offset": 3, "lidar_beams": 128, "lidar_history": 0,
 //    "lidar_head": {"type": "mlp"} | {"type": "mlp", "near_scale": s}
 //               | {"type": "conv", "convs": [{"in", "out", "kernel", "stride", "weight", "bias"}, ...],
-//                  "linear": {"in", "out", "weight", "bias"}},
+//                  "linear": {"in", "out", "weight", "bias"}[, "near_scale": s]},
 //    "trunk": [{"in", "out", "weight", "bias"}, ...], "mean": {"in", "out": 2, "weight", "bias"},
 //    "info": {...}}
 // lidar_history (optional, default 0): the observation is the environment's followed by that many previous
 // lidar frames (core/env/lidar_history.h); the caller keeps them. Weights are row-major (out x in; convolutions out x in x kernel), as torch stores them. With "mlp" the
 // trunk reads the whole observation, followed, with near_scale (> 0), by exp(-x / near_scale) of each of
-// its lidar values x. With "conv" the lidar slice goes through the convolutions (no padding,
+// its lidar values x. With "conv" the input channels are the lidar slice, the lidar_history previous frames,
+// and with near_scale exp(-x / near_scale) of each of those (the first convolution's "in" counts them); they
+// go through the convolutions (no padding,
 // ReLU after each), is flattened channel-major, through `linear` and a ReLU, and the trunk reads
-// [observation without the lidar slice, lidar features]. Every trunk layer is followed by a ReLU; `mean`
+// [observation without the lidar slice and the previous frames, lidar features]. Every trunk layer is
+// followed by a ReLU; `mean`
 // is not.
 #pragma once
 
@@ -54,7 +57,7 @@ class MlpActor {
   int lidar_offset_ = 0, lidar_beams_ = 0;
   int lidar_history_ = 0;
   bool conv_head_ = false;
-  float near_scale_ = 0.0f;  // > 0: near-field lidar features follow the observation
+  float near_scale_ = 0.0f;  // > 0: near-field lidar features (mlp: after the observation; conv: channel 1)
   std::vector<Conv> convs_;
   Dense conv_linear_;
   std::vector<Dense> trunk_;
@@ -63,6 +66,7 @@ class MlpActor {
   nlohmann::json info_;
   mutable std::vector<Eigen::VectorXf> scratch_;
   mutable std::vector<std::vector<float>> conv_scratch_;
+  mutable std::vector<float> conv_input_;  // conv with more than one input channel: the channels
 };
 
 }  // namespace socnav::eval

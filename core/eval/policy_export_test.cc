@@ -14,13 +14,21 @@ namespace socnav {
 namespace {
 
 TEST(PolicyExport, TorchTorchScriptAndEigenActorsAgree) {
-  for (const char* head : {"mlp", "mlp_near", "conv"}) {
+  struct Case {
+    const char* head;
+    double near;
+    int history;
+  };
+  for (auto [head, near, history] : {Case{"mlp", 0.0, 0}, Case{"mlp", 0.25, 0}, Case{"mlp", 0.25, 2},
+                                     Case{"conv", 0.0, 0}, Case{"conv", 0.25, 0}, Case{"conv", 0.25, 2}}) {
+    SCOPED_TRACE(std::string(head) + " near " + std::to_string(near) + ", " + std::to_string(history) + " frames");
     rl::SacConfig c;
-    c.lidar_head = std::string(head) == "conv" ? "conv" : "mlp";
-    c.lidar_near = std::string(head) == "mlp_near" ? 0.25 : 0.0;
+    c.lidar_head = head;
+    c.lidar_near = near;
     c.hidden = 64;
     rl::NetSpec s;
-    s.obs_dim = env::kObsDim;
+    s.obs_dim = env::kObsDim + history * env::kLidarBeams;
+    s.lidar_history = history;
     s.lidar_offset = env::kLidarOffset;
     s.lidar_beams = env::kLidarBeams;
     s.action_low = {-0.2, -0.5};
@@ -33,9 +41,10 @@ TEST(PolicyExport, TorchTorchScriptAndEigenActorsAgree) {
     ASSERT_TRUE(agent.ExportTorchScript(pt).ok());
     Rng rng(3);
     for (int trial = 0; trial < 20; ++trial) {
-      std::vector<float> obs(env::kObsDim);
+      std::vector<float> obs(s.obs_dim);
       for (auto& x : obs) x = static_cast<float>(rng.Uniform(-1.0, 1.0));
       for (int i = 0; i < env::kLidarBeams; ++i) obs[env::kLidarOffset + i] = static_cast<float>(rng.Uniform(0.0, 1.0));
+      for (int i = env::kObsDim; i < s.obs_dim; ++i) obs[i] = static_cast<float>(rng.Uniform(0.0, 1.0));  // ranges
       float na[2];
       agent.ActDeterministic(obs.data(), 1, na);
       auto torch_a = agent.ToEnvAction(na);

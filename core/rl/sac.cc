@@ -18,8 +18,10 @@ namespace nn = torch::nn;
 // The lidar featurising head, over the actor's part of a row (its first in_dim = obs_dim - critic_state floats).
 // "mlp": identity (the trunk reads that whole part), with lidar_near > 0 followed by exp(-x / near_scale) of
 // every lidar value x (near_scale = lidar_near / lidar_range, in observation units). "conv": two 1D convolutions
-// (kernel 5 stride 2, kernel 3 stride 2, ReLU) and a linear layer with ReLU over the lidar slice; output
-// [observation without the lidar slice, lidar features]. A critic's features end with the row's critic state.
+// (kernel 5 stride 2, kernel 3 stride 2, ReLU) and a linear layer with ReLU over the lidar, whose input
+// channels are the current ranges x_0 and the previous frames' x_1 .. x_H (NetSpec::lidar_history), then, with
+// lidar_near > 0, exp(-x_j / near_scale) of each; output [observation without the lidar and its history, lidar
+// features]. A critic's features end with the row's critic state.
 struct FeaturesImpl : nn::Module {
   FeaturesImpl(const SacConfig& c, const NetSpec& s, bool critic)
       : spec(s),
@@ -31,13 +33,14 @@ struct FeaturesImpl : nn::Module {
       out_dim = in_dim + (near_scale > 0.0 ? s.lidar_beams : 0) + extra;
       return;
     }
-    conv1 = register_module("conv1", nn::Conv1d(nn::Conv1dOptions(1, c.conv_channels, 5).stride(2)));
+    const int in_channels = (1 + s.lidar_history) * (near_scale > 0.0 ? 2 : 1);
+    conv1 = register_module("conv1", nn::Conv1d(nn::Conv1dOptions(in_channels, c.conv_channels, 5).stride(2)));
     conv2 = register_module("conv2", nn::Conv1d(nn::Conv1dOptions(c.conv_channels, c.conv_channels, 3).stride(2)));
     const int l1 = (s.lidar_beams - 5) / 2 + 1;
     const int l2 = (l1 - 3) / 2 + 1;
     flat = c.conv_channels * l2;
     linear = register_module("linear", nn::Linear(flat, c.conv_features));
-    out_dim = in_dim - s.lidar_beams + c.conv_features + extra;
+    out_dim = in_dim - (1 + s.lidar_history) * s.lidar_beams + c.conv_features + extra;
   }
   torch::Tensor forward(const torch::Tensor& rows) {
     const bool whole = rows.size(1) == in_dim;  // no critic state in the rows (always so without one)
@@ -48,8 +51,12 @@ struct FeaturesImpl : nn::Module {
               ? obs
               : torch::cat({obs, torch::exp(obs.narrow(1, spec.lidar_offset, spec.lidar_beams) * (-1.0 / near_scale))}, 1);
     } else {
-      const int64_t rest = in_dim - spec.lidar_offset - spec.lidar_beams;
-      torch::Tensor lidar = obs.narrow(1, spec.lidar_offset, spec.lidar_beams).unsqueeze(1);
+      const int64_t beams = spec.lidar_beams, frames = spec.lidar_history;
+      const int64_t history = in_dim - frames * beams;  // where the previous frames start
+      const int64_t rest = history - spec.lidar_offset - beams;
+      torch::Tensor lidar = obs.narrow(1, spec.lidar_offset, beams).unsqueeze(1);
+      if (frames > 0) lidar = torch::cat({lidar, obs.narrow(1, history, frames * beams).view({-1, frames, beams})}, 1);
+      if (near_scale > 0.0) lidar = torch::cat({lidar, torch::exp(lidar * (-1.0 / near_scale))}, 1);
       torch::Tensor h = torch::relu(conv2(torch::relu(conv1(lidar))));
       h = torch::relu(linear(h.flatten(1)));
       f = torch::cat({obs.narrow(1, 0, spec.lidar_offset), obs.narrow(1, spec.lidar_offset + spec.lidar_beams, rest), h},
@@ -234,7 +241,7 @@ struct SacAgent::Impl {
     CopyParams(*q2, *q2_target);
     for (auto& p : q1_target->parameters()) p.set_requires_grad(false);
     for (auto& p : q2_target->parameters()) p.set_requires_grad(false);
-    if (c.engine == "fused" && c.lidar_head == "mlp") {
+    if (c.engine == "fused") {
       engine = std::make_unique<fused::FusedSac>(c, s);
       Rebind();
     }
@@ -554,6 +561,7 @@ nlohmann::json SacAgent::ExportPolicyJson(const nlohmann::json& info) const {
                        {"bias", ToVector(c->bias)}});
     }
     doc["lidar_head"] = {{"type", "conv"}, {"convs", convs}, {"linear", DenseJson(f->linear)}};
+    if (f->near_scale > 0.0) doc["lidar_head"]["near_scale"] = f->near_scale;
   } else {
     doc["lidar_head"] = {{"type", "mlp"}};
     if (f->near_scale > 0.0) doc["lidar_head"]["near_scale"] = f->near_scale;
@@ -588,9 +596,19 @@ Status SacAgent::ExportTorchScript(const std::string& path) const {
       add("conv2_bias", f->conv2->bias);
       add("lidar_weight", f->linear->weight);
       add("lidar_bias", f->linear->bias);
-      const int off = m.spec.lidar_offset, beams = m.spec.lidar_beams, rest = m.spec.actor_dim() - off - beams;
-      src << "    lidar = obs.narrow(1, " << off << ", " << beams << ").unsqueeze(1)\n"
-          << "    h = torch.relu(torch.conv1d(lidar, self.conv1_weight, self.conv1_bias, [2]))\n"
+      const int off = m.spec.lidar_offset, beams = m.spec.lidar_beams, frames = m.spec.lidar_history;
+      const int history = m.spec.actor_dim() - frames * beams, rest = history - off - beams;
+      src << "    lidar = obs.narrow(1, " << off << ", " << beams << ").unsqueeze(1)\n";
+      if (frames > 0) {
+        src << "    lidar = torch.cat([lidar, obs.narrow(1, " << history << ", " << frames * beams << ").view(-1, "
+            << frames << ", " << beams << ")], 1)\n";
+      }
+      if (f->near_scale > 0.0) {
+        char scale[64];
+        std::snprintf(scale, sizeof(scale), "%.17g", -1.0 / f->near_scale);
+        src << "    lidar = torch.cat([lidar, torch.exp(lidar * " << scale << ")], 1)\n";
+      }
+      src << "    h = torch.relu(torch.conv1d(lidar, self.conv1_weight, self.conv1_bias, [2]))\n"
           << "    h = torch.relu(torch.conv1d(h, self.conv2_weight, self.conv2_bias, [2]))\n"
           << "    h = torch.relu(torch.linear(h.flatten(1), self.lidar_weight, self.lidar_bias))\n"
           << "    x = torch.cat([obs.narrow(1, 0, " << off << "), obs.narrow(1, " << off + beams << ", " << rest

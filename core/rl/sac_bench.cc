@@ -160,6 +160,7 @@ int main(int argc, char** argv) {
     cases.push_back({"mlp", 256, 256, 0.5});
     cases.push_back({"mlp", 256, 256, 0.0});
     cases.push_back({"conv", 256, 256, 0.0});
+    cases.push_back({"conv", 256, 256, 0.5});
     cases.push_back({"mlp", 256, 256, 0.5, "layer"});
   }
   rl::ReplayBuffer buf(4096, spec.obs_dim, 2);
@@ -194,9 +195,8 @@ int main(int argc, char** argv) {
       // With one torch thread, the fused engine also on two lanes (its critics side by side): what a training
       // job alone on the machine runs.
       rl::SacAgent lanes_agent(config, spec, 1);
-      const bool two_lanes = t == 1 && !conv && lanes_agent.SetLanes(2) == 2;
+      const bool two_lanes = t == 1 && lanes_agent.SetLanes(2) == 2;
       if (only_fused) {
-        if (conv) continue;
         Rng rng(2);
         rl::Batch b;
         std::vector<double> ms;
@@ -210,7 +210,9 @@ int main(int argc, char** argv) {
                     c.batch, c.lidar_near, c.critic_norm, Median(ms));
         continue;
       }
-      const int feat = spec.obs_dim + (c.lidar_near > 0 ? spec.lidar_beams : 0);
+      // The floor counts the trunks' GEMMs; with the conv head its convolutions are not in it.
+      const int feat = conv ? spec.obs_dim - spec.lidar_beams + config.conv_features
+                            : spec.obs_dim + (c.lidar_near > 0 ? spec.lidar_beams : 0);
       const auto floor_gemms = UpdateGemms(c.batch, c.hidden, config.hidden_layers, feat, true);
       const auto fused_gemms = UpdateGemms(c.batch, c.hidden, config.hidden_layers, feat, false);
       Rng rng_old(2), rng_new(2), rng_lanes(2);
@@ -235,13 +237,11 @@ int main(int argc, char** argv) {
           old_agent.Update(b, rng_old);
           old_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
         }
-        if (!conv) {
-          for (int i = 0; i < 10; ++i) {
-            buf.Sample(c.batch, rng_new, &b);
-            auto t0 = Clock::now();
-            new_agent.Update(b, rng_new);
-            new_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-          }
+        for (int i = 0; i < 10; ++i) {
+          buf.Sample(c.batch, rng_new, &b);
+          auto t0 = Clock::now();
+          new_agent.Update(b, rng_new);
+          new_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
         }
         if (two_lanes) {
           for (int i = 0; i < 10; ++i) {
@@ -268,7 +268,7 @@ int main(int argc, char** argv) {
         eigen_us = std::chrono::duration<double, std::micro>(Clock::now() - t0).count() / reps;
       }
       const double floor = Median(floor_ms), fused_floor = Median(fused_gemms.empty() ? floor_ms : fused_floor_ms);
-      const double old_med = Median(old_ms), new_med = conv ? -1 : Median(new_ms);
+      const double old_med = Median(old_ms), new_med = Median(new_ms);
       nlohmann::json r = {{"threads", t},
                           {"lidar_head", c.head},
                           {"hidden", c.hidden},
@@ -284,12 +284,10 @@ int main(int argc, char** argv) {
                           {"torch_over_floor", old_med / floor},
                           {"actor_forward_us_torch", torch_us},
                           {"actor_forward_us_eigen", eigen_us}};
-      if (!conv) {
-        r["fused_update_ms_median"] = new_med;
-        r["fused_update_ms_p90"] = P90(new_ms);
-        r["fused_over_floor"] = new_med / floor;
-        r["fused_over_torch"] = new_med / old_med;
-      }
+      r["fused_update_ms_median"] = new_med;
+      r["fused_update_ms_p90"] = P90(new_ms);
+      r["fused_over_floor"] = new_med / floor;
+      r["fused_over_torch"] = new_med / old_med;
       if (two_lanes) {
         r["fused_2lanes_update_ms_median"] = Median(lanes_ms);
         r["fused_2lanes_over_fused"] = Median(lanes_ms) / new_med;
@@ -301,7 +299,7 @@ int main(int argc, char** argv) {
                     "fused's %6.2f) | torch %6.2f ms = %4.2fx floor",
                     t, c.head, c.hidden, c.batch, c.lidar_near, c.critic_norm, floor, floor_gemms.size(),
                     Flops(floor_gemms) / floor * 1e-6, fused_floor, old_med, old_med / floor);
-        if (!conv) std::printf(" | fused %6.2f ms = %4.2fx floor, %4.2fx torch", new_med, new_med / floor, new_med / old_med);
+        std::printf(" | fused %6.2f ms = %4.2fx floor, %4.2fx torch", new_med, new_med / floor, new_med / old_med);
         if (two_lanes) {
           std::printf(" | 2 lanes %6.2f ms = %4.2fx fused%s", Median(lanes_ms), Median(lanes_ms) / new_med,
                       lanes_agent.Parameters("actor") == new_agent.Parameters("actor") ? "" : " (WEIGHTS DIFFER)");

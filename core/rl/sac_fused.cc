@@ -157,11 +157,23 @@ FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
       obs_dim_(s.obs_dim),
       actor_in_(s.actor_dim()),
       lidar_offset_(s.lidar_offset),
-      lidar_beams_(s.lidar_beams) {
-  assert(c.lidar_head == "mlp");
+      lidar_beams_(s.lidar_beams),
+      frames_(s.lidar_history),
+      history_(s.actor_dim() - s.lidar_history * s.lidar_beams) {
   const double near_scale = c.lidar_near / s.lidar_range;
   near_inv_ = near_scale > 0.0 ? static_cast<float>(-1.0 / near_scale) : 0.0f;
-  feat_actor_ = actor_in_ + (near_scale > 0.0 ? lidar_beams_ : 0);
+  const bool conv = c.lidar_head == "conv";
+  ConvHead head;
+  if (conv) {
+    head.in_ch = (1 + frames_) * (near_scale > 0.0 ? 2 : 1);
+    head.ch = c.conv_channels;
+    head.l1 = (lidar_beams_ - kConv1Kernel) / kConvStride + 1;
+    head.l2 = (head.l1 - kConv2Kernel) / kConvStride + 1;
+    conv_col_ = actor_in_ - (1 + frames_) * lidar_beams_;
+    feat_actor_ = conv_col_ + c.conv_features;
+  } else {
+    feat_actor_ = actor_in_ + (near_scale > 0.0 ? lidar_beams_ : 0);
+  }
   feat_dim_ = feat_actor_ + (obs_dim_ - actor_in_);
   auto layout = [&](Net& net, int in, const std::vector<int>& heads) {
     size_t off = 0;
@@ -170,6 +182,13 @@ FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
       off = d.b + o;
       return d;
     };
+    if (conv) {
+      net.conv = true;
+      net.head = head;
+      net.head.c1 = add(head.in_ch * kConv1Kernel, head.ch);
+      net.head.c2 = add(head.ch * kConv2Kernel, head.ch);
+      net.head.linear = add(head.ch * head.l2, c.conv_features);
+    }
     for (int l = 0; l < c.hidden_layers; ++l) net.trunk.push_back(add(l == 0 ? in : c.hidden, c.hidden));
     for (int h : heads) net.heads.push_back(add(c.hidden, h));
     return off;
@@ -204,6 +223,122 @@ void FusedSac::Features(const float* obs, int n, float* feat) const {
     }
     std::copy(o + a, o + d, x + feat_actor_);  // the critic state (none without sac.critic_pedestrians)
   }
+}
+
+void FusedSac::ConvInput(const float* obs, int n, float* in) const {
+  const int beams = lidar_beams_, width = actor_net_.head.in_ch * beams, span = (1 + frames_) * beams;
+  for (int r = 0; r < n; ++r) {
+    const float* o = obs + static_cast<size_t>(r) * obs_dim_;
+    float* x = in + static_cast<size_t>(r) * width;
+    std::copy(o + lidar_offset_, o + lidar_offset_ + beams, x);
+    std::copy(o + history_, o + history_ + span - beams, x + beams);
+    if (width > span) {
+      for (int i = 0; i < span; ++i) x[span + i] = std::exp(x[i] * near_inv_);
+    }
+  }
+}
+
+void FusedSac::ConvFeatures(const Net& net, const float* p, const float* obs, const float* in, int n, HeadActs& ha,
+                            float* feat) const {
+  const ConvHead& c = net.head;
+  const int beams = lidar_beams_, cin = c.in_ch, ch = c.ch, l1 = c.l1, l2 = c.l2, nf = c.linear.out;
+  const int w1 = cin * kConv1Kernel, w2 = ch * kConv2Kernel, flat = ch * l2, f = feat_dim_;
+  const int rows1 = n * l1, rows2 = n * l2;
+  ha.col1.resize(static_cast<size_t>(rows1) * w1);
+  ha.h1.resize(static_cast<size_t>(rows1) * ch);
+  ha.col2.resize(static_cast<size_t>(rows2) * w2);
+  ha.h2.resize(static_cast<size_t>(rows2) * ch);
+  ha.flat.resize(static_cast<size_t>(n) * flat);
+  ha.hf.resize(static_cast<size_t>(n) * nf);
+  // conv1: each output position's window of every input channel is a row of col1 (in the weight's order:
+  // channel, then tap).
+  for (int r = 0; r < n; ++r) {
+    const float* x = in + static_cast<size_t>(r) * cin * beams;
+    for (int t = 0; t < l1; ++t) {
+      float* col = ha.col1.data() + (static_cast<size_t>(r) * l1 + t) * w1;
+      for (int i = 0; i < cin; ++i) {
+        const float* src = x + static_cast<size_t>(i) * beams + t * kConvStride;
+        std::copy(src, src + kConv1Kernel, col + i * kConv1Kernel);
+      }
+    }
+  }
+  Gemm(false, true, rows1, ch, w1, 1.0f, ha.col1.data(), w1, p + c.c1.w, w1, 0.0f, ha.h1.data(), ch);
+  BiasAct(ha.h1.data(), p + c.c1.b, rows1, ch, true);
+  // conv2 over h1 (position-major: n l1 x ch).
+  for (int r = 0; r < n; ++r) {
+    for (int t = 0; t < l2; ++t) {
+      float* col = ha.col2.data() + (static_cast<size_t>(r) * l2 + t) * w2;
+      const float* src = ha.h1.data() + (static_cast<size_t>(r) * l1 + t * kConvStride) * ch;
+      for (int i = 0; i < ch; ++i)
+        for (int k = 0; k < kConv2Kernel; ++k) col[i * kConv2Kernel + k] = src[k * ch + i];
+    }
+  }
+  Gemm(false, true, rows2, ch, w2, 1.0f, ha.col2.data(), w2, p + c.c2.w, w2, 0.0f, ha.h2.data(), ch);
+  BiasAct(ha.h2.data(), p + c.c2.b, rows2, ch, true);
+  // Flattened channel-major, then the linear layer.
+  for (int r = 0; r < n; ++r) {
+    const float* src = ha.h2.data() + static_cast<size_t>(r) * l2 * ch;
+    float* dst = ha.flat.data() + static_cast<size_t>(r) * flat;
+    for (int t = 0; t < l2; ++t)
+      for (int i = 0; i < ch; ++i) dst[i * l2 + t] = src[t * ch + i];
+  }
+  Gemm(false, true, n, nf, flat, 1.0f, ha.flat.data(), flat, p + c.linear.w, flat, 0.0f, ha.hf.data(), nf);
+  BiasAct(ha.hf.data(), p + c.linear.b, n, nf, true);
+  // [observation before the lidar, observation between it and the previous frames, lidar features, critic
+  // state].
+  const int after = history_ - lidar_offset_ - beams;
+  for (int r = 0; r < n; ++r) {
+    const float* o = obs + static_cast<size_t>(r) * obs_dim_;
+    float* x = feat + static_cast<size_t>(r) * f;
+    std::copy(o, o + lidar_offset_, x);
+    std::copy(o + lidar_offset_ + beams, o + lidar_offset_ + beams + after, x + lidar_offset_);
+    const float* h = ha.hf.data() + static_cast<size_t>(r) * nf;
+    std::copy(h, h + nf, x + conv_col_);
+    std::copy(o + actor_in_, o + obs_dim_, x + feat_actor_);
+  }
+}
+
+void FusedSac::ConvBackward(const Net& net, const float* p, float* g, const float* dfeat, int n, HeadActs& ha) const {
+  const ConvHead& c = net.head;
+  const int cin = c.in_ch, ch = c.ch, l1 = c.l1, l2 = c.l2, nf = c.linear.out;
+  const int w1 = cin * kConv1Kernel, w2 = ch * kConv2Kernel, flat = ch * l2, f = feat_dim_;
+  const int rows1 = n * l1, rows2 = n * l2;
+  ha.dhf.resize(static_cast<size_t>(n) * nf);
+  ha.dflat.resize(static_cast<size_t>(n) * flat);
+  ha.dz2.resize(static_cast<size_t>(rows2) * ch);
+  ha.dcol2.resize(static_cast<size_t>(rows2) * w2);
+  ha.dh1.assign(static_cast<size_t>(rows1) * ch, 0.0f);
+  for (int r = 0; r < n; ++r) {
+    const float* src = dfeat + static_cast<size_t>(r) * f + conv_col_;
+    std::copy(src, src + nf, ha.dhf.data() + static_cast<size_t>(r) * nf);
+  }
+  ReluMask(ha.dhf.data(), ha.hf.data(), ha.dhf.size());
+  Gemm(true, false, nf, flat, n, 1.0f, ha.dhf.data(), nf, ha.flat.data(), flat, 0.0f, g + c.linear.w, flat);
+  ColSum(ha.dhf.data(), n, nf, g + c.linear.b);
+  Gemm(false, false, n, flat, nf, 1.0f, ha.dhf.data(), nf, p + c.linear.w, flat, 0.0f, ha.dflat.data(), flat);
+  // Back to conv2's position-major output, through its ReLU.
+  for (int r = 0; r < n; ++r) {
+    const float* src = ha.dflat.data() + static_cast<size_t>(r) * flat;
+    float* dst = ha.dz2.data() + static_cast<size_t>(r) * l2 * ch;
+    for (int t = 0; t < l2; ++t)
+      for (int i = 0; i < ch; ++i) dst[t * ch + i] = src[i * l2 + t];
+  }
+  ReluMask(ha.dz2.data(), ha.h2.data(), ha.dz2.size());
+  Gemm(true, false, ch, w2, rows2, 1.0f, ha.dz2.data(), ch, ha.col2.data(), w2, 0.0f, g + c.c2.w, w2);
+  ColSum(ha.dz2.data(), rows2, ch, g + c.c2.b);
+  Gemm(false, false, rows2, w2, ch, 1.0f, ha.dz2.data(), ch, p + c.c2.w, w2, 0.0f, ha.dcol2.data(), w2);
+  // Each window's gradient back onto the h1 positions it read (the windows overlap: summed).
+  for (int r = 0; r < n; ++r) {
+    for (int t = 0; t < l2; ++t) {
+      const float* col = ha.dcol2.data() + (static_cast<size_t>(r) * l2 + t) * w2;
+      float* dst = ha.dh1.data() + (static_cast<size_t>(r) * l1 + t * kConvStride) * ch;
+      for (int i = 0; i < ch; ++i)
+        for (int k = 0; k < kConv2Kernel; ++k) dst[k * ch + i] += col[i * kConv2Kernel + k];
+    }
+  }
+  ReluMask(ha.dh1.data(), ha.h1.data(), ha.dh1.size());
+  Gemm(true, false, ch, w1, rows1, 1.0f, ha.dh1.data(), ch, ha.col1.data(), w1, 0.0f, g + c.c1.w, w1);
+  ColSum(ha.dh1.data(), rows1, ch, g + c.c1.b);
 }
 
 void FusedSac::TrunkForward(const Net& net, const float* p, const float* feat, const float* act, int n,
@@ -254,7 +389,8 @@ void FusedSac::CriticForward(const float* p, const float* feat, const float* act
 }
 
 void FusedSac::CriticBackward(const float* p, float* g, const float* feat, const float* act, int n, const Acts& hs,
-                              const float* dq, float* da, std::vector<float>& dh, std::vector<float>& dh2) const {
+                              const float* dq, float* da, float* dfeat, std::vector<float>& dh,
+                              std::vector<float>& dh2) const {
   const int h = config_.hidden, f = feat_dim_;
   const Dense& out = critic_net_.heads[0];
   const size_t nh = static_cast<size_t>(n) * h;
@@ -283,6 +419,7 @@ void FusedSac::CriticBackward(const float* p, float* g, const float* feat, const
         ColSum(dh.data(), n, h, g + d.b);
       }
       if (da) Gemm(false, false, n, kActDim, h, 1.0f, dh.data(), h, p + d.w + f, d.in, 0.0f, da, kActDim);
+      if (dfeat) Gemm(false, false, n, f, h, 1.0f, dh.data(), h, p + d.w, d.in, 0.0f, dfeat, f);
     }
   }
 }
@@ -366,10 +503,19 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
   assert(actor_ && critics_ && targets_ && log_alpha_);
   const int n = b.size, h = config_.hidden;
   const size_t n2 = static_cast<size_t>(n) * kActDim;
+  const bool conv = actor_net_.conv;
+  const size_t nf = static_cast<size_t>(n) * feat_dim_;
   if (n != batch_) {
     batch_ = n;
-    feat_o_.resize(static_cast<size_t>(n) * feat_dim_);
-    feat_n_.resize(static_cast<size_t>(n) * feat_dim_);
+    if (conv) {
+      const size_t nin = static_cast<size_t>(n) * actor_net_.head.in_ch * lidar_beams_;
+      in_o_.resize(nin);
+      in_n_.resize(nin);
+      for (auto* v : {&feat_a_, &feat_1_, &feat_2_, &dfeat_a_, &dfeat_1_, &dfeat_2_}) v->resize(nf);
+    } else {
+      feat_o_.resize(nf);
+      feat_n_.resize(nf);
+    }
     for (auto* v : {&mean_, &raw_, &a_, &u_, &da_, &da2_, &gmean_, &graw_}) v->resize(n2);
     for (auto* v : {&logp_, &y_, &q1_, &q2_, &dq1_, &dq2_}) v->resize(n);
   }
@@ -403,23 +549,54 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
     }
   };
 
-  Features(b.obs.data(), n, feat_o_.data());
-  Features(b.next_obs.data(), n, feat_n_.data());
+  // Features of o (next = false) or o' for the network with parameters p: the mlp head's, computed once per
+  // batch, or the conv head's, computed here into `own` with its activations in ha.
+  const float* obs = b.obs.data();
+  const float* next_obs = b.next_obs.data();
+  auto features = [&](const Net& net, const float* p, bool next, HeadActs& ha, std::vector<float>& own) {
+    if (!conv) return next ? feat_n_.data() : feat_o_.data();
+    ConvFeatures(net, p, next ? next_obs : obs, next ? in_n_.data() : in_o_.data(), n, ha, own.data());
+    return own.data();
+  };
+  if (conv) {
+    ConvInput(obs, n, in_o_.data());
+    ConvInput(next_obs, n, in_n_.data());
+  } else {
+    Features(obs, n, feat_o_.data());
+    Features(next_obs, n, feat_n_.data());
+  }
   const float alpha = std::exp(*log_alpha_);
   UpdateStats st;
+  const float* q2_target = targets_ + critic_size_;
+  float* q2 = critics_ + critic_size_;
+  float* q2_grad = critic_grad_.data() + critic_size_;
 
   // 1. Target y from the target critics at (o', a' ~ pi(.|o')); nothing here needs a gradient.
-  actor_sample(feat_n_.data(), eps_next);
-  Both([&] { CriticForward(targets_, feat_n_.data(), a_.data(), n, hs_1_, q1_.data()); },
-       [&] { CriticForward(targets_ + critic_size_, feat_n_.data(), a_.data(), n, hs_2_, q2_.data()); });
+  actor_sample(features(actor_net_, actor_, true, ha_a_, feat_a_), eps_next);
+  Both(
+      [&] {
+        CriticForward(targets_, features(critic_net_, targets_, true, ha_1_, feat_1_), a_.data(), n, hs_1_, q1_.data());
+      },
+      [&] {
+        CriticForward(q2_target, features(critic_net_, q2_target, true, ha_2_, feat_2_), a_.data(), n, hs_2_,
+                      q2_.data());
+      });
   const float gamma = static_cast<float>(config_.gamma);
   for (int r = 0; r < n; ++r) {
     y_[r] = b.reward[r] + gamma * (1.0f - b.terminated[r]) * (std::min(q1_[r], q2_[r]) - alpha * logp_[r]);
   }
 
   // 2. Critic loss and its gradient; Adam step on both critics.
-  Both([&] { CriticForward(critics_, feat_o_.data(), b.action.data(), n, hs_1_, q1_.data()); },
-       [&] { CriticForward(critics_ + critic_size_, feat_o_.data(), b.action.data(), n, hs_2_, q2_.data()); });
+  const float *f1 = nullptr, *f2 = nullptr;
+  Both(
+      [&] {
+        f1 = features(critic_net_, critics_, false, ha_1_, feat_1_);
+        CriticForward(critics_, f1, b.action.data(), n, hs_1_, q1_.data());
+      },
+      [&] {
+        f2 = features(critic_net_, q2, false, ha_2_, feat_2_);
+        CriticForward(q2, f2, b.action.data(), n, hs_2_, q2_.data());
+      });
   double l1 = 0, l2 = 0, qsum = 0;
   const float inv_n = 1.0f / static_cast<float>(n);
   for (int r = 0; r < n; ++r) {
@@ -434,19 +611,29 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
   st.q_mean = qsum / n;
   Both(
       [&] {
-        CriticBackward(critics_, critic_grad_.data(), feat_o_.data(), b.action.data(), n, hs_1_, dq1_.data(), nullptr,
-                       dh_, dh2_);
+        CriticBackward(critics_, critic_grad_.data(), f1, b.action.data(), n, hs_1_, dq1_.data(), nullptr,
+                       conv ? dfeat_1_.data() : nullptr, dh_, dh2_);
+        if (conv) ConvBackward(critic_net_, critics_, critic_grad_.data(), dfeat_1_.data(), n, ha_1_);
       },
       [&] {
-        CriticBackward(critics_ + critic_size_, critic_grad_.data() + critic_size_, feat_o_.data(), b.action.data(), n,
-                       hs_2_, dq2_.data(), nullptr, dh_b_, dh2_b_);
+        CriticBackward(q2, q2_grad, f2, b.action.data(), n, hs_2_, dq2_.data(), nullptr,
+                       conv ? dfeat_2_.data() : nullptr, dh_b_, dh2_b_);
+        if (conv) ConvBackward(critic_net_, q2, q2_grad, dfeat_2_.data(), n, ha_2_);
       });
   critic_opt.Step(critics_, critic_grad_.data());
 
   // 3. Actor loss through the updated critics (dQ/da only); Adam step on the actor.
-  actor_sample(feat_o_.data(), eps_pi);
-  Both([&] { CriticForward(critics_, feat_o_.data(), a_.data(), n, hs_1_, q1_.data()); },
-       [&] { CriticForward(critics_ + critic_size_, feat_o_.data(), a_.data(), n, hs_2_, q2_.data()); });
+  const float* fa = features(actor_net_, actor_, false, ha_a_, feat_a_);
+  actor_sample(fa, eps_pi);
+  Both(
+      [&] {
+        f1 = features(critic_net_, critics_, false, ha_1_, feat_1_);
+        CriticForward(critics_, f1, a_.data(), n, hs_1_, q1_.data());
+      },
+      [&] {
+        f2 = features(critic_net_, q2, false, ha_2_, feat_2_);
+        CriticForward(q2, f2, a_.data(), n, hs_2_, q2_.data());
+      });
   double la = 0, lpsum = 0;
   for (int r = 0; r < n; ++r) {
     const float q = std::min(q1_[r], q2_[r]);
@@ -459,11 +646,8 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
   }
   st.actor_loss = la / n;
   st.entropy = -lpsum / n;
-  Both([&] { CriticBackward(critics_, nullptr, feat_o_.data(), a_.data(), n, hs_1_, dq1_.data(), da_.data(), dh_, dh2_); },
-       [&] {
-         CriticBackward(critics_ + critic_size_, nullptr, feat_o_.data(), a_.data(), n, hs_2_, dq2_.data(), da2_.data(),
-                        dh_b_, dh2_b_);
-       });
+  Both([&] { CriticBackward(critics_, nullptr, f1, a_.data(), n, hs_1_, dq1_.data(), da_.data(), nullptr, dh_, dh2_); },
+       [&] { CriticBackward(q2, nullptr, f2, a_.data(), n, hs_2_, dq2_.data(), da2_.data(), nullptr, dh_b_, dh2_b_); });
   const float dlogp = alpha * inv_n;
   for (size_t i = 0; i < n2; ++i) {
     const float a = a_[i], u = u_[i];
@@ -489,13 +673,18 @@ UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float*
     ReluMask(dh_.data(), hl, nh);
     for (size_t l = actor_net_.trunk.size(); l-- > 0;) {
       const Dense& d = actor_net_.trunk[l];
-      const float* x = l > 0 ? hs_a_.h[l - 1].data() : feat_o_.data();
+      const float* x = l > 0 ? hs_a_.h[l - 1].data() : fa;
       Gemm(true, false, h, d.in, n, 1.0f, dh_.data(), h, x, l > 0 ? h : feat_dim_, 0.0f, g + d.w, d.in);
       ColSum(dh_.data(), n, h, g + d.b);
       if (l > 0) {
         Gemm(false, false, n, h, h, 1.0f, dh_.data(), h, actor_ + d.w, h, 0.0f, dh2_.data(), h);
         ReluMask(dh2_.data(), x, nh);
         dh_.swap(dh2_);
+      } else if (conv) {
+        // On into the actor's conv head (dfeat_a_'s columns past feat_actor_ are never read).
+        Gemm(false, false, n, feat_actor_, h, 1.0f, dh_.data(), h, actor_ + d.w, d.in, 0.0f, dfeat_a_.data(),
+             feat_dim_);
+        ConvBackward(actor_net_, actor_, g, dfeat_a_.data(), n, ha_a_);
       }
     }
   }

@@ -9,13 +9,19 @@
 //
 // Parameter storage belongs to the caller (sac.cc, so that torch modules can alias it): one flat float buffer
 // per network in torch's registration order (weight out x in row-major, then bias, per Linear):
-//   actor:   trunk layers, mean head, log_std head;
-//   critics: q1 (trunk layers, out) then q2, back to back;   targets: q1_target then q2_target, same layout;
+//   actor:   [conv head], trunk layers, mean head, log_std head;
+//   critics: q1 ([conv head], trunk layers, out) then q2, back to back;   targets: q1_target then q2_target;
 //   log_alpha: one float.
+// The conv head (sac.lidar_head "conv"), when there is one: conv1 (channels x in_channels x 5, bias), conv2
+// (channels x channels x 3, bias), linear (conv_features x channels * l2, bias), as torch's Conv1d and Linear
+// store them.
 // Gradients and Adam moments are owned here, with the same layouts (the moments are what torch's Adam keeps
 // per parameter: exp_avg, exp_avg_sq; the step count is shared by a network's parameters).
 //
-// Only the "mlp" lidar head (with or without near features) is implemented; the conv head uses the torch engine.
+// Both lidar heads are implemented. The "mlp" head has no parameters, so its features are computed once per
+// batch for o and once for o'. A conv head is each network's own: every pass of a network computes its
+// features, as convolutions lowered to GEMMs (each output position's input window copied into a row, then one
+// sgemm per layer), and the critic loss and the actor loss continue their backward passes into it.
 // sac.critic_norm "layer" is torch's LayerNorm(hidden, elementwise_affine = false, eps = 1e-5) after every
 // critic trunk Linear, written out here (forward and backward).
 #pragma once
@@ -108,25 +114,53 @@ class FusedSac {
   Adam actor_opt, critic_opt, alpha_opt;
 
  private:
+  // The conv head's shape, as sac.cc's torch modules have it.
+  static constexpr int kConv1Kernel = 5, kConv2Kernel = 3, kConvStride = 2;
+  // A conv lidar head's place in a network's buffer: conv1 reads windows of 5 of in_ch channels at stride 2
+  // (l1 outputs), conv2 windows of 3 of ch channels at stride 2 (l2 outputs), linear the flattened ch x l2.
+  struct ConvHead {
+    int in_ch = 0, ch = 0, l1 = 0, l2 = 0;
+    Dense c1, c2, linear;
+  };
   struct Net {
+    bool conv = false;  // the network has a conv head (its parameters first)
+    ConvHead head;
     std::vector<Dense> trunk;
     std::vector<Dense> heads;  // actor: mean, log_std; critic: out
     bool norm = false;         // layer normalisation before every trunk ReLU (sac.critic_norm "layer")
+  };
+  // A conv head's forward activations for one batch, what its backward needs, and that backward's scratch.
+  // Row-major: col1 (n l1 x in_ch 5), h1 (n l1 x ch, post-ReLU), col2 (n l2 x ch 3), h2 (n l2 x ch),
+  // flat (n x ch l2, channel-major as torch flattens), hf (n x features, post-ReLU).
+  struct HeadActs {
+    std::vector<float> col1, h1, col2, h2, flat, hf;
+    std::vector<float> dhf, dflat, dz2, dcol2, dh1;
   };
   // A trunk's activations for one batch: h[l] = post-ReLU of layer l; with the norm also u[l] = the
   // normalised pre-activation and inv_std[l] (n) = 1 / sqrt(var + eps) of each row, which its backward needs.
   struct Acts {
     std::vector<std::vector<float>> h, u, inv_std;
   };
+  // The mlp head's features (n x feat_dim_) of obs (n x obs_dim_).
   void Features(const float* obs, int n, float* feat) const;
+  // The conv head's input channels (n x in_ch * lidar_beams_) of obs: the current ranges, the previous frames',
+  // then the near features of each.
+  void ConvInput(const float* obs, int n, float* in) const;
+  // A conv network's features (n x feat_dim_) of obs, `in` its ConvInput; keeps the activations in ha.
+  void ConvFeatures(const Net& net, const float* p, const float* obs, const float* in, int n, HeadActs& ha,
+                    float* feat) const;
+  // Back from dfeat (n x feat_dim_, the gradient at the features; only the head's columns are read) into the
+  // head's parameters' gradient in g.
+  void ConvBackward(const Net& net, const float* p, float* g, const float* dfeat, int n, HeadActs& ha) const;
   // Trunk forward from features (n x F) [and actions (n x 2) for a critic].
   void TrunkForward(const Net& net, const float* p, const float* feat, const float* act, int n, Acts& hs) const;
   void CriticForward(const float* p, const float* feat, const float* act, int n, Acts& hs, float* q) const;
-  // Back from dq (n) through a critic whose activations are hs; accumulates dW into g when g != nullptr and
-  // writes dq/da into da (n x 2) when da != nullptr.
+  // Back from dq (n) through a critic whose activations are hs; writes dW into g when g != nullptr, dq/da into
+  // da (n x 2) when da != nullptr, and dq/dfeatures into dfeat (n x feat_dim_) when dfeat != nullptr.
   // dh, dh2: that critic's own scratch (n x hidden).
   void CriticBackward(const float* p, float* g, const float* feat, const float* act, int n, const Acts& hs,
-                      const float* dq, float* da, std::vector<float>& dh, std::vector<float>& dh2) const;
+                      const float* dq, float* da, float* dfeat, std::vector<float>& dh,
+                      std::vector<float>& dh2) const;
   // dh (n x hidden), the gradient at layer l's output, becomes the gradient at its pre-activation: the
   // ReLU's mask, then with the norm its backward.
   void TrunkLayerBackward(const Net& net, const Acts& hs, size_t l, int n, float* dh) const;
@@ -136,8 +170,11 @@ class FusedSac {
   SacConfig config_;
   // A row is obs_dim_ floats: the actor's observation (actor_in_) then the critic state. Features are
   // [actor features (feat_actor_), critic state] (feat_dim_): the actor's first layer reads the first part.
-  int obs_dim_, actor_in_, lidar_offset_, lidar_beams_, feat_actor_ = 0, feat_dim_ = 0;
-  float near_inv_ = 0;  // 1 / near_scale (observation units); 0: no near features
+  // The previous lidar frames (frames_ of them) are the actor part's last frames_ * lidar_beams_ floats, from
+  // history_. The conv head's features are the actor features' columns [conv_col_, feat_actor_).
+  int obs_dim_, actor_in_, lidar_offset_, lidar_beams_, frames_, history_, feat_actor_ = 0, feat_dim_ = 0,
+      conv_col_ = 0;
+  float near_inv_ = 0;  // -1 / near_scale (observation units); 0: no near features
   Net actor_net_, critic_net_;
   size_t actor_size_ = 0, critic_size_ = 0;
   float *actor_ = nullptr, *critics_ = nullptr, *targets_ = nullptr, *log_alpha_ = nullptr;
@@ -147,6 +184,10 @@ class FusedSac {
   std::vector<float> feat_o_, feat_n_, mean_, raw_, a_, logp_, u_, y_, q1_, q2_, dq1_, dq2_, da_, da2_, gmean_,
       graw_, dh_, dh2_, dh_b_, dh2_b_;
   Acts hs_a_, hs_1_, hs_2_;
+  // Conv head only: the input channels of o and o', each network pass's features (actor, critic 1, critic 2),
+  // the head activations, and the gradients at the features.
+  std::vector<float> in_o_, in_n_, feat_a_, feat_1_, feat_2_, dfeat_a_, dfeat_1_, dfeat_2_;
+  HeadActs ha_a_, ha_1_, ha_2_;
   int lanes_ = 1;
   std::unique_ptr<Lane> lane_;
 };

@@ -261,15 +261,24 @@ struct EnginePair {
   NetSpec s;
   std::unique_ptr<SacAgent> torch_agent, fused_agent;
   ReplayBuffer buf;
-  // critic_state: floats at the end of every row that only the critics read; norm: sac.critic_norm.
-  explicit EnginePair(int layers, int critic_state = 0, const char* norm = "none")
-      : buf(256, 24 + critic_state, 2) {
+  // critic_state: floats at the end of every row that only the critics read; norm: sac.critic_norm; head:
+  // sac.lidar_head ("conv_near": the conv head with near features); history: previous lidar frames.
+  explicit EnginePair(int layers, int critic_state = 0, const char* norm = "none", const std::string& head = "mlp",
+                      int history = 0)
+      : buf(256, 24 + 16 * history + critic_state, 2) {
     c.hidden = 32;
     c.hidden_layers = layers;
     c.critic_norm = norm;
+    c.lidar_head = head == "mlp" ? "mlp" : "conv";
+    if (c.lidar_head == "conv") {
+      c.lidar_near = head == "conv_near" ? 0.5 : 0.0;
+      c.conv_channels = 4;
+      c.conv_features = 8;
+    }
     c.batch_size = 16;
     c.buffer_size = 256;
-    s.obs_dim = 24 + critic_state;
+    s.obs_dim = 24 + 16 * history + critic_state;
+    s.lidar_history = history;
     s.critic_state = critic_state;
     s.lidar_offset = 3;
     s.lidar_beams = 16;
@@ -302,12 +311,17 @@ TEST(SacAgent, FusedEngineMatchesTorchEngine) {
   struct Case {
     int layers, critic_state;
     const char* norm;
+    const char* head;
+    int history = 0;
   };
-  for (auto [layers, critic_state, norm] : {Case{1, 0, "none"}, Case{2, 0, "none"}, Case{3, 0, "none"},
-                                            Case{2, 7, "none"}, Case{1, 0, "layer"}, Case{2, 0, "layer"},
-                                            Case{3, 7, "layer"}}) {
-    SCOPED_TRACE(std::string(norm) + " norm, " + std::to_string(layers) + " layers");
-    EnginePair p(layers, critic_state, norm);
+  for (auto [layers, critic_state, norm, head, history] :
+       {Case{1, 0, "none", "mlp"}, Case{2, 0, "none", "mlp"}, Case{3, 0, "none", "mlp"}, Case{2, 7, "none", "mlp"},
+        Case{1, 0, "layer", "mlp"}, Case{2, 0, "layer", "mlp"}, Case{3, 7, "layer", "mlp"}, Case{2, 0, "none", "mlp", 2},
+        Case{1, 0, "none", "conv"}, Case{2, 7, "none", "conv_near"}, Case{2, 0, "layer", "conv_near"},
+        Case{2, 7, "none", "conv", 1}, Case{2, 0, "layer", "conv_near", 2}}) {
+    SCOPED_TRACE(std::string(head) + " head, " + norm + " norm, " + std::to_string(layers) + " layers, " +
+                 std::to_string(history) + " previous frames");
+    EnginePair p(layers, critic_state, norm, head, history);
     EXPECT_EQ(p.MaxDiff(), 0.0);
     Rng rt(3), rf(3);
     Batch b;
@@ -397,40 +411,46 @@ TEST(SacAgent, CriticStateReachesTheCriticsOnly) {
 // The fused engine's second lane (the two critics side by side) changes the wall-clock, not one bit: two
 // agents on the same batches and noise, one switching lanes every few updates, end with the same parameters
 // of every network. The networks are wide enough (batch 256, 2 x 256) for the BLAS to take its blocked paths.
+// Both lidar heads.
 TEST(SacAgent, SecondLaneIsBitIdentical) {
-  SacConfig c;
-  c.hidden = 256;
-  c.batch_size = 256;
-  c.buffer_size = 1024;
-  c.engine = "fused";
-  NetSpec s;
-  s.obs_dim = 143;
-  s.lidar_offset = 15;
-  s.lidar_beams = 128;
-  ReplayBuffer buf(1024, s.obs_dim, 2);
-  FillRandom(buf, 600, s.obs_dim, 21, -1.0, 11);
-  SacAgent one(c, s, 4), two(c, s, 4);
-  EXPECT_EQ(one.SetLanes(1), 1);
-  EXPECT_EQ(two.SetLanes(2), 2);
-  Rng r1(8), r2(8);
-  Batch b;
-  for (int i = 0; i < 12; ++i) {
-    if (i == 8) two.SetLanes(1);   // lanes may change between updates
-    if (i == 10) two.SetLanes(2);
-    buf.Sample(256, r1, &b);
-    const UpdateStats s1 = one.Update(b, r1);
-    buf.Sample(256, r2, &b);
-    const UpdateStats s2 = two.Update(b, r2);
-    EXPECT_EQ(s1.critic_loss, s2.critic_loss) << i;
-    EXPECT_EQ(s1.actor_loss, s2.actor_loss) << i;
+  for (const char* head : {"mlp", "conv"}) {
+    SCOPED_TRACE(head);
+    SacConfig c;
+    c.hidden = 256;
+    c.batch_size = 256;
+    c.buffer_size = 1024;
+    c.engine = "fused";
+    c.lidar_head = head;
+    c.lidar_near = 0.5;
+    NetSpec s;
+    s.obs_dim = 143;
+    s.lidar_offset = 15;
+    s.lidar_beams = 128;
+    ReplayBuffer buf(1024, s.obs_dim, 2);
+    FillRandom(buf, 600, s.obs_dim, 21, -1.0, 11);
+    SacAgent one(c, s, 4), two(c, s, 4);
+    EXPECT_EQ(one.SetLanes(1), 1);
+    EXPECT_EQ(two.SetLanes(2), 2);
+    Rng r1(8), r2(8);
+    Batch b;
+    for (int i = 0; i < 12; ++i) {
+      if (i == 8) two.SetLanes(1);   // lanes may change between updates
+      if (i == 10) two.SetLanes(2);
+      buf.Sample(256, r1, &b);
+      const UpdateStats s1 = one.Update(b, r1);
+      buf.Sample(256, r2, &b);
+      const UpdateStats s2 = two.Update(b, r2);
+      EXPECT_EQ(s1.critic_loss, s2.critic_loss) << i;
+      EXPECT_EQ(s1.actor_loss, s2.actor_loss) << i;
+    }
+    for (const char* net : {"actor", "q1", "q2", "q1_target", "q2_target", "log_alpha"}) {
+      EXPECT_EQ(one.Parameters(net), two.Parameters(net)) << net;
+    }
+    // The torch engine has no second lane.
+    c.engine = "torch";
+    SacAgent t(c, s, 4);
+    EXPECT_EQ(t.SetLanes(2), 1);
   }
-  for (const char* net : {"actor", "q1", "q2", "q1_target", "q2_target", "log_alpha"}) {
-    EXPECT_EQ(one.Parameters(net), two.Parameters(net)) << net;
-  }
-  // The torch engine has no second lane.
-  c.engine = "torch";
-  SacAgent t(c, s, 4);
-  EXPECT_EQ(t.SetLanes(2), 1);
 }
 
 // A task that throws on either side of a lane reaches the caller as the exception, and the lane runs on.

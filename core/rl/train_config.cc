@@ -37,7 +37,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (!(s = ReadString(j, "lidar_head", path, &c->lidar_head, false)).ok()) return s;
   if (!(s = ReadIntInto(j, "conv_channels", path, 1, 256, &c->conv_channels)).ok()) return s;
   if (!(s = ReadIntInto(j, "conv_features", path, 1, 1024, &c->conv_features)).ok()) return s;
-  if (c->lidar_head == "conv" && !j.contains("lidar_near")) c->lidar_near = 0.0;  // near features are mlp-only
+  if (c->lidar_head == "conv" && !j.contains("lidar_near")) c->lidar_near = 0.0;  // the conv head's default
   if (!(s = ReadNumber(j, "lidar_near", path, 0.0, 10.0, &c->lidar_near, false)).ok()) return s;
   if (!(s = ReadIntInto(j, "lidar_history", path, 0, 8, &c->lidar_history)).ok()) return s;
   if (!(s = ReadNumber(j, "gamma", path, 0.0, 0.9999999, &c->gamma, false)).ok()) return s;
@@ -68,9 +68,6 @@ Status SacConfig::Validate() const {
   }
   if (engine != "fused" && engine != "torch") {
     return Status::Error("engine: must be \"fused\" or \"torch\", got \"" + engine + "\"");
-  }
-  if (lidar_near > 0.0 && lidar_head != "mlp") {
-    return Status::Error("lidar_near: only with lidar_head \"mlp\", got \"" + lidar_head + "\"");
   }
   if (n_step < 1 || n_step > 10) return Status::Error("n_step: must be in [1, 10], got " + std::to_string(n_step));
   if (critic_pedestrians < 0 || critic_pedestrians > 16) {

@@ -24,10 +24,11 @@ struct SacConfig {
   std::string lidar_head = "mlp";
   int conv_channels = 16;           // channels of both 1D convolutions, [1, 256]
   int conv_features = 64;           // output of the lidar head's linear layer, [1, 1024]
-  // m, [0, 10]; 0 = off (a spec with the conv head defaults to 0 and may not set more). With the "mlp" head,
-  // each range r also enters as exp(-r / lidar_near): features that resolve the last half metre (0.04 m and
-  // 0.3 m from a door jamb are 0.004 and 0.03 apart as r / 10 m, 0.37 apart as exp(-r / 0.5 m)) and fade
-  // beyond two metres. Measured in the T1 benchmark: core/rl/README.md.
+  // m, [0, 10]; 0 = off (a spec with the conv head defaults to 0). With the "mlp" head, each range r also
+  // enters as exp(-r / lidar_near): features that resolve the last half metre (0.04 m and 0.3 m from a door
+  // jamb are 0.004 and 0.03 apart as r / 10 m, 0.37 apart as exp(-r / 0.5 m)) and fade beyond two metres.
+  // Measured in the T1 benchmark: core/rl/README.md. With the "conv" head they are the first convolution's
+  // second input channel (the ranges the first).
   double lidar_near = 0.5;
   // Previous lidar frames appended to every observation the networks see, [0, 8] (core/env/lidar_history.h):
   // 0 = the paper's observation; 1 = also the ranges of 0.25 s before, which show which way pedestrians
@@ -65,7 +66,7 @@ struct SacConfig {
   // How an update is computed (the same math; not the same rounding, so runs differ between engines):
   // "fused" (hand-written forward and backward on flat parameter buffers: core/rl/sac_fused.h; 2-3x faster
   // at the defaults, measured in bench/results/bench_sac.txt) or "torch" (libtorch autograd and optimisers,
-  // the original path). The conv head always runs on "torch". Not part of a checkpoint's identity: both
+  // the original path). Both run either lidar head. Not part of a checkpoint's identity: both
   // write the same checkpoint format, and either resumes the other's.
   std::string engine = "fused";
 

@@ -324,7 +324,9 @@ TEST(Trainer, BadSpecsGetErrorsNamingTheField) {
   EXPECT_FALSE(ValidateTrainJob(spec).ok());
   spec = SmallSpec();
   spec["sac"]["lidar_head"] = "conv";
-  spec["sac"]["lidar_near"] = 0.25;
+  spec["sac"]["lidar_near"] = 0.25;  // the conv head's second input channel
+  EXPECT_TRUE(ValidateTrainJob(spec).ok());
+  spec["sac"]["lidar_near"] = -0.5;
   s = ValidateTrainJob(spec);
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.message().find("lidar_near"), std::string::npos) << s.message();
