@@ -316,7 +316,8 @@ TEST(SacAgent, FusedEngineMatchesTorchEngine) {
   };
   for (auto [layers, critic_state, norm, head, history] :
        {Case{1, 0, "none", "mlp"}, Case{2, 0, "none", "mlp"}, Case{3, 0, "none", "mlp"}, Case{2, 7, "none", "mlp"},
-        Case{1, 0, "layer", "mlp"}, Case{2, 0, "layer", "mlp"}, Case{3, 7, "layer", "mlp"}, Case{2, 0, "none", "mlp", 2},
+        Case{1, 0, "layer", "mlp"}, Case{2, 0, "layer", "mlp"}, Case{3, 7, "layer", "mlp"},
+        Case{2, 0, "none", "mlp", 2},
         Case{1, 0, "none", "conv"}, Case{2, 7, "none", "conv_near"}, Case{2, 0, "layer", "conv_near"},
         Case{2, 7, "none", "conv", 1}, Case{2, 0, "layer", "conv_near", 2}}) {
     SCOPED_TRACE(std::string(head) + " head, " + norm + " norm, " + std::to_string(layers) + " layers, " +
