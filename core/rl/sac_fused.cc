@@ -169,6 +169,9 @@ FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
     head.ch = c.conv_channels;
     head.l1 = (lidar_beams_ - kConv1Kernel) / kConvStride + 1;
     head.l2 = (head.l1 - kConv2Kernel) / kConvStride + 1;
+    head.w1 = head.in_ch * kConv1Kernel;
+    head.w2 = head.ch * kConv2Kernel;
+    head.flat = head.ch * head.l2;
     conv_col_ = actor_in_ - (1 + frames_) * lidar_beams_;
     feat_actor_ = conv_col_ + c.conv_features;
   } else {
@@ -185,9 +188,9 @@ FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
     if (conv) {
       net.conv = true;
       net.head = head;
-      net.head.c1 = add(head.in_ch * kConv1Kernel, head.ch);
-      net.head.c2 = add(head.ch * kConv2Kernel, head.ch);
-      net.head.linear = add(head.ch * head.l2, c.conv_features);
+      net.head.c1 = add(head.w1, head.ch);
+      net.head.c2 = add(head.w2, head.ch);
+      net.head.linear = add(head.flat, c.conv_features);
     }
     for (int l = 0; l < c.hidden_layers; ++l) net.trunk.push_back(add(l == 0 ? in : c.hidden, c.hidden));
     for (int h : heads) net.heads.push_back(add(c.hidden, h));
@@ -242,8 +245,7 @@ void FusedSac::ConvFeatures(const Net& net, const float* p, const float* obs, co
                             float* feat) const {
   const ConvHead& c = net.head;
   const int beams = lidar_beams_, cin = c.in_ch, ch = c.ch, l1 = c.l1, l2 = c.l2, nf = c.linear.out;
-  const int w1 = cin * kConv1Kernel, w2 = ch * kConv2Kernel, flat = ch * l2, f = feat_dim_;
-  const int rows1 = n * l1, rows2 = n * l2;
+  const int w1 = c.w1, w2 = c.w2, flat = c.flat, rows1 = n * l1, rows2 = n * l2;
   ha.col1.resize(static_cast<size_t>(rows1) * w1);
   ha.h1.resize(static_cast<size_t>(rows1) * ch);
   ha.col2.resize(static_cast<size_t>(rows2) * w2);
@@ -289,7 +291,7 @@ void FusedSac::ConvFeatures(const Net& net, const float* p, const float* obs, co
   const int after = history_ - lidar_offset_ - beams;
   for (int r = 0; r < n; ++r) {
     const float* o = obs + static_cast<size_t>(r) * obs_dim_;
-    float* x = feat + static_cast<size_t>(r) * f;
+    float* x = feat + static_cast<size_t>(r) * feat_dim_;
     std::copy(o, o + lidar_offset_, x);
     std::copy(o + lidar_offset_ + beams, o + lidar_offset_ + beams + after, x + lidar_offset_);
     const float* h = ha.hf.data() + static_cast<size_t>(r) * nf;
@@ -300,9 +302,8 @@ void FusedSac::ConvFeatures(const Net& net, const float* p, const float* obs, co
 
 void FusedSac::ConvBackward(const Net& net, const float* p, float* g, const float* dfeat, int n, HeadActs& ha) const {
   const ConvHead& c = net.head;
-  const int cin = c.in_ch, ch = c.ch, l1 = c.l1, l2 = c.l2, nf = c.linear.out;
-  const int w1 = cin * kConv1Kernel, w2 = ch * kConv2Kernel, flat = ch * l2, f = feat_dim_;
-  const int rows1 = n * l1, rows2 = n * l2;
+  const int ch = c.ch, l1 = c.l1, l2 = c.l2, nf = c.linear.out, f = feat_dim_;
+  const int w1 = c.w1, w2 = c.w2, flat = c.flat, rows1 = n * l1, rows2 = n * l2;
   ha.dhf.resize(static_cast<size_t>(n) * nf);
   ha.dflat.resize(static_cast<size_t>(n) * flat);
   ha.dz2.resize(static_cast<size_t>(rows2) * ch);

@@ -118,8 +118,9 @@ class FusedSac {
   static constexpr int kConv1Kernel = 5, kConv2Kernel = 3, kConvStride = 2;
   // A conv lidar head's place in a network's buffer: conv1 reads windows of 5 of in_ch channels at stride 2
   // (l1 outputs), conv2 windows of 3 of ch channels at stride 2 (l2 outputs), linear the flattened ch x l2.
+  // w1 = in_ch * 5 and w2 = ch * 3 are the windows' widths (the rows of col1 and col2), flat = ch * l2.
   struct ConvHead {
-    int in_ch = 0, ch = 0, l1 = 0, l2 = 0;
+    int in_ch = 0, ch = 0, l1 = 0, l2 = 0, w1 = 0, w2 = 0, flat = 0;
     Dense c1, c2, linear;
   };
   struct Net {
