@@ -10,7 +10,8 @@ seed's S (the mean of its runs), and PC / OC / TO % over all episodes. Only the 
 shown: a learner study is judged on training layouts and the validation layout. --families adds, for each
 layout family named (results.json "families"), the median and worst-decile mean of S over its layouts, one
 column per pedestrian count the family was evaluated with when there are several, and a second table gives
-the same by seed (each seed's S on a layout is the mean of its runs there) with the mean over the layouts.
+the same by seed (each seed's S on a layout is the mean of its runs there) with the mean over the layouts and
+PC / OC / TO % over the family's episodes, then a row "all" with the seeds' episodes pooled per layout.
 When the experiments ran under different profiles (pedestrians, env options), a policy's rows are kept apart
 per profile and its name carries the profile. --merge shows the policies listed as one, NAME, each as a seed:
 exported models of one training's seeds (a model's runs take the seed its policy file records); a merged
@@ -82,8 +83,9 @@ source = {}  # (cell, seed) -> the experiment it came from
 family_stats = {}  # (policy label, family, pedestrians) -> S statistics over its layouts
 merged_layouts = defaultdict(lambda: defaultdict(lambda: [0, 0]))  # (label, family, peds) -> layout -> [S, n]
 family_counts = defaultdict(set)  # family -> the pedestrian counts it was evaluated with
-# (label, family, peds) -> seed -> layout -> [S, n]: the family's layouts by seed
-seed_layouts = defaultdict(lambda: defaultdict(lambda: defaultdict(lambda: [0, 0])))
+# (label, family, peds) -> seed -> layout -> [successes, episodes, pedestrian, obstacle collisions, timeouts]
+seed_layouts = defaultdict(lambda: defaultdict(lambda: defaultdict(lambda: [0, 0, 0, 0, 0])))
+OUTCOMES = ('success', 'episodes', 'pedestrian_collision', 'obstacle_collision', 'timeout')
 for d, res, spec in results:
     for f in res.get('families', []):
         if f"{res['experiment']}:{f['policy']}" in skipped:
@@ -111,8 +113,8 @@ for d, res, spec in results:
                     seed = model_seed
                 k = (label(merged.get(r['policy'], r['policy']), profile_of(spec, r)), family, r['pedestrians'])
                 per = seed_layouts[k][seed][r['layout']]
-                per[0] += run['success']
-                per[1] += run['episodes']
+                for i, name in enumerate(OUTCOMES):
+                    per[i] += run[name]
         if r['layout'] not in layouts or not r.get('episodes'):
             continue
         profiles.add(profile_of(spec, r))
@@ -168,16 +170,24 @@ for p in policies:
                 f"{100.0 * tot['timeout'] / n:.1f}" if tot['episodes'] else '-')
     out.append(f'| {p} | ' + ' | '.join(row) + f' | {mean} | {outcomes} |')
 if family_columns:
-    out += ['', '| policy | family | seed | layouts | S median | S mean | S worst decile |', '|---|---|---|---|---|---|---|']
+    out += ['', '| policy | family | seed | layouts | S median | S mean | S worst decile | PC / OC / TO |',
+            '|---|---|---|---|---|---|---|---|']
     for p in policies:
         for f, n in family_columns:
-            for seed, per_layout in sorted(seed_layouts.get((p, f, n), {}).items(), key=lambda x: str(x[0])):
-                v = [100.0 * k / m for k, m in per_layout.values() if m]
+            by_seed = sorted(seed_layouts.get((p, f, n), {}).items(), key=lambda x: str(x[0]))
+            pooled = defaultdict(lambda: [0, 0, 0, 0, 0])
+            for _, per_layout in by_seed:
+                for layout, counts in per_layout.items():
+                    pooled[layout] = [x + y for x, y in zip(pooled[layout], counts)]
+            for seed, per_layout in by_seed + ([('all', pooled)] if len(by_seed) > 1 else []):
+                v = [100.0 * c[0] / c[1] for c in per_layout.values() if c[1]]
                 if len(v) < 2:
                     continue
                 st = distribution(v)
+                tot = [sum(c[i] for c in per_layout.values()) for i in range(5)]
+                outcomes = ' / '.join(f'{100.0 * x / tot[1]:.1f}' for x in tot[2:])
                 out.append(f"| {p} | {column_name[(f, n)]} | {seed} | {len(v)} | {st['median']:.1f} | "
-                           f"{sum(v) / len(v):.1f} | {st['worst_decile_mean']:.1f} |")
+                           f"{sum(v) / len(v):.1f} | {st['worst_decile_mean']:.1f} | {outcomes} |")
 text = '\n'.join(out) + '\n\nPedestrian profile: ' + ', '.join(sorted(profiles)) + '. Experiments: ' + \
        '; '.join(names) + '.\n'
 if a.out:
