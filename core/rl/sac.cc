@@ -561,11 +561,10 @@ nlohmann::json SacAgent::ExportPolicyJson(const nlohmann::json& info) const {
                        {"bias", ToVector(c->bias)}});
     }
     doc["lidar_head"] = {{"type", "conv"}, {"convs", convs}, {"linear", DenseJson(f->linear)}};
-    if (f->near_scale > 0.0) doc["lidar_head"]["near_scale"] = f->near_scale;
   } else {
     doc["lidar_head"] = {{"type", "mlp"}};
-    if (f->near_scale > 0.0) doc["lidar_head"]["near_scale"] = f->near_scale;
   }
+  if (f->near_scale > 0.0) doc["lidar_head"]["near_scale"] = f->near_scale;
   nlohmann::json trunk = nlohmann::json::array();
   for (const auto& child : m.actor->trunk->children()) {
     if (auto* lin = child->as<nn::LinearImpl>()) {
@@ -589,6 +588,9 @@ Status SacAgent::ExportTorchScript(const std::string& path) const {
     src << "def forward(self, obs: Tensor) -> Tensor:\n";
     auto add = [&](const std::string& name, const torch::Tensor& t) { mod.register_parameter(name, t.detach().clone(), false); };
     const Features& f = m.actor->features;
+    // The near features' factor -1 / near_scale, as the script writes it.
+    char scale[64];
+    std::snprintf(scale, sizeof(scale), "%.17g", f->near_scale > 0.0 ? -1.0 / f->near_scale : 0.0);
     if (f->conv) {
       add("conv1_weight", f->conv1->weight);
       add("conv1_bias", f->conv1->bias);
@@ -603,19 +605,13 @@ Status SacAgent::ExportTorchScript(const std::string& path) const {
         src << "    lidar = torch.cat([lidar, obs.narrow(1, " << history << ", " << frames * beams << ").view(-1, "
             << frames << ", " << beams << ")], 1)\n";
       }
-      if (f->near_scale > 0.0) {
-        char scale[64];
-        std::snprintf(scale, sizeof(scale), "%.17g", -1.0 / f->near_scale);
-        src << "    lidar = torch.cat([lidar, torch.exp(lidar * " << scale << ")], 1)\n";
-      }
+      if (f->near_scale > 0.0) src << "    lidar = torch.cat([lidar, torch.exp(lidar * " << scale << ")], 1)\n";
       src << "    h = torch.relu(torch.conv1d(lidar, self.conv1_weight, self.conv1_bias, [2]))\n"
           << "    h = torch.relu(torch.conv1d(h, self.conv2_weight, self.conv2_bias, [2]))\n"
           << "    h = torch.relu(torch.linear(h.flatten(1), self.lidar_weight, self.lidar_bias))\n"
           << "    x = torch.cat([obs.narrow(1, 0, " << off << "), obs.narrow(1, " << off + beams << ", " << rest
           << "), h], 1)\n";
     } else if (f->near_scale > 0.0) {
-      char scale[64];
-      std::snprintf(scale, sizeof(scale), "%.17g", -1.0 / f->near_scale);
       src << "    x = torch.cat([obs, torch.exp(obs.narrow(1, " << m.spec.lidar_offset << ", " << m.spec.lidar_beams
           << ") * " << scale << ")], 1)\n";
     } else {
