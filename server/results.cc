@@ -119,6 +119,7 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
       std::vector<int64_t> seeds;
       Json episodes = Json::array();
       int done = 0, total = 0;
+      long redrawn = 0;  // episodes drawn again because their first draw could not be set up
       for (const auto& j : jobs) {
         if (j.kind != "eval" || !j.layout || *j.layout != cell.layout || *j.pedestrians != cell.pedestrians) continue;
         const auto& ps = j.policies;
@@ -129,6 +130,7 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
         if (j.seed) seeds.push_back(*j.seed);
         for (const auto& row : j.result.value("rows", Json::array())) {
           if (row.value("layout", "") != cell.layout || row.value("pedestrians", -1) != cell.pedestrians) continue;
+          if (const auto r = row.find("redrawn"); r != row.end() && r->is_number_integer()) redrawn += r->get<long>();
           for (const auto& r : row.value("runs", Json::array())) {
             auto rc = eval::RunCounts::FromJson(r);
             if (!rc.ok()) continue;
@@ -144,7 +146,8 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
       Json row = {{"policy", policy},          {"layout", cell.layout}, {"pedestrians", cell.pedestrians},
                   {"profile", eval_profile},   {"train_profile", train_profile},
                   {"seeds", seeds},            {"jobs_done", done},     {"jobs_total", total},
-                  {"complete", done == total}, {"episodes_recorded", episodes}, {"per_run", per_run}};
+                  {"complete", done == total}, {"redrawn", redrawn},       {"episodes_recorded", episodes},
+                  {"per_run", per_run}};
       if (runs.empty()) {
         row["runs"] = 0;
         row["episodes"] = 0;

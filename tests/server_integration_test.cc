@@ -169,6 +169,28 @@ TEST(ServerIntegration, ProceduralLayoutsAreSummedUpAsAFamily) {
   EXPECT_EQ(d.Get("/v1/layouts/PROC-99999999999")->status, 404);
 }
 
+// FLAT-500001 at 6 pedestrians: some robot starts leave too few of its start areas 1.5 m away. The cell
+// still completes; its row counts the episodes drawn again.
+TEST(ServerIntegration, EpisodesThatCannotBeSetUpAreRedrawnAndCounted) {
+  Daemon d;
+  d.Start();
+  const Json spec = {{"name", "redraws"},
+                     {"policies", {{{"name", "ROS-NAV"}, {"baseline", "ros-nav"}}}},
+                     {"evaluate",
+                      {{"layouts", {{"FLAT-500001", {6}}}},
+                       {"runs", 1},
+                       {"episodes", 30},
+                       {"record", 0},
+                       {"env", {{"max_steps", 3}}}}}};
+  const std::string exp = Submit(d, spec);
+  ASSERT_FALSE(exp.empty());
+  const Json done = d.WaitExperiment(exp, {"succeeded", "failed", "cancelled"}, 240s);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump(2) << d.LogTail();
+  const Json row = d.GetJson("/v1/experiments/" + exp + "/results")["rows"][0];
+  EXPECT_EQ(row["episodes"], 30);
+  EXPECT_GT(row["redrawn"].get<long>(), 0) << row.dump();
+}
+
 // An exported policy in the models folder is evaluated by name, beside a baseline, without training.
 TEST(ServerIntegration, ModelPolicyIsEvaluatedFromTheModelsFolder) {
   Daemon d({"--models", RepoRoot() + "/models"});

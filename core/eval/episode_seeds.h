@@ -23,4 +23,10 @@ inline uint64_t EpisodeSeed(uint64_t seed, const std::string& layout, int pedest
   return DeriveSeed(s, static_cast<uint64_t>(episode));
 }
 
+// The seed of an episode's `attempt`-th redraw (attempt >= 1), for an episode whose first draw cannot be set up
+// (its pedestrians do not fit beside the robot's start): still a function of the cell, run and episode only.
+inline uint64_t RedrawSeed(uint64_t episode_seed, int attempt) {
+  return DeriveSeed(episode_seed, static_cast<uint64_t>(attempt));
+}
+
 }  // namespace socnav::eval

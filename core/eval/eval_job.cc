@@ -78,6 +78,12 @@ Result<EvalSpec> ParseSpec(const nlohmann::json& spec) {
   return e;
 }
 
+// An episode that cannot be set up (its pedestrians do not fit beside the robot's start, no start and goal with
+// a path) is drawn again from RedrawSeed, up to kSetupAttempts draws in all, and counted in the row's
+// "redrawn"; an episode that can is its first draw. Whether a draw can be set up depends on the seed and the
+// layout only, so every policy still meets the same episodes.
+constexpr int kSetupAttempts = 20;
+
 Status CheckCells(const EvalSpec& e, const env::EnvConfig& config,
                   std::vector<std::shared_ptr<const layout::Layout>>* layouts) {
   for (size_t i = 0; i < e.cells.size(); ++i) {
@@ -138,6 +144,7 @@ Result<nlohmann::json> RunEvalJob(const nlohmann::json& spec, JobSink& sink) {
     env::NavEnv plain(*scene, *config), recording(*scene, record_config);
     const int peds = cell.pedestrians >= 0 ? cell.pedestrians : layouts[c]->default_pedestrians;
     std::vector<RunCounts> runs;
+    long redrawn = 0;
     nlohmann::json recorded = nlohmann::json::array();
     for (int r = 0; r < e.runs; ++r) {
       RunCounts counts;
@@ -146,9 +153,17 @@ Result<nlohmann::json> RunEvalJob(const nlohmann::json& spec, JobSink& sink) {
         if (sink.StopRequested()) return Status::Error("stopped after " + std::to_string(done) + " episodes");
         const bool record = r == 0 && k < e.record;
         env::NavEnv& env = record ? recording : plain;
-        const uint64_t seed = EpisodeSeed(e.seed, cell.layout, peds, r, k);
-        if (Status s = env.Reset(seed, peds); !s.ok()) {
-          return s.Context("cells[" + std::to_string(c) + "] run " + std::to_string(r) + " episode " + std::to_string(k));
+        const uint64_t first_seed = EpisodeSeed(e.seed, cell.layout, peds, r, k);
+        uint64_t seed = first_seed;
+        Status setup = env.Reset(seed, peds);
+        for (int attempt = 1; !setup.ok() && attempt < kSetupAttempts; ++attempt) {
+          ++redrawn;
+          seed = RedrawSeed(first_seed, attempt);
+          setup = env.Reset(seed, peds);
+        }
+        if (!setup.ok()) {
+          return setup.Context("cells[" + std::to_string(c) + "] run " + std::to_string(r) + " episode " +
+                               std::to_string(k) + " (no episode in " + std::to_string(kSetupAttempts) + " draws)");
         }
         pi.BeginEpisode(env);
         while (!env.Done()) env.Step(pi.Act(env));
@@ -198,6 +213,7 @@ Result<nlohmann::json> RunEvalJob(const nlohmann::json& spec, JobSink& sink) {
                     {"pedestrians", peds},
                     {"runs", runs_json},
                     {"summary", Summarize(runs).ToJson()},
+                    {"redrawn", redrawn},
                     {"recorded", recorded}});
   }
   episodes_csv.close();

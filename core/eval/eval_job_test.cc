@@ -126,6 +126,50 @@ TEST(EvalJob, EveryPolicyMeetsTheSameEpisodes) {
   EXPECT_EQ(EpisodeSeed(3, "WALLS-A", 0, 0, 0), EpisodeSeed(3, "WALLS-A", 0, 0, 0));
 }
 
+// FLAT-500001's six pedestrian start areas hold one pedestrian each, and a pedestrian must start 1.5 m from the
+// robot: at 6 pedestrians some robot starts leave too few areas free. Those episodes are drawn again, counted,
+// and the cell completes with every episode; every policy meets the same redrawn episodes.
+TEST(EvalJob, RedrawsEpisodesThatCannotBeSetUp) {
+  RegisterTestBaselines();
+  nlohmann::json spec = Spec("stand-still");
+  spec["cells"] = {{{"layout", "FLAT-500001"}, {"pedestrians", 6}}};
+  spec["runs"] = 1;
+  spec["episodes"] = 30;
+  spec["record"] = 0;
+  spec["env"] = {{"max_steps", 2}};
+  TestSink a("redraw_a"), b("redraw_b");
+  auto ra = RunEvalJob(spec, a);
+  ASSERT_TRUE(ra.ok()) << ra.status().message();
+  const auto& row = (*ra)["rows"][0];
+  EXPECT_GT(row["redrawn"].get<long>(), 0);
+  EXPECT_EQ(row["runs"][0]["episodes"], 30);
+  spec["policy"]["name"] = "follow-path";
+  auto rb = RunEvalJob(spec, b);
+  ASSERT_TRUE(rb.ok()) << rb.status().message();
+  EXPECT_EQ((*rb)["rows"][0]["redrawn"], row["redrawn"]);
+  // episodes.csv names the seed each episode ran from: the same for both policies, and for a redrawn episode
+  // not the protocol's first seed.
+  auto Seeds = [](const std::string& path) {
+    std::ifstream in(path);
+    std::string line;
+    std::vector<std::string> seeds;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      size_t p = 0;
+      for (int field = 0; field < 4; ++field) p = line.find(',', p) + 1;
+      seeds.push_back(line.substr(p, line.find(',', p) - p));
+    }
+    return seeds;
+  };
+  const std::vector<std::string> sa = Seeds(a.artifacts["episodes.csv"]), sb = Seeds(b.artifacts["episodes.csv"]);
+  ASSERT_EQ(sa.size(), 30u);
+  EXPECT_EQ(sa, sb);
+  int moved = 0;
+  for (int k = 0; k < 30; ++k) moved += sa[k] != std::to_string(EpisodeSeed(3, "FLAT-500001", 6, 0, k));
+  EXPECT_GT(moved, 0);
+  EXPECT_LE(moved, row["redrawn"].get<long>());
+}
+
 TEST(EvalJob, BadSpecsNameTheField) {
   RegisterTestBaselines();
   nlohmann::json spec = Spec("follow-path");
