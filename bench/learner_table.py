@@ -47,6 +47,12 @@ for m in a.merge:
 
 results = [(d, json.load(open(os.path.join(d, 'results.json'))), json.load(open(os.path.join(d, 'spec.json'))))
            for d in a.dirs]
+# Experiment ids are per data folder, so two exports may share one; a folder given twice is refused.
+given = set()
+for d in a.dirs:
+    if os.path.realpath(d) in given:
+        sys.exit(f"learner_table: {d} is given twice: its episodes would count twice")
+    given.add(os.path.realpath(d))
 
 
 def profile_of(spec, row):
@@ -79,7 +85,7 @@ def label(policy, profile):
 # (policy, layout, pedestrians) -> seed -> counts
 cells = defaultdict(lambda: defaultdict(lambda: defaultdict(int)))
 profiles, names = set(), []
-source = {}  # (cell, seed) -> the experiment it came from
+source = {}  # (cell, seed) -> (the experiment, the folder) it came from
 family_stats = {}  # (policy label, family, pedestrians) -> S statistics over its layouts
 merged_layouts = defaultdict(lambda: defaultdict(lambda: [0, 0]))  # (label, family, peds) -> layout -> [S, n]
 family_counts = defaultdict(set)  # family -> the pedestrian counts it was evaluated with
@@ -124,10 +130,10 @@ for d, res, spec in results:
             if seed is None and model_seed is not None:
                 seed = model_seed
             # Seeds of one policy may come from several experiments, but one seed from one experiment only.
-            first = source.setdefault((key, seed), res['experiment'])
-            if first != res['experiment']:
+            first = source.setdefault((key, seed), (res['experiment'], d))
+            if first[1] != d:
                 sys.exit(f"learner_table: policy {key[0]!r} seed {seed} on {key[1]} ({key[2]} pedestrians) is in "
-                         f"both {first} and {res['experiment']}: give one of them")
+                         f"both {first[0]} ({first[1]}) and {res['experiment']} ({d}): give one of them")
             c = cells[key][seed]
             for k in ('episodes', 'success', 'pedestrian_collision', 'obstacle_collision', 'timeout'):
                 c[k] += run[k]

@@ -4,7 +4,7 @@ set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 
 packages=(
-  build-essential cmake pkg-config git ca-certificates curl
+  build-essential cmake pkg-config git ca-certificates curl python3
   libgtest-dev googletest
   libeigen3-dev libbox2d-dev
   libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
