@@ -65,6 +65,8 @@ export interface ResultRow {
   complete?: boolean;
   jobs_done?: number;
   jobs_total?: number;
+  /** Episodes of the cell drawn again because their first draw could not be set up (docs/jobs.md). */
+  redrawn?: number;
   S_ci?: [number, number];
   path_length?: number;
   time_to_goal?: number;

@@ -60,6 +60,7 @@ export function resultTable(rows: ResultRow[], experiment: string): HTMLElement 
         if (m === "S" && ours !== undefined && ours < kLowSuccess) td.classList.add("low");
         const ci = r ? (r[`${m}_ci`] as [number, number] | undefined) : undefined;
         const about = r ? `${r.episodes} episodes, ${r.runs} runs${r.seeds?.length ? `, seeds ${r.seeds.join(",")}` : ""}` +
+          (r.redrawn ? `, ${r.redrawn} episodes drawn again (their first draw could not be set up)` : "") +
           (r.complete === false ? `; partial: ${r.jobs_done ?? "?"} of ${r.jobs_total ?? "?"} evaluation jobs done` : "") : "";
         td.append(h("span", { class: "ours", title: r ? `${m} ${fmt(m, ours)}${ci ? ` (95% CI ${fmt(m, ci[0])}–${fmt(m, ci[1])})` : ""}; ${about}` : null }, fmt(m, ours)));
         // Distinct paper values only (T1 on WALLS-H/6 is in Tables II and III with the same numbers).

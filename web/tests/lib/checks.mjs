@@ -124,6 +124,7 @@ export async function checkResults(page, base, expId, tag) {
     tds.map((td) => ({
       policy: td.dataset.policy, layout: td.dataset.layout, pedestrians: Number(td.dataset.pedestrians),
       metric: td.dataset.metric, value: td.dataset.value, text: td.querySelector(".ours").textContent,
+      title: td.querySelector(".ours").title,
       low: td.classList.contains("low"), paper: td.dataset.paper ?? "",
     })));
   for (const r of rows) {
@@ -138,6 +139,8 @@ export async function checkResults(page, base, expId, tag) {
       assert.ok(close(Number(c.value), r[m], 1e-12), `${r.policy}/${r.layout}/${r.pedestrians} ${m}: ${c.value} vs ${r[m]}`);
       assert.equal(c.text, m === "PSO" ? r[m].toFixed(2) : r[m].toFixed(1));
       if (m === "S") assert.equal(c.low, r.S < 90, `S ${r.S} highlighted iff below 90`);
+      // Episodes drawn again because their first draw could not be set up are named in the cell's tooltip.
+      assert.equal(c.title.includes(`${r.redrawn} episodes drawn again`), (r.redrawn ?? 0) > 0, `${r.layout}: ${c.title}`);
     }
   }
   // Procedural families: each one's S distribution as the daemon computed it.
