@@ -46,4 +46,14 @@ void CriticState::Write(const NavEnv& env, int pedestrians, float* out) {
   }
 }
 
+void CriticState::Mirror(float* state, int pedestrians) {
+  if (pedestrians <= 0) return;
+  state[1] = -state[1];
+  for (int j = 0; j < pedestrians; ++j) {
+    float* slot = state + 2 + 5 * j;
+    slot[2] = -slot[2];  // y
+    slot[4] = -slot[4];  // vy
+  }
+}
+
 }  // namespace socnav::env

@@ -23,6 +23,9 @@ struct CriticState {
   static int Dim(int pedestrians) { return pedestrians > 0 ? 2 + 5 * pedestrians : 0; }
   // Writes Dim(pedestrians) floats for env's current state; nothing for pedestrians <= 0.
   static void Write(const NavEnv& env, int pedestrians, float* out);
+  // Reflects a state in the robot's heading axis, in place (as MirrorAgentObservation does the observation):
+  // the angular velocity and every pedestrian's y and vy change sign. Distances, and so the slots' order, stay.
+  static void Mirror(float* state, int pedestrians);
 };
 
 }  // namespace socnav::env

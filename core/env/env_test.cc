@@ -711,6 +711,17 @@ TEST(CriticState, NearestPedestriansFirstInTheRobotFrame) {
   std::array<float, 12> two;
   CriticState::Write(env, 2, two.data());
   EXPECT_TRUE(std::equal(two.begin(), two.end(), c.begin()));
+  // The crowd reflected in the robot's heading axis (the world's x = p.x line) gives the mirrored state
+  // (sac.mirror): the y of every slot negated, the order kept; twice is the identity.
+  env.PlaceForTest(p, M_PI / 2, {p + geom::Vec2(0.0, 2.0), p + geom::Vec2(1.0, 0.0), p + geom::Vec2(-30.0, 0.0)});
+  std::array<float, 22> reflected;
+  CriticState::Write(env, 4, reflected.data());
+  std::array<float, 22> mirrored = c;
+  CriticState::Mirror(mirrored.data(), 4);
+  for (int k = 0; k < 22; ++k) EXPECT_NEAR(mirrored[k], reflected[k], 1e-6) << k;
+  EXPECT_FLOAT_EQ(mirrored[4], -1.0f / 5.0f);
+  CriticState::Mirror(mirrored.data(), 4);
+  EXPECT_TRUE(mirrored == c);
 
   // A walking crowd and a moving robot.
   ASSERT_TRUE(env.Reset(5, 3).ok());

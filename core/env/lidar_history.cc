@@ -30,6 +30,16 @@ void LidarHistory::Advance(const float* obs) {
   std::memcpy(past_.data(), obs + kLidarOffset, sizeof(float) * kLidarBeams);
 }
 
+void MirrorAgentObservation(float* obs, int frames) {
+  obs[kGoalOffset + 2] = -obs[kGoalOffset + 2];
+  for (int k = 0; k < kNumWaypoints; ++k) obs[kWaypointOffset + 2 * k + 1] = -obs[kWaypointOffset + 2 * k + 1];
+  std::reverse(obs + kLidarOffset, obs + kLidarOffset + kLidarBeams);
+  for (int f = 0; f < frames; ++f) {
+    float* past = obs + kObsDim + static_cast<size_t>(f) * kLidarBeams;
+    std::reverse(past, past + kLidarBeams);
+  }
+}
+
 nlohmann::json LidarHistory::SaveState() const { return past_; }
 
 Status LidarHistory::LoadState(const nlohmann::json& state) {

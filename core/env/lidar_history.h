@@ -44,4 +44,10 @@ class LidarHistory {
   std::vector<float> past_;  // frames x kLidarBeams, most recent first
 };
 
+// Reflects an agent observation with `frames` previous lidar frames, in place, in the robot's heading axis:
+// what the robot would observe at the mirror image of its pose in the mirror image of its world (y -> -y in
+// the robot frame). The goal bearing's sine and every waypoint's y change sign, and every lidar frame is read
+// backwards (beam i, at -fov/2 + i fov / (beams - 1), becomes beam beams - 1 - i). Twice is the identity.
+void MirrorAgentObservation(float* obs, int frames);
+
 }  // namespace socnav::env

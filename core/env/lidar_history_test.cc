@@ -2,9 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <vector>
 
 #include "core/env/env.h"
+#include "core/layout/layout.h"
+#include "core/sim/sim.h"
 
 namespace socnav::env {
 namespace {
@@ -68,6 +71,63 @@ TEST(LidarHistory, StateRoundTripsExactlyAndBadStateIsRefused) {
   EXPECT_EQ(oa, ob);
   EXPECT_FALSE(b.LoadState(nlohmann::json::array({1.0, 2.0})).ok());
   EXPECT_FALSE(b.LoadState("x").ok());
+}
+
+// The reflection reads every lidar frame backwards and negates the goal bearing's sine and the waypoints' y;
+// nothing else moves, and twice is the identity.
+TEST(MirrorAgentObservation, ReflectsEveryFrameAndTheRobotFrameY) {
+  const int frames = 2;
+  std::vector<float> o(LidarHistory::Dim(frames));
+  for (size_t i = 0; i < o.size(); ++i) o[i] = 0.001f * static_cast<float>(i) - 0.2f;
+  std::vector<float> m = o;
+  MirrorAgentObservation(m.data(), frames);
+  EXPECT_EQ(m[kGoalOffset], o[kGoalOffset]);          // goal distance
+  EXPECT_EQ(m[kGoalOffset + 1], o[kGoalOffset + 1]);  // cos of the bearing
+  EXPECT_EQ(m[kGoalOffset + 2], -o[kGoalOffset + 2]);  // sin of the bearing
+  for (int f = 0; f <= frames; ++f) {
+    const int base = f == 0 ? kLidarOffset : kObsDim + (f - 1) * kLidarBeams;
+    for (int i = 0; i < kLidarBeams; ++i) EXPECT_EQ(m[base + i], o[base + kLidarBeams - 1 - i]) << f << " " << i;
+  }
+  for (int k = 0; k < kNumWaypoints; ++k) {
+    EXPECT_EQ(m[kWaypointOffset + 2 * k], o[kWaypointOffset + 2 * k]);
+    EXPECT_EQ(m[kWaypointOffset + 2 * k + 1], -o[kWaypointOffset + 2 * k + 1]);
+  }
+  MirrorAgentObservation(m.data(), frames);
+  EXPECT_EQ(m, o);
+}
+
+// What the reflection stands for, checked against the lidar itself: in the mirror image of a shipped layout
+// (y -> y_min + y_max - y), at the mirror pose and among the mirrored pedestrians, the scan is the original
+// one read backwards.
+TEST(MirrorAgentObservation, IsTheScanAtTheMirrorPoseInTheMirroredLayout) {
+  auto lay = layout::LoadNamed("WALLS-H");
+  ASSERT_TRUE(lay.ok()) << lay.status().message();
+  const layout::Layout& l = **lay;
+  const double axis = l.world_min.y() + l.world_max.y();
+  auto flip = [&](const geom::Vec2& p) { return geom::Vec2(p.x(), axis - p.y()); };
+  layout::Layout mirrored = l;
+  // The free side stays on each segment's right: a reflected segment runs the other way.
+  for (geom::Segment& s : mirrored.segments) s = {flip(s.b), flip(s.a)};
+  const LidarConfig c;
+  sim::Lidar lidar(l, kLidarBeams, c.fov, c.range_max), mirror_lidar(mirrored, kLidarBeams, c.fov, c.range_max);
+  const std::vector<geom::Vec2> peds = {{5.2, 5.1}, {6.0, 3.9}, {9.5, 10.4}};
+  std::vector<geom::Vec2> mirror_peds;
+  for (const auto& p : peds) mirror_peds.push_back(flip(p));
+  int hits = 0;
+  for (const auto& [pos, heading] : std::vector<std::pair<geom::Vec2, double>>{
+           {{4.5, 4.5}, 0.3}, {{10.0, 10.0}, -2.0}, {{4.0, 15.0}, 2.7}}) {
+    std::vector<float> obs(kObsDim, 0.0f), scan(kLidarBeams), mirror_scan(kLidarBeams);
+    lidar.Scan(pos, heading, peds.data(), static_cast<int>(peds.size()), 0.3, scan.data());
+    mirror_lidar.Scan(flip(pos), -heading, mirror_peds.data(), static_cast<int>(mirror_peds.size()), 0.3,
+                      mirror_scan.data());
+    std::copy(scan.begin(), scan.end(), obs.begin() + kLidarOffset);
+    MirrorAgentObservation(obs.data(), 0);
+    for (int i = 0; i < kLidarBeams; ++i) {
+      EXPECT_NEAR(obs[kLidarOffset + i], mirror_scan[i], 1e-4) << "beam " << i << " at (" << pos.x() << ", " << pos.y() << ")";
+      hits += scan[i] < c.range_max - 1e-3;
+    }
+  }
+  EXPECT_GT(hits, 200);  // the scans see walls and pedestrians, not open space
 }
 
 }  // namespace

@@ -24,7 +24,7 @@ Status ReadIntInto(const nlohmann::json& j, const char* key, const std::string& 
 Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (Status s = CheckKeys(j, path,
                            {"batch_size", "hidden", "hidden_layers", "lidar_head", "conv_channels", "conv_features", "lidar_near",
-                            "lidar_history", "n_step", "critic_pedestrians", "critic_norm",
+                            "lidar_history", "n_step", "critic_pedestrians", "critic_norm", "mirror",
                             "gamma", "tau", "actor_lr", "critic_lr", "alpha_lr", "init_alpha", "target_entropy",
                             "updates_per_step", "warmup_steps", "buffer_size", "threads", "log_std_min",
                             "log_std_max", "engine"});
@@ -44,6 +44,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (!(s = ReadIntInto(j, "n_step", path, 1, 10, &c->n_step)).ok()) return s;
   if (!(s = ReadIntInto(j, "critic_pedestrians", path, 0, 16, &c->critic_pedestrians)).ok()) return s;
   if (!(s = ReadString(j, "critic_norm", path, &c->critic_norm, false)).ok()) return s;
+  if (!(s = ReadNumber(j, "mirror", path, 0.0, 1.0, &c->mirror, false)).ok()) return s;
   if (!(s = ReadNumber(j, "tau", path, 1e-9, 1.0, &c->tau, false)).ok()) return s;
   if (!(s = ReadNumber(j, "actor_lr", path, 1e-12, 1.0, &c->actor_lr, false)).ok()) return s;
   if (!(s = ReadNumber(j, "critic_lr", path, 1e-12, 1.0, &c->critic_lr, false)).ok()) return s;
@@ -76,6 +77,7 @@ Status SacConfig::Validate() const {
   if (critic_norm != "none" && critic_norm != "layer") {
     return Status::Error("critic_norm: must be \"none\" or \"layer\", got \"" + critic_norm + "\"");
   }
+  if (!(mirror >= 0.0 && mirror <= 1.0)) return Status::Error("mirror: must be in [0, 1], got " + std::to_string(mirror));
   if (buffer_size < batch_size) {
     return Status::Error("buffer_size: " + std::to_string(buffer_size) + " is below batch_size " +
                          std::to_string(batch_size));
@@ -176,6 +178,7 @@ nlohmann::json TrainConfig::ToJson() const {
                              {"n_step", sac.n_step},
                              {"critic_pedestrians", sac.critic_pedestrians},
                              {"critic_norm", sac.critic_norm},
+                             {"mirror", sac.mirror},
                              {"gamma", sac.gamma},
                              {"tau", sac.tau},
                              {"actor_lr", sac.actor_lr},

@@ -49,6 +49,13 @@ struct SacConfig {
   // before the ReLU; Ba et al. 2016's layer normalisation, which keeps the critics' regression well scaled as
   // their targets move). The actor, and so the exported policy, is the same either way.
   std::string critic_norm = "none";
+  // Left-right reflection of replayed transitions, [0, 1]: each transition of every sampled batch is, with this
+  // probability, replaced by its mirror image (o and o' reflected in the robot's heading axis,
+  // core/env/lidar_history.h MirrorAgentObservation, with the critics' state; the angular velocity's sign
+  // flipped; reward and termination kept). The mirror world is as valid as the world (walls, pedestrians and the
+  // differential drive have no handedness), so a transition teaches both. 0 = no reflection, trained bit for bit
+  // as before the key existed; the exported policy takes the same observation either way.
+  double mirror = 0.0;
   double tau = 0.005;               // Polyak factor of the target critics, (0, 1]
   double actor_lr = 3e-4;           // Adam learning rates, (0, 1]
   double critic_lr = 3e-4;

@@ -42,6 +42,8 @@ nlohmann::json Identity(const TrainConfig& c) {
   if (j["sac"].value("critic_pedestrians", 0) == 0) j["sac"].erase("critic_pedestrians");
   // Nor critic_norm: "none".
   if (j["sac"].value("critic_norm", "none") == "none") j["sac"].erase("critic_norm");
+  // Nor mirror: 0.
+  if (j["sac"].value("mirror", 0.0) == 0.0) j["sac"].erase("mirror");
   // Nor pedestrians_fit (ToJson writes it as "layout" only): "all" is what they ran with.
   // Nor layout_sampling: "uniform" is what they ran with.
   if (j.value("layout_sampling", "uniform") == "uniform") j.erase("layout_sampling");
@@ -191,6 +193,21 @@ struct Trainer::Impl {
     total_steps_run += n;
   }
 
+  // sac.mirror: each row of the batch, with that probability (one learn_rng draw a row), becomes its mirror
+  // image: o and o' reflected with the critics' state, the angular velocity (action 1, symmetric in
+  // [-w_max, w_max]) negated.
+  void Mirror(Batch* b) {
+    const size_t d = static_cast<size_t>(obs_dim);
+    for (int r = 0; r < b->size; ++r) {
+      if (learn_rng.Uniform() >= config.sac.mirror) continue;
+      for (float* o : {&b->obs[r * d], &b->next_obs[r * d]}) {
+        env::MirrorAgentObservation(o, config.sac.lidar_history);
+        env::CriticState::Mirror(o + actor_dim, config.sac.critic_pedestrians);
+      }
+      b->action[static_cast<size_t>(r) * kActDim + 1] = -b->action[static_cast<size_t>(r) * kActDim + 1];
+    }
+  }
+
   void Learn() {
     if (steps < config.sac.warmup_steps || buffer->size() < config.sac.batch_size) return;
     const long target =
@@ -199,6 +216,7 @@ struct Trainer::Impl {
     while (agent->updates() < target) {
       auto t0 = Clock::now();
       buffer->Sample(config.sac.batch_size, learn_rng, &batch);
+      if (config.sac.mirror > 0.0) Mirror(&batch);
       UpdateStats st = agent->Update(batch, learn_rng);
       const double dt = Since(t0);
       window.update_s += dt;

@@ -72,7 +72,8 @@ void ExpectExactResume(const nlohmann::json& spec) {
   const std::string tag = std::to_string(history) + spec.value("layout_sampling", "uniform") +
                           std::to_string(spec["sac"].value("n_step", 1)) + "c" + std::to_string(critic_pedestrians) +
                           (spec.contains("layout_sampling_average") ? "avg" : "") +
-                          spec["sac"].value("critic_norm", "none") + spec.value("pedestrians_fit", "all");
+                          spec["sac"].value("critic_norm", "none") + spec.value("pedestrians_fit", "all") +
+                          (spec["sac"].value("mirror", 0.0) > 0 ? "mirror" : "");
 
   TestSink sink_a(TempDir("a" + tag));
   auto a = Trainer::Create(*config, &sink_a);
@@ -110,9 +111,11 @@ void ExpectExactResume(const nlohmann::json& spec) {
   // message, never silently used.
   const int n_step = spec["sac"].value("n_step", 1);
   const bool norm = spec["sac"].value("critic_norm", "none") == "layer";
+  const double mirror = spec["sac"].value("mirror", 0.0);
   for (const auto& [key, value] : std::vector<std::pair<const char*, nlohmann::json>>{
            {"hidden", 16}, {"lidar_history", history == 0 ? 1 : 0}, {"n_step", n_step == 1 ? 2 : 1},
-           {"critic_pedestrians", critic_pedestrians == 0 ? 2 : 0}, {"critic_norm", norm ? "none" : "layer"}}) {
+           {"critic_pedestrians", critic_pedestrians == 0 ? 2 : 0}, {"critic_norm", norm ? "none" : "layer"},
+           {"mirror", mirror == 0.0 ? 0.5 : 0.0}}) {
     nlohmann::json other = spec;
     other["sac"][key] = value;
     auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
@@ -276,6 +279,37 @@ TEST(Trainer, ResumeIsExactWithLayerNormalisedCritics) {
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("critic_norm: must be \"none\" or \"layer\", got \"batch\""), std::string::npos)
       << r.status().message();
+}
+
+// Mirrored transitions: the reflection draws come from the learner's generator, so the run resumes exactly; a
+// checkpoint without them is refused (and the other way round); they change what is learned (the same seed
+// ends with other weights than without), with the critics' state too; a share outside [0, 1] is named.
+TEST(Trainer, ResumeIsExactWithMirroredTransitions) {
+  nlohmann::json spec = SmallSpec();
+  spec["sac"]["mirror"] = 0.5;
+  spec["sac"]["lidar_history"] = 1;
+  ExpectExactResume(spec);
+  auto weights = [](const nlohmann::json& s) {
+    auto t = Trainer::Create(*TrainConfig::FromJson(s), nullptr);
+    EXPECT_TRUE(t.ok() && (*t)->Run().ok());
+    return (*t)->FlatParameters();
+  };
+  nlohmann::json plain = spec;
+  plain["sac"].erase("mirror");
+  EXPECT_FALSE(weights(spec) == weights(plain));
+  nlohmann::json critic = spec;
+  critic["sac"]["critic_pedestrians"] = 2;
+  nlohmann::json critic_plain = critic;
+  critic_plain["sac"].erase("mirror");
+  EXPECT_FALSE(weights(critic) == weights(critic_plain));
+  const nlohmann::json doc = ExportAfter300Steps(spec, "mirror-export");
+  EXPECT_EQ(doc["obs_dim"], 143 + 128);
+  EXPECT_EQ(doc["info"]["sac"]["mirror"], 0.5);
+  nlohmann::json bad = spec;
+  bad["sac"]["mirror"] = 1.5;
+  auto r = TrainConfig::FromJson(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("mirror"), std::string::npos) << r.status().message();
 }
 
 // Layouts drawn by their failure rates: the rates are part of the checkpoint, the run resumes exactly, and the
