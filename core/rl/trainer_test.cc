@@ -210,6 +210,14 @@ TEST(Trainer, ResumeIsExactWithNStepTargets) {
   EXPECT_NE(r.status().message().find("n_step"), std::string::npos) << r.status().message();
 }
 
+// `spec` with sac.`key` = `value` is refused at parsing with a message containing `message`.
+void ExpectSacRefused(nlohmann::json spec, const char* key, const nlohmann::json& value, const std::string& message) {
+  spec["sac"][key] = value;
+  auto r = TrainConfig::FromJson(spec);
+  ASSERT_FALSE(r.ok()) << key;
+  EXPECT_NE(r.status().message().find(message), std::string::npos) << r.status().message();
+}
+
 // Critics that see the pedestrians: the critics' state is part of every stored row, the run resumes exactly,
 // and the exported actor (ExpectExactResume evaluates it) takes the observation of a policy without it.
 TEST(Trainer, ResumeIsExactWithACriticThatSeesPedestrians) {
@@ -220,11 +228,7 @@ TEST(Trainer, ResumeIsExactWithACriticThatSeesPedestrians) {
   const nlohmann::json doc = ExportAfter300Steps(spec, "critic-export");
   EXPECT_EQ(doc["obs_dim"], 143 + 128);  // the env's observation and one lidar frame; no critic state
   EXPECT_EQ(doc["info"]["sac"]["critic_pedestrians"], 2);
-  nlohmann::json bad = spec;
-  bad["sac"]["critic_pedestrians"] = 17;
-  auto r = TrainConfig::FromJson(bad);
-  ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("critic_pedestrians"), std::string::npos) << r.status().message();
+  ExpectSacRefused(spec, "critic_pedestrians", 17, "critic_pedestrians");
 }
 
 // Pedestrian counts drawn up to each layout's maximum: the run resumes exactly and a checkpoint of the other
@@ -273,12 +277,7 @@ TEST(Trainer, ResumeIsExactWithLayerNormalisedCritics) {
   const nlohmann::json doc = ExportAfter300Steps(spec, "norm-export");
   EXPECT_EQ(doc["obs_dim"], 143);
   EXPECT_EQ(doc["info"]["sac"]["critic_norm"], "layer");
-  nlohmann::json bad = spec;
-  bad["sac"]["critic_norm"] = "batch";
-  auto r = TrainConfig::FromJson(bad);
-  ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("critic_norm: must be \"none\" or \"layer\", got \"batch\""), std::string::npos)
-      << r.status().message();
+  ExpectSacRefused(spec, "critic_norm", "batch", "critic_norm: must be \"none\" or \"layer\", got \"batch\"");
 }
 
 // Mirrored transitions: the reflection draws come from the learner's generator, so the run resumes exactly; a
@@ -305,11 +304,7 @@ TEST(Trainer, ResumeIsExactWithMirroredTransitions) {
   const nlohmann::json doc = ExportAfter300Steps(spec, "mirror-export");
   EXPECT_EQ(doc["obs_dim"], 143 + 128);
   EXPECT_EQ(doc["info"]["sac"]["mirror"], 0.5);
-  nlohmann::json bad = spec;
-  bad["sac"]["mirror"] = 1.5;
-  auto r = TrainConfig::FromJson(bad);
-  ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("mirror"), std::string::npos) << r.status().message();
+  ExpectSacRefused(spec, "mirror", 1.5, "sac.mirror: 1.5 is out of range [0, 1]");
 }
 
 // Layouts drawn by their failure rates: the rates are part of the checkpoint, the run resumes exactly, and the
