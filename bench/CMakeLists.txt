@@ -35,7 +35,8 @@ if(TARGET socnav_eval AND TARGET socnav_baselines)
   target_link_libraries(proc_bench PRIVATE socnav_eval socnav_baselines socnav_env socnav_layout)
 endif()
 
-# The table scripts (bench/*_table.py) write the published tables: their own test runs learner_table.py on
-# exported experiments made up with figures worked out by hand. scripts/setup.sh installs python3.
+# The table scripts (bench/*_table.py) write the published tables: their tests run them on exported
+# experiments and episode files made up with figures worked out by hand. scripts/setup.sh installs python3.
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME LearnerTable COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/learner_table_test.py)
+add_test(NAME OutcomesTable COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/outcomes_table_test.py)
