@@ -27,6 +27,7 @@
 #include "core/env/nav_env.h"
 #include "core/env/scene.h"
 #include "core/eval/episode_seeds.h"
+#include "core/eval/eval_job.h"
 #include "core/eval/policy.h"
 #include "core/layout/layout.h"
 
@@ -138,7 +139,8 @@ int main(int argc, char** argv) {
         const auto t0 = std::chrono::steady_clock::now();
         for (int e = from; e < to; ++e) {
           const auto r0 = std::chrono::steady_clock::now();
-          if (Status s = x.env->Reset(eval::EpisodeSeed(1, w.layout, w.pedestrians, 0, e), w.pedestrians); !s.ok()) {
+          if (Status s = eval::ResetProtocolEpisode(*x.env, eval::EpisodeSeed(1, w.layout, w.pedestrians, 0, e), w.pedestrians);
+              !s.ok()) {
             std::fprintf(stderr, "%s\n", s.message().c_str());
             return 1;
           }

@@ -26,6 +26,7 @@
 #include "core/baselines/baselines.h"
 #include "core/env/nav_env.h"
 #include "core/eval/episode_seeds.h"
+#include "core/eval/eval_job.h"
 #include "core/eval/policy.h"
 #include "core/layout/layout.h"
 
@@ -92,7 +93,7 @@ int main(int argc, char** argv) {
   double wc_near_v = 0;
   nlohmann::json cases = nlohmann::json::array();
   for (int k = 0; k < episodes; ++k) {
-    if (Status s = env.Reset(eval::EpisodeSeed(seed, layout_name, peds, 0, k), peds); !s.ok()) {
+    if (Status s = eval::ResetProtocolEpisode(env, eval::EpisodeSeed(seed, layout_name, peds, 0, k), peds); !s.ok()) {
       return std::fprintf(stderr, "%s\n", s.message().c_str()), 1;
     }
     if (policy) policy->BeginEpisode(env);

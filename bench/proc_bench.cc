@@ -33,6 +33,7 @@
 #include "core/env/nav_env.h"
 #include "core/env/vector_env.h"
 #include "core/eval/episode_seeds.h"
+#include "core/eval/eval_job.h"
 #include "core/eval/policy.h"
 #include "core/eval/stats.h"
 #include "core/layout/layout.h"
@@ -117,7 +118,7 @@ int Eval(bool json, const std::vector<std::pair<std::string, std::string>>& poli
       env::NavEnv env(L.scene, config);
       int success = 0;
       for (int k = 0; k < episodes; ++k) {
-        if (Status s = env.Reset(eval::EpisodeSeed(seed, L.name, peds, 0, k), peds); !s.ok()) {
+        if (Status s = eval::ResetProtocolEpisode(env, eval::EpisodeSeed(seed, L.name, peds, 0, k), peds); !s.ok()) {
           return std::fprintf(stderr, "%s: %s\n", L.name.c_str(), s.message().c_str()), 1;
         }
         pi.BeginEpisode(env);

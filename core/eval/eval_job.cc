@@ -78,12 +78,6 @@ Result<EvalSpec> ParseSpec(const nlohmann::json& spec) {
   return e;
 }
 
-// An episode that cannot be set up (its pedestrians do not fit beside the robot's start, no start and goal with
-// a path) is drawn again from RedrawSeed, up to kSetupAttempts draws in all, and counted in the row's
-// "redrawn"; an episode that can is its first draw. Whether a draw can be set up depends on the seed and the
-// layout only, so every policy still meets the same episodes.
-constexpr int kSetupAttempts = 20;
-
 Status CheckCells(const EvalSpec& e, const env::EnvConfig& config,
                   std::vector<std::shared_ptr<const layout::Layout>>* layouts) {
   for (size_t i = 0; i < e.cells.size(); ++i) {
@@ -110,6 +104,18 @@ Status ValidateEvalJob(const nlohmann::json& spec) {
   if (Status s = CheckCells(*e, *config, nullptr); !s.ok()) return s;
   auto policy = MakePolicy(e->policy, "policy");
   return policy.ok() ? Status::Ok() : policy.status();
+}
+
+Status ResetProtocolEpisode(env::NavEnv& env, uint64_t episode_seed, int pedestrians, uint64_t* seed, long* redraws) {
+  uint64_t s = episode_seed;
+  Status setup = env.Reset(s, pedestrians);
+  for (int attempt = 1; !setup.ok() && attempt < kSetupAttempts; ++attempt) {
+    if (redraws) ++*redraws;
+    s = RedrawSeed(episode_seed, attempt);
+    setup = env.Reset(s, pedestrians);
+  }
+  if (seed) *seed = s;
+  return setup.ok() ? setup : setup.Context("no episode in " + std::to_string(kSetupAttempts) + " draws");
 }
 
 Result<nlohmann::json> RunEvalJob(const nlohmann::json& spec, JobSink& sink) {
@@ -153,17 +159,10 @@ Result<nlohmann::json> RunEvalJob(const nlohmann::json& spec, JobSink& sink) {
         if (sink.StopRequested()) return Status::Error("stopped after " + std::to_string(done) + " episodes");
         const bool record = r == 0 && k < e.record;
         env::NavEnv& env = record ? recording : plain;
-        const uint64_t first_seed = EpisodeSeed(e.seed, cell.layout, peds, r, k);
-        uint64_t seed = first_seed;
-        Status setup = env.Reset(seed, peds);
-        for (int attempt = 1; !setup.ok() && attempt < kSetupAttempts; ++attempt) {
-          ++redrawn;
-          seed = RedrawSeed(first_seed, attempt);
-          setup = env.Reset(seed, peds);
-        }
-        if (!setup.ok()) {
-          return setup.Context("cells[" + std::to_string(c) + "] run " + std::to_string(r) + " episode " +
-                               std::to_string(k) + " (no episode in " + std::to_string(kSetupAttempts) + " draws)");
+        uint64_t seed = 0;
+        if (Status s = ResetProtocolEpisode(env, EpisodeSeed(e.seed, cell.layout, peds, r, k), peds, &seed, &redrawn);
+            !s.ok()) {
+          return s.Context("cells[" + std::to_string(c) + "] run " + std::to_string(r) + " episode " + std::to_string(k));
         }
         pi.BeginEpisode(env);
         while (!env.Done()) env.Step(pi.Act(env));

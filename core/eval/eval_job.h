@@ -4,10 +4,26 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdint>
+
 #include "core/base/job_sink.h"
 #include "core/base/status.h"
 
+namespace socnav::env { class NavEnv; }
+
 namespace socnav::eval {
+
+// Draws of one episode before it counts as one that cannot be set up.
+inline constexpr int kSetupAttempts = 20;
+
+// Resets `env` for the protocol's episode `episode_seed` (EpisodeSeed) with `pedestrians`. A first draw that
+// cannot be set up (its pedestrians do not fit beside the robot's start, no start and goal with a path) is
+// drawn again from RedrawSeed, up to kSetupAttempts draws in all; an episode that can is its first draw.
+// Whether a draw can be set up depends on the seed and the layout only, so every policy meets the same
+// episodes. *seed (when given) receives the seed the episode runs from; *redraws (when given) grows by the
+// extra draws. After the last failed draw the error is the setup's, saying how many draws were made.
+Status ResetProtocolEpisode(env::NavEnv& env, uint64_t episode_seed, int pedestrians, uint64_t* seed = nullptr,
+                            long* redraws = nullptr);
 
 // Checks an eval spec without running it: every key known, values in range, layouts loadable, the policy
 // file readable (type "sac") or the baseline registered (type "baseline"). Errors name the field.
