@@ -667,6 +667,10 @@ TEST(VectorEnv, EpisodesThatCannotBeSetUpAreDrawnAgain) {
     const NavEnv& e = vec.Env(i);
     EXPECT_LE(static_cast<int>(e.PedestrianPositions().size()), e.Layout().max_pedestrians);
   }
+  // The count is part of the state, so a resumed run reports the redraws of the whole run.
+  VectorEnv resumed(set, 4, c, 3);
+  ASSERT_TRUE(resumed.LoadState(nlohmann::json::parse(vec.SaveState().dump())).ok());
+  EXPECT_EQ(resumed.RedrawnEpisodes(), vec.RedrawnEpisodes());
 }
 
 TEST(NavEnv, TooManyPedestriansIsAClearError) {

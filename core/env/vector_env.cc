@@ -158,7 +158,7 @@ nlohmann::json VectorEnv::SaveState() const {
                      {"episode_seed", s.episode_seed},
                      {"actions", std::move(actions)}});
   }
-  nlohmann::json state = {{"seed", impl_->seed}, {"slots", std::move(slots)}};
+  nlohmann::json state = {{"seed", impl_->seed}, {"slots", std::move(slots)}, {"redrawn", impl_->redrawn}};
   if (impl_->sampler.mode() == LayoutSampling::kFailures) state["failure_rates"] = impl_->sampler.failure_rates();
   return state;
 }
@@ -173,6 +173,8 @@ Status VectorEnv::LoadState(const nlohmann::json& state) {
                            std::to_string(size()));
     }
     impl_->seed = state.at("seed").get<uint64_t>();
+    // States from before the count was kept carry none: the count starts again there.
+    impl_->redrawn = state.contains("redrawn") ? state["redrawn"].get<long>() : 0;
     if (impl_->sampler.mode() == LayoutSampling::kFailures) {
       const auto rates = state.at("failure_rates").get<std::vector<double>>();
       if (rates.size() != impl_->sampler.failure_rates().size()) {

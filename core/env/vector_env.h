@@ -74,9 +74,9 @@ class VectorEnv {
   const NavEnv& Env(int i) const;  // the slot's current environment
   const LayoutSampler& sampler() const;
 
-  // Episodes drawn again since construction because they could not be set up (VectorEnv draws a new layout
-  // and seed, up to 20 times, when an episode's pedestrians do not fit beside the robot's start or no path
-  // joins its start and goal; docs/env.md). Not checkpointed: a count of this process's run.
+  // Episodes drawn again because they could not be set up (VectorEnv draws a new layout and seed, up to 20
+  // times, when an episode's pedestrians do not fit beside the robot's start or no path joins its start and
+  // goal; docs/env.md). Part of SaveState, so a resumed run counts from where its checkpoint stood.
   long RedrawnEpisodes() const;
 
   // Counters and generator states, for checkpoints.
