@@ -130,7 +130,9 @@ Json ResultsTable(Store& store, const ExperimentRow& experiment, const std::vect
         if (j.seed) seeds.push_back(*j.seed);
         for (const auto& row : j.result.value("rows", Json::array())) {
           if (row.value("layout", "") != cell.layout || row.value("pedestrians", -1) != cell.pedestrians) continue;
-          if (const auto r = row.find("redrawn"); r != row.end() && r->is_number_integer()) redrawn += r->get<long>();
+          if (const auto it = row.find("redrawn"); it != row.end() && it->is_number_integer()) {
+            redrawn += it->get<long>();
+          }
           for (const auto& r : row.value("runs", Json::array())) {
             auto rc = eval::RunCounts::FromJson(r);
             if (!rc.ok()) continue;

@@ -162,7 +162,8 @@ Result<nlohmann::json> RunEvalJob(const nlohmann::json& spec, JobSink& sink) {
         uint64_t seed = 0;
         if (Status s = ResetProtocolEpisode(env, EpisodeSeed(e.seed, cell.layout, peds, r, k), peds, &seed, &redrawn);
             !s.ok()) {
-          return s.Context("cells[" + std::to_string(c) + "] run " + std::to_string(r) + " episode " + std::to_string(k));
+          return s.Context("cells[" + std::to_string(c) + "] run " + std::to_string(r) + " episode " +
+                           std::to_string(k));
         }
         pi.BeginEpisode(env);
         while (!env.Done()) env.Step(pi.Act(env));
