@@ -135,7 +135,7 @@ for d, res, spec in results:
                 sys.exit(f"learner_table: policy {key[0]!r} seed {seed} on {key[1]} ({key[2]} pedestrians) is in "
                          f"both {first[0]} ({first[1]}) and {res['experiment']} ({d}): give one of them")
             c = cells[key][seed]
-            for k in ('episodes', 'success', 'pedestrian_collision', 'obstacle_collision', 'timeout'):
+            for k in OUTCOMES:
                 c[k] += run[k]
             c['runs'] += 1
 

@@ -49,6 +49,11 @@ struct Action {
 enum class Outcome { kNone, kSuccess, kPedestrianCollision, kObstacleCollision, kTimeout };
 const char* OutcomeName(Outcome o);  // "success", "pedestrian_collision", "obstacle_collision", "timeout"
 
+// Draws of one episode before it counts as one that cannot be set up (its pedestrians do not fit beside the
+// robot's start, no start and goal with a path): training's VectorEnv and evaluation's
+// eval::ResetProtocolEpisode both draw an episode again up to this many draws in all.
+inline constexpr int kEpisodeSetupDraws = 20;
+
 // Per-episode figures, complete when the episode has ended.
 struct EpisodeMetrics {
   Outcome outcome = Outcome::kNone;

@@ -58,11 +58,10 @@ struct VectorEnv::Impl {
 
   // A new episode: layout and seed drawn from the slot's generator. An episode that cannot be set up (its
   // pedestrians do not fit beside the robot's start, no start and goal with a path) is drawn again, up to
-  // kBeginAttempts times; an episode that can is the first draw, as it always was.
-  static constexpr int kBeginAttempts = 20;
+  // kEpisodeSetupDraws times; an episode that can is the first draw, as it always was.
   Status Begin(Slot& s) {
     Status last;
-    for (int attempt = 0; attempt < kBeginAttempts; ++attempt) {
+    for (int attempt = 0; attempt < kEpisodeSetupDraws; ++attempt) {
       s.current = sampler.Draw(s.rng);
       s.episode_seed = s.rng.Next();
       s.actions.clear();
@@ -70,7 +69,7 @@ struct VectorEnv::Impl {
       if (last.ok()) return last;
       ++redrawn;
     }
-    return last.Context("no episode in " + std::to_string(kBeginAttempts) + " draws");
+    return last.Context("no episode in " + std::to_string(kEpisodeSetupDraws) + " draws");
   }
   long redrawn = 0;  // episodes drawn again because they could not be set up
 };

@@ -109,13 +109,13 @@ Status ValidateEvalJob(const nlohmann::json& spec) {
 Status ResetProtocolEpisode(env::NavEnv& env, uint64_t episode_seed, int pedestrians, uint64_t* seed, long* redraws) {
   uint64_t s = episode_seed;
   Status setup = env.Reset(s, pedestrians);
-  for (int attempt = 1; !setup.ok() && attempt < kSetupAttempts; ++attempt) {
+  for (int attempt = 1; !setup.ok() && attempt < env::kEpisodeSetupDraws; ++attempt) {
     if (redraws) ++*redraws;
     s = RedrawSeed(episode_seed, attempt);
     setup = env.Reset(s, pedestrians);
   }
   if (seed) *seed = s;
-  return setup.ok() ? setup : setup.Context("no episode in " + std::to_string(kSetupAttempts) + " draws");
+  return setup.ok() ? setup : setup.Context("no episode in " + std::to_string(env::kEpisodeSetupDraws) + " draws");
 }
 
 Result<nlohmann::json> RunEvalJob(const nlohmann::json& spec, JobSink& sink) {

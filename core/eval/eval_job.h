@@ -2,9 +2,9 @@
 // (docs/jobs.md, "Eval"). No torch: SAC policies run through the plain C++ actor of policy.json.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <cstdint>
+
+#include <nlohmann/json.hpp>
 
 #include "core/base/job_sink.h"
 #include "core/base/status.h"
@@ -13,12 +13,9 @@ namespace socnav::env { class NavEnv; }
 
 namespace socnav::eval {
 
-// Draws of one episode before it counts as one that cannot be set up.
-inline constexpr int kSetupAttempts = 20;
-
 // Resets `env` for the protocol's episode `episode_seed` (EpisodeSeed) with `pedestrians`. A first draw that
 // cannot be set up (its pedestrians do not fit beside the robot's start, no start and goal with a path) is
-// drawn again from RedrawSeed, up to kSetupAttempts draws in all; an episode that can is its first draw.
+// drawn again from RedrawSeed, up to env::kEpisodeSetupDraws draws in all; an episode that can is its first draw.
 // Whether a draw can be set up depends on the seed and the layout only, so every policy meets the same
 // episodes. *seed (when given) receives the seed the episode runs from; *redraws (when given) grows by the
 // extra draws. After the last failed draw the error is the setup's, saying how many draws were made.
