@@ -761,6 +761,34 @@ TEST(CriticState, NearestPedestriansFirstInTheRobotFrame) {
   }
   EXPECT_GE(matched, 1);
   EXPECT_TRUE(moving);
+
+  // The walking crowd's state mirrored is the state of that crowd reflected in the robot's heading axis: every
+  // slot turned back into the world is a pedestrian's reflection, with the reflection of its velocity, and the
+  // robot turns the other way.
+  std::array<float, 17> wm = w;
+  CriticState::Mirror(wm.data(), 3);
+  EXPECT_NEAR(wm[0], w[0], 1e-6);
+  EXPECT_NEAR(wm[1], -env.RobotW() / config.robot.w_max, 1e-6);
+  const geom::Vec2 axis(std::cos(h), std::sin(h));
+  auto reflect = [&](const geom::Vec2& v) { return 2.0 * v.dot(axis) * axis - v; };  // a vector, in the axis
+  bool turning = false;
+  for (int j = 0; j < 3; ++j) {
+    const float* slot = &wm[2 + 5 * j];
+    if (std::abs(slot[1]) == 2.0f || std::abs(slot[2]) == 2.0f) continue;
+    const geom::Vec2 rel(slot[1] * 5.0, slot[2] * 5.0), vel(slot[3] * 2.0, slot[4] * 2.0);
+    const geom::Vec2 world = env.RobotPosition() + geom::Vec2(std::cos(h) * rel.x() - std::sin(h) * rel.y(),
+                                                               std::sin(h) * rel.x() + std::cos(h) * rel.y());
+    const geom::Vec2 wvel(std::cos(h) * vel.x() - std::sin(h) * vel.y(), std::sin(h) * vel.x() + std::cos(h) * vel.y());
+    int match = -1;
+    for (size_t i = 0; i < env.PedestrianPositions().size(); ++i) {
+      const geom::Vec2 image = env.RobotPosition() + reflect(env.PedestrianPositions()[i] - env.RobotPosition());
+      if ((image - world).norm() < 1e-4) match = static_cast<int>(i);
+    }
+    ASSERT_GE(match, 0) << "mirrored slot " << j << " is no pedestrian's reflection";
+    EXPECT_LT((reflect(env.PedestrianVelocities()[match]) - wvel).norm(), 1e-4) << "mirrored slot " << j;
+    turning = turning || std::abs(slot[4]) > 0.01f;
+  }
+  EXPECT_TRUE(turning) << "no pedestrian moves across the robot's heading: vy is not checked";
 }
 
 // VectorEnv keeps the critics' state of the state an episode ended in, before its auto-reset.
