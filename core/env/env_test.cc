@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <memory>
 
 #include "core/env/critic_state.h"
 #include "core/env/nav_env.h"
@@ -535,6 +536,101 @@ TEST(VectorEnv, SavedStateResumesTheSameEpisodes) {
     }
     EXPECT_EQ(a.sampler().failure_rates(), b.sampler().failure_rates());
   }
+}
+
+// Failure restarts: after a collision the slot replays the same episode to 8 steps before it; its observation
+// is the one the episode had there (a NavEnv replaying the seed and actions by hand agrees bit for bit), the two
+// observations before it are kept for the lidar history, the restarted episode does not move the layout's failure
+// rate, and a state saved mid-restart resumes exactly. With probability 0 a collision is followed by a new draw.
+TEST(VectorEnv, FailureRestartsReplayTheEpisodeToBeforeTheCollision) {
+  std::vector<std::shared_ptr<const Scene>> set = {SceneOf("WALLS-A")};
+  VectorEnv v(set, 1, EnvConfig(), 13, LayoutSampling::kFailures);
+  VectorEnv fresh(set, 1, EnvConfig(), 13, LayoutSampling::kFailures);
+  v.SetFailureRestarts(1.0, 8, 2);
+  ASSERT_TRUE(v.Reset().ok());
+  ASSERT_TRUE(fresh.Reset().ok());
+  {
+    // A failure rate below 1, so that a failed episode recorded would move it.
+    nlohmann::json state = v.SaveState();
+    state["failure_rates"] = {0.5};
+    ASSERT_TRUE(v.LoadState(state).ok());
+  }
+  Rng rng(5);
+  auto wander = [&] { return Action{rng.Uniform(0.3, 1.0), rng.Uniform(-0.5, 0.5)}; };
+  std::vector<Action> episode;  // slot 0's actions since its episode began
+  int restarts = 0, restarted_finishes = 0, lockstep = 0;
+  std::unique_ptr<VectorEnv> resumed;
+  for (int t = 0; t < 3000 && (restarts < 3 || restarted_finishes < 2 || lockstep < 100); ++t) {
+    const Action a = wander();
+    const uint64_t seed = v.Env(0).EpisodeSeed();
+    const std::vector<double> rates = v.sampler().failure_rates();
+    const bool was_restart = v.Restarted(0);
+    ASSERT_TRUE(v.Step({a}).ok());
+    episode.push_back(a);
+    if (resumed) {
+      ASSERT_TRUE(resumed->Step({a}).ok());
+      ASSERT_EQ(0, std::memcmp(resumed->Observation(0), v.Observation(0), sizeof(float) * kObsDim)) << t;
+      ASSERT_EQ(resumed->Restarted(0), v.Restarted(0)) << t;
+      ++lockstep;
+    }
+    const EpisodeMetrics* m = v.Finished(0);
+    if (!m) continue;
+    EXPECT_EQ(v.FinishedRestarted(0), was_restart);
+    if (was_restart) {
+      ++restarted_finishes;
+      EXPECT_EQ(v.sampler().failure_rates(), rates) << "a restarted episode moved the failure rate";
+    }
+    const bool collision = m->outcome == Outcome::kObstacleCollision || m->outcome == Outcome::kPedestrianCollision;
+    ASSERT_EQ(v.Restarted(0), collision);
+    if (!collision) {
+      episode.clear();
+      continue;
+    }
+    ++restarts;
+    ASSERT_EQ(v.Env(0).EpisodeSeed(), seed);
+    const size_t back = episode.size() > 8 ? episode.size() - 8 : 0;
+    NavEnv replay(set[0], EnvConfig());
+    ASSERT_TRUE(replay.Reset(seed).ok());
+    std::vector<std::vector<float>> seen;
+    for (size_t k = 0; k < back; ++k) {
+      seen.emplace_back(replay.Observation(), replay.Observation() + kObsDim);
+      replay.Step(episode[k]);
+    }
+    ASSERT_EQ(0, std::memcmp(replay.Observation(), v.Observation(0), sizeof(float) * kObsDim));
+    EXPECT_EQ(v.Env(0).Metrics().steps, static_cast<int>(back));
+    const auto& past = v.RestartPast(0);
+    ASSERT_EQ(past.size(), std::min<size_t>(2, back));
+    for (size_t k = 0; k < past.size(); ++k) EXPECT_EQ(past[k], seen[back - past.size() + k]) << k;
+    episode.resize(back);
+    if (!resumed && back > 0) {
+      // Saved mid-restart: a VectorEnv loading the state goes on as this one does, restarts included.
+      resumed = std::make_unique<VectorEnv>(set, 1, EnvConfig(), 13, LayoutSampling::kFailures);
+      resumed->SetFailureRestarts(1.0, 8, 2);
+      ASSERT_TRUE(resumed->LoadState(nlohmann::json::parse(v.SaveState().dump())).ok());
+      EXPECT_TRUE(resumed->Restarted(0));
+      EXPECT_EQ(resumed->RestartedEpisodes(), v.RestartedEpisodes());
+    }
+  }
+  EXPECT_GE(restarts, 3);
+  EXPECT_GE(restarted_finishes, 2);
+  EXPECT_GE(lockstep, 100);
+  EXPECT_EQ(v.RestartedEpisodes(), restarts);
+
+  // Probability 0: the same drive meets its collisions with new episodes.
+  Rng rng0(5);
+  int collisions = 0;
+  for (int t = 0; t < 600; ++t) {
+    const uint64_t seed = fresh.Env(0).EpisodeSeed();
+    ASSERT_TRUE(fresh.Step({{rng0.Uniform(0.3, 1.0), rng0.Uniform(-0.5, 0.5)}}).ok());
+    EXPECT_FALSE(fresh.Restarted(0));
+    if (const EpisodeMetrics* m = fresh.Finished(0); m && m->outcome == Outcome::kObstacleCollision) {
+      ++collisions;
+      EXPECT_NE(fresh.Env(0).EpisodeSeed(), seed);
+      EXPECT_EQ(fresh.Env(0).Metrics().steps, 0);
+    }
+  }
+  EXPECT_GT(collisions, 0);
+  EXPECT_EQ(fresh.RestartedEpisodes(), 0);
 }
 
 TEST(EnvConfig, BadOverridesNameTheField) {

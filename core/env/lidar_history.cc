@@ -19,6 +19,15 @@ void LidarHistory::Start(const float* obs) {
   }
 }
 
+void LidarHistory::StartMidEpisode(const std::vector<std::vector<float>>& before, const float* obs) {
+  if (before.empty()) {
+    Start(obs);
+    return;
+  }
+  Start(before.front().data());  // the frames before the first kept one were the episode's first, or are dropped
+  for (const std::vector<float>& o : before) Advance(o.data());
+}
+
 void LidarHistory::Compose(const float* obs, float* out) const {
   std::memcpy(out, obs, sizeof(float) * kObsDim);
   if (frames_ > 0) std::memcpy(out + kObsDim, past_.data(), sizeof(float) * past_.size());

@@ -30,6 +30,10 @@ class LidarHistory {
 
   // Begins an episode at observation `obs` (kObsDim floats): every previous frame becomes obs's lidar.
   void Start(const float* obs);
+  // Begins mid-episode at observation `obs` (a failure restart, VectorEnv::RestartPast): `before` are the
+  // observations that came before it, oldest first, the last `frames` of them or all since the episode's start
+  // when fewer; the history is then the one the episode had at `obs`. No `before` is Start(obs).
+  void StartMidEpisode(const std::vector<std::vector<float>>& before, const float* obs);
   // Writes the agent observation for environment observation `obs` to out (dim() floats).
   void Compose(const float* obs, float* out) const;
   // `obs` is now the past: its lidar becomes the most recent previous frame.

@@ -48,6 +48,31 @@ TEST(LidarHistory, PreviousFramesFollowTheObservationMostRecentFirst) {
   EXPECT_EQ(out[kObsDim + kLidarBeams], 0.3f);
 }
 
+// Started mid-episode from the observations before (a failure restart), the history is the one the episode had
+// there: with as many as the frames, with fewer (near the episode's start), and with none.
+TEST(LidarHistory, StartedMidEpisodeIsTheHistoryTheEpisodeHad) {
+  std::vector<std::vector<float>> o;
+  for (int t = 0; t < 5; ++t) o.push_back(Obs(0.9f - 0.1f * static_cast<float>(t), 0.1f * static_cast<float>(t)));
+  for (int now = 0; now < 5; ++now) {
+    LidarHistory stepped(2), started(2);
+    stepped.Start(o[0].data());
+    for (int t = 0; t < now; ++t) stepped.Advance(o[t].data());
+    const std::vector<std::vector<float>> before(o.begin() + std::max(0, now - 2), o.begin() + now);
+    started.StartMidEpisode(before, o[now].data());
+    std::vector<float> a(stepped.dim()), b(started.dim());
+    stepped.Compose(o[now].data(), a.data());
+    started.Compose(o[now].data(), b.data());
+    EXPECT_EQ(a, b) << "at step " << now;
+  }
+  // At step 3: lidar of o2, then of o1.
+  LidarHistory h(2);
+  h.StartMidEpisode({o[1], o[2]}, o[3].data());
+  std::vector<float> out(h.dim());
+  h.Compose(o[3].data(), out.data());
+  EXPECT_FLOAT_EQ(out[kObsDim], 0.7f);
+  EXPECT_FLOAT_EQ(out[kObsDim + kLidarBeams], 0.8f);
+}
+
 TEST(LidarHistory, NoFramesIsTheEnvironmentsObservation) {
   LidarHistory h(0);
   EXPECT_EQ(h.dim(), kObsDim);

@@ -50,6 +50,9 @@ struct VectorEnv::Impl {
     StepResult last;
     EpisodeMetrics finished;
     bool has_finished = false;
+    bool restarted = false;           // the current episode began as a failure restart
+    bool finished_restarted = false;  // the one that finished in the last Step had
+    std::vector<std::vector<float>> restart_past;  // observations before a restart's first, oldest first
   };
   std::vector<Slot> slots;
   uint64_t seed = 0;
@@ -72,6 +75,45 @@ struct VectorEnv::Impl {
     return last.Context("no episode in " + std::to_string(kEpisodeSetupDraws) + " draws");
   }
   long redrawn = 0;  // episodes drawn again because they could not be set up
+
+  double restart_p = 0.0;
+  int restart_back = 0;  // steps
+  int restart_frames = 0;
+  long restarts = 0;
+
+  // Puts slot s back into its episode (same layout and seed) after its first `steps` actions, keeping the last
+  // restart_frames observations before that point. The same replay LoadState does: the state is (seed, actions).
+  Status Replay(Slot& s, size_t steps) {
+    NavEnv& env = *s.envs[s.current];
+    if (Status r = env.Reset(s.episode_seed); !r.ok()) return r.Context("replaying an episode");
+    s.actions.resize(std::min(steps, s.actions.size()));
+    s.restart_past.clear();
+    const size_t keep_from = s.actions.size() > static_cast<size_t>(restart_frames)
+                                 ? s.actions.size() - static_cast<size_t>(restart_frames) : 0;
+    for (size_t t = 0; t < s.actions.size(); ++t) {
+      if (t >= keep_from) s.restart_past.emplace_back(env.Observation(), env.Observation() + kObsDim);
+      if (env.Done()) return Status::Error("replaying an episode: it ended before its recorded actions did");
+      env.Step(s.actions[t]);  // not s.last: that stays the result of the step that ended the episode
+    }
+    return Status::Ok();
+  }
+
+  // After an episode of slot s ended: a failure restart, or a new episode.
+  Status Next(Slot& s) {
+    const bool collision = s.finished.outcome == Outcome::kPedestrianCollision ||
+                           s.finished.outcome == Outcome::kObstacleCollision;
+    if (restart_p > 0.0 && collision && s.rng.Uniform() < restart_p) {
+      const size_t n = s.actions.size();
+      const size_t back = static_cast<size_t>(restart_back);
+      if (Status r = Replay(s, n > back ? n - back : 0); !r.ok()) return r;
+      s.restarted = true;
+      ++restarts;
+      return Status::Ok();
+    }
+    s.restarted = false;
+    s.restart_past.clear();
+    return Begin(s);
+  }
 };
 
 VectorEnv::VectorEnv(std::vector<std::shared_ptr<const Scene>> scenes, int num_envs, const EnvConfig& config,
@@ -93,11 +135,24 @@ VectorEnv::~VectorEnv() = default;
 
 long VectorEnv::RedrawnEpisodes() const { return impl_->redrawn; }
 
+void VectorEnv::SetFailureRestarts(double p, int back_steps, int history_frames) {
+  assert(p >= 0.0 && p <= 1.0 && back_steps >= 1 && history_frames >= 0);
+  impl_->restart_p = p;
+  impl_->restart_back = back_steps;
+  impl_->restart_frames = history_frames;
+}
+bool VectorEnv::Restarted(int i) const { return impl_->slots[i].restarted; }
+bool VectorEnv::FinishedRestarted(int i) const { return impl_->slots[i].finished_restarted; }
+const std::vector<std::vector<float>>& VectorEnv::RestartPast(int i) const { return impl_->slots[i].restart_past; }
+long VectorEnv::RestartedEpisodes() const { return impl_->restarts; }
+
 Status VectorEnv::Reset() {
   for (int i = 0; i < size(); ++i) {
     auto& s = impl_->slots[i];
     s.rng.Seed(DeriveSeed(impl_->seed, static_cast<uint64_t>(i)));
     s.has_finished = false;
+    s.restarted = s.finished_restarted = false;
+    s.restart_past.clear();
     if (Status st = impl_->Begin(s); !st.ok()) return st;
   }
   return Status::Ok();
@@ -115,8 +170,9 @@ Status VectorEnv::Step(const std::vector<Action>& actions) {
     s.has_finished = env.Done();
     if (s.has_finished) {
       s.finished = env.Metrics();
-      impl_->sampler.Record(s.current, s.finished.outcome == Outcome::kSuccess);
-      if (Status st = impl_->Begin(s); !st.ok()) return st;
+      s.finished_restarted = s.restarted;
+      if (!s.restarted) impl_->sampler.Record(s.current, s.finished.outcome == Outcome::kSuccess);
+      if (Status st = impl_->Next(s); !st.ok()) return st;
     }
   }
   return Status::Ok();
@@ -156,8 +212,10 @@ nlohmann::json VectorEnv::SaveState() const {
                      {"scene", s.current},
                      {"episode_seed", s.episode_seed},
                      {"actions", std::move(actions)}});
+    if (s.restarted) slots.back()["restarted"] = true;
   }
   nlohmann::json state = {{"seed", impl_->seed}, {"slots", std::move(slots)}, {"redrawn", impl_->redrawn}};
+  if (impl_->restart_p > 0.0) state["restarts"] = impl_->restarts;
   if (impl_->sampler.mode() == LayoutSampling::kFailures) state["failure_rates"] = impl_->sampler.failure_rates();
   return state;
 }
@@ -174,6 +232,7 @@ Status VectorEnv::LoadState(const nlohmann::json& state) {
     impl_->seed = state.at("seed").get<uint64_t>();
     // States from before the count was kept carry none: the count starts again there.
     impl_->redrawn = state.contains("redrawn") ? state["redrawn"].get<long>() : 0;
+    impl_->restarts = state.value("restarts", 0L);
     if (impl_->sampler.mode() == LayoutSampling::kFailures) {
       const auto rates = state.at("failure_rates").get<std::vector<double>>();
       if (rates.size() != impl_->sampler.failure_rates().size()) {
@@ -200,7 +259,9 @@ Status VectorEnv::LoadState(const nlohmann::json& state) {
         s.actions.push_back(act);
       }
       s.rng.SetState(st);
-      s.has_finished = false;
+      s.has_finished = s.finished_restarted = false;
+      s.restarted = j.value("restarted", false);
+      s.restart_past.clear();
     }
   } catch (const std::exception& e) {
     return Status::Error(std::string("vector env state: ") + e.what());

@@ -74,6 +74,23 @@ class VectorEnv {
   const NavEnv& Env(int i) const;  // the slot's current environment
   const LayoutSampler& sampler() const;
 
+  // Failure restarts (training's `restart_failures`, docs/jobs.md): an episode that ends in a collision is, with
+  // probability `p` (one draw of the slot's generator per collision; none while p is 0), followed by the same
+  // episode replayed to `back_steps` (>= 1) steps before the collision (its start at the earliest), so that the policy
+  // meets again the situation it failed in, from a little before. The replayed steps are not steps of Step: only
+  // the restart's observation is new. A restart that ends in a collision may be restarted in turn. Episodes
+  // that began as restarts do not count in the "failures" layout rates. `history_frames` (the trainer's
+  // lidar_history) sets how many observations before a restart RestartPast keeps.
+  void SetFailureRestarts(double p, int back_steps, int history_frames);
+  // Whether slot i's current episode began as a restart (its Observation(i) is then mid-episode).
+  bool Restarted(int i) const;
+  // Whether the episode slot i finished in the last Step (Finished(i)) had begun as a restart.
+  bool FinishedRestarted(int i) const;
+  // After a restart: the observations that came before Observation(i), oldest first, up to history_frames of
+  // them (fewer when the restart point is that near the episode's start); kObsDim floats each.
+  const std::vector<std::vector<float>>& RestartPast(int i) const;
+  long RestartedEpisodes() const;  // restarts so far (part of SaveState)
+
   // Episodes drawn again because they could not be set up (VectorEnv draws a new layout and seed, up to 20
   // times, when an episode's pedestrians do not fit beside the robot's start or no path joins its start and
   // goal; docs/env.md). Part of SaveState, so a resumed run counts from where its checkpoint stood.

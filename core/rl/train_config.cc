@@ -89,7 +89,8 @@ Status SacConfig::Validate() const {
 Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
   TrainConfig c;
   if (Status s = CheckKeys(spec, "",
-                           {"kind", "name", "seed", "layouts", "layout_sampling", "layout_sampling_average", "pedestrians", "pedestrians_fit", "env_steps",
+                           {"kind", "name", "seed", "layouts", "layout_sampling", "layout_sampling_average", "restart_failures", "restart_back",
+                            "pedestrians", "pedestrians_fit", "env_steps",
                             "num_envs", "env_threads", "eval_every", "eval_episodes", "eval_pedestrians",
                             "checkpoint_every", "log_every", "sac", "env"});
       !s.ok())
@@ -123,6 +124,11 @@ Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
   }
   if (!(s = ReadNumber(spec, "layout_sampling_average", "", 1e-6, 1.0, &c.layout_sampling_average, false)).ok())
     return s;
+  if (!(s = ReadNumber(spec, "restart_failures", "", 0.0, 1.0, &c.restart_failures, false)).ok()) return s;
+  if (spec.contains("restart_back") && !(c.restart_failures > 0.0)) {
+    return Status::Error("restart_back: only with restart_failures above 0");
+  }
+  if (!(s = ReadNumber(spec, "restart_back", "", 1e-6, 30.0, &c.restart_back, false)).ok()) return s;
   if (spec.contains("pedestrians")) {
     const auto& p = spec["pedestrians"];
     if (p.is_number_integer()) {
@@ -212,6 +218,8 @@ nlohmann::json TrainConfig::ToJson() const {
           {"sac", sac_json},
           {"env", env}};
   if (layout_sampling == "failures") j["layout_sampling_average"] = layout_sampling_average;
+  j["restart_failures"] = restart_failures;
+  if (restart_failures > 0.0) j["restart_back"] = restart_back;
   if (pedestrians_fit == "layout") j["pedestrians_fit"] = pedestrians_fit;
   return j;
 }

@@ -89,6 +89,11 @@ struct TrainConfig {
   // With "failures": the weight of a layout's latest episode in its failure rate, (0, 1]. Given with
   // "uniform", an error: it would change nothing.
   double layout_sampling_average = 0.02;
+  // Failure restarts (env::VectorEnv::SetFailureRestarts): the probability, [0, 1], that an episode ending in a
+  // collision is followed by the same episode replayed to restart_back seconds (in (0, 30], rounded to action
+  // steps, at least one) before the collision. 0: none, the paper's episodes. restart_back given with 0 is an error.
+  double restart_failures = 0.0;
+  double restart_back = 2.0;
   int pedestrians_min = -1;             // per training episode; -1 = each layout's default count
   int pedestrians_max = -1;
   // "all": every layout of the set must allow pedestrians_max (the paper's single count). "layout": each

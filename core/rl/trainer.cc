@@ -1,5 +1,6 @@
 #include "core/rl/trainer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -49,6 +50,8 @@ nlohmann::json Identity(const TrainConfig& c) {
   if (j.value("layout_sampling", "uniform") == "uniform") j.erase("layout_sampling");
   // Nor layout_sampling_average (ToJson writes it under "failures" only): 0.02, the only weight there was.
   if (j.value("layout_sampling_average", 0.02) == 0.02) j.erase("layout_sampling_average");
+  // Nor restart_failures (ToJson writes restart_back only above 0): 0.
+  if (j.value("restart_failures", 0.0) == 0.0) j.erase("restart_failures");
   return j;
 }
 
@@ -103,6 +106,16 @@ struct Trainer::Impl {
       std::copy(critic, critic + (obs_dim - actor_dim), o + actor_dim);
     } else {
       env::CriticState::Write(vec->Env(i), config.sac.critic_pedestrians, o + actor_dim);
+    }
+  }
+
+  // Slot i's lidar history at the start of its current episode: a failure restart begins mid-episode, with the
+  // frames the episode had there (the observations VectorEnv replayed through).
+  void StartHistory(int i) {
+    if (vec->Restarted(i)) {
+      history[i].StartMidEpisode(vec->RestartPast(i), vec->Observation(i));
+    } else {
+      history[i].Start(vec->Observation(i));
     }
   }
 
@@ -179,12 +192,14 @@ struct Trainer::Impl {
       n_step[i].Push(o, &action[i * kActDim], static_cast<float>(r.reward), next.data(), r.terminated,
                      finished != nullptr, buffer.get());
       if (const env::EpisodeMetrics* m = finished) {
-        ++episodes;
-        ++window.episodes;
-        window.returns += m->episode_return;
-        window.lengths += m->steps;
-        window.successes += m->outcome == env::Outcome::kSuccess;
-        history[i].Start(vec->Observation(i));
+        if (!vec->FinishedRestarted(i)) {  // the training curves follow the episodes as drawn
+          ++episodes;
+          ++window.episodes;
+          window.returns += m->episode_return;
+          window.lengths += m->steps;
+          window.successes += m->outcome == env::Outcome::kSuccess;
+        }
+        StartHistory(i);
       }
       ComposeCurrent(i, finished ? nullptr : final_critic);
     }
@@ -270,6 +285,11 @@ Result<std::unique_ptr<Trainer>> Trainer::Create(const TrainConfig& config, JobS
   m.vec = std::make_unique<env::VectorEnv>(m.scenes, config.num_envs, m.env_config, config.seed, sampling,
                                            config.layout_sampling_average);
   if (Status s = m.vec->Reset(); !s.ok()) return s;
+  if (config.restart_failures > 0.0) {
+    m.vec->SetFailureRestarts(config.restart_failures,
+                              std::max(1, static_cast<int>(std::lround(config.restart_back / m.env_config.dt))),
+                              config.sac.lidar_history);
+  }
 
   m.actor_dim = env::LidarHistory::Dim(config.sac.lidar_history);
   m.vec->SetCriticPedestrians(config.sac.critic_pedestrians);
@@ -553,6 +573,7 @@ nlohmann::json Trainer::PerfSummary() const {
            m.total_steps_run ? 1e6 * m.total_collect_s / (m.total_steps_run / m.config.num_envs) : 0.0},
           {"wall_s_per_100k_steps", m.total_steps_run ? wall * 100000.0 / m.total_steps_run : 0.0},
           {"redrawn_episodes", m.vec ? m.vec->RedrawnEpisodes() : 0},
+          {"restarted_episodes", m.vec ? m.vec->RestartedEpisodes() : 0},
           {"blas_core", BlasCore()}};
 }
 

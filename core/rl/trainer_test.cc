@@ -73,7 +73,8 @@ void ExpectExactResume(const nlohmann::json& spec) {
                           std::to_string(spec["sac"].value("n_step", 1)) + "c" + std::to_string(critic_pedestrians) +
                           (spec.contains("layout_sampling_average") ? "avg" : "") +
                           spec["sac"].value("critic_norm", "none") + spec.value("pedestrians_fit", "all") +
-                          (spec["sac"].value("mirror", 0.0) > 0 ? "mirror" : "");
+                          (spec["sac"].value("mirror", 0.0) > 0 ? "mirror" : "") +
+                          (spec.value("restart_failures", 0.0) > 0 ? "restart" : "");
 
   TestSink sink_a(TempDir("a" + tag));
   auto a = Trainer::Create(*config, &sink_a);
@@ -131,6 +132,14 @@ void ExpectExactResume(const nlohmann::json& spec) {
     auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
     ASSERT_TRUE(c.ok());
     EXPECT_FALSE((*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint").ok()) << "layout_sampling";
+  }
+  {
+    nlohmann::json other = spec;
+    other["restart_failures"] = spec.value("restart_failures", 0.0) > 0 ? 0.0 : 0.5;
+    other.erase("restart_back");  // only with restarts
+    auto c = Trainer::Create(*TrainConfig::FromJson(other), nullptr);
+    ASSERT_TRUE(c.ok());
+    EXPECT_FALSE((*c)->LoadCheckpoint(sink_b.WorkDir() + "/checkpoint").ok()) << "restart_failures";
   }
   if (spec.value("pedestrians_fit", "all") == "layout") {
     nlohmann::json other = spec;
@@ -305,6 +314,47 @@ TEST(Trainer, ResumeIsExactWithMirroredTransitions) {
   EXPECT_EQ(doc["obs_dim"], 143 + 128);
   EXPECT_EQ(doc["info"]["sac"]["mirror"], 0.5);
   ExpectSacRefused(spec, "mirror", 1.5, "sac.mirror: 1.5 is out of range [0, 1]");
+}
+
+// Failure restarts: the restart draws come from the slots' generators and a restart's replay is in the
+// checkpoint, so the run resumes exactly (stopped at step 300 with restarts under way); a checkpoint without them
+// is refused; they change what is learned; perf.json counts them; values out of range are named.
+TEST(Trainer, ResumeIsExactWithFailureRestarts) {
+  nlohmann::json spec = SmallSpec();
+  spec["restart_failures"] = 1.0;
+  spec["restart_back"] = 1.0;
+  spec["sac"]["lidar_history"] = 2;
+  ExpectExactResume(spec);
+  auto run = [](const nlohmann::json& s, nlohmann::json* perf) {
+    auto t = Trainer::Create(*TrainConfig::FromJson(s), nullptr);
+    EXPECT_TRUE(t.ok() && (*t)->Run().ok());
+    *perf = (*t)->PerfSummary();
+    return (*t)->FlatParameters();
+  };
+  nlohmann::json perf, plain_perf;
+  nlohmann::json plain = spec;
+  plain.erase("restart_failures");
+  plain.erase("restart_back");
+  EXPECT_FALSE(run(spec, &perf) == run(plain, &plain_perf));
+  EXPECT_GT(perf["restarted_episodes"].get<long>(), 5) << perf.dump();
+  EXPECT_EQ(plain_perf["restarted_episodes"].get<long>(), 0);
+
+  nlohmann::json bad = SmallSpec();
+  bad["restart_back"] = 2.0;
+  Status s = ValidateTrainJob(bad);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("restart_back: only with restart_failures above 0"), std::string::npos) << s.message();
+  bad["restart_failures"] = 0.5;
+  EXPECT_TRUE(ValidateTrainJob(bad).ok());
+  for (const auto& [key, value] : std::vector<std::pair<const char*, nlohmann::json>>{
+           {"restart_failures", 1.5}, {"restart_failures", -0.1}, {"restart_failures", "often"},
+           {"restart_back", 0.0}, {"restart_back", 31.0}}) {
+    nlohmann::json b = bad;
+    b[key] = value;
+    s = ValidateTrainJob(b);
+    ASSERT_FALSE(s.ok()) << key << " " << value;
+    EXPECT_NE(s.message().find(key), std::string::npos) << s.message();
+  }
 }
 
 // Layouts drawn by their failure rates: the rates are part of the checkpoint, the run resumes exactly, and the
