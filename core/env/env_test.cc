@@ -835,16 +835,22 @@ TEST(CriticState, NearestPedestriansFirstInTheRobotFrame) {
   double last = -1.0;
   bool moving = false;
   int matched = 0;
+  // A slot's position and velocity in the world frame.
+  auto to_world = [&](const float* slot) {
+    auto turn = [&](double x, double y) {
+      return geom::Vec2(std::cos(h) * x - std::sin(h) * y, std::sin(h) * x + std::cos(h) * y);
+    };
+    const geom::Vec2 position = env.RobotPosition() + turn(slot[1] * 5.0, slot[2] * 5.0);
+    return std::make_pair(position, turn(slot[3] * 2.0, slot[4] * 2.0));
+  };
   for (int j = 0; j < 3; ++j) {
     const float* slot = &w[2 + 5 * j];
     ASSERT_EQ(slot[0], 1.0f);
     if (std::abs(slot[1]) == 2.0f || std::abs(slot[2]) == 2.0f) continue;  // clipped: over 10 m away
     ++matched;
     // Turn the slot back into the world: it is one of the pedestrians, with its velocity.
-    const geom::Vec2 rel(slot[1] * 5.0, slot[2] * 5.0), vel(slot[3] * 2.0, slot[4] * 2.0);
-    const geom::Vec2 world = env.RobotPosition() + geom::Vec2(std::cos(h) * rel.x() - std::sin(h) * rel.y(),
-                                                               std::sin(h) * rel.x() + std::cos(h) * rel.y());
-    const geom::Vec2 wvel(std::cos(h) * vel.x() - std::sin(h) * vel.y(), std::sin(h) * vel.x() + std::cos(h) * vel.y());
+    const geom::Vec2 rel(slot[1] * 5.0, slot[2] * 5.0);
+    const auto [world, wvel] = to_world(slot);
     int match = -1;
     for (size_t i = 0; i < env.PedestrianPositions().size(); ++i) {
       if ((env.PedestrianPositions()[i] - world).norm() < 1e-4) match = static_cast<int>(i);
@@ -871,10 +877,7 @@ TEST(CriticState, NearestPedestriansFirstInTheRobotFrame) {
   for (int j = 0; j < 3; ++j) {
     const float* slot = &wm[2 + 5 * j];
     if (std::abs(slot[1]) == 2.0f || std::abs(slot[2]) == 2.0f) continue;
-    const geom::Vec2 rel(slot[1] * 5.0, slot[2] * 5.0), vel(slot[3] * 2.0, slot[4] * 2.0);
-    const geom::Vec2 world = env.RobotPosition() + geom::Vec2(std::cos(h) * rel.x() - std::sin(h) * rel.y(),
-                                                               std::sin(h) * rel.x() + std::cos(h) * rel.y());
-    const geom::Vec2 wvel(std::cos(h) * vel.x() - std::sin(h) * vel.y(), std::sin(h) * vel.x() + std::cos(h) * vel.y());
+    const auto [world, wvel] = to_world(slot);
     int match = -1;
     for (size_t i = 0; i < env.PedestrianPositions().size(); ++i) {
       const geom::Vec2 image = env.RobotPosition() + reflect(env.PedestrianPositions()[i] - env.RobotPosition());
