@@ -89,8 +89,8 @@ Status SacConfig::Validate() const {
 Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
   TrainConfig c;
   if (Status s = CheckKeys(spec, "",
-                           {"kind", "name", "seed", "layouts", "layout_sampling", "layout_sampling_average", "restart_failures", "restart_back",
-                            "pedestrians", "pedestrians_fit", "env_steps",
+                           {"kind", "name", "seed", "layouts", "layout_sampling", "layout_sampling_average",
+                            "restart_failures", "restart_back", "pedestrians", "pedestrians_fit", "env_steps",
                             "num_envs", "env_threads", "eval_every", "eval_episodes", "eval_pedestrians",
                             "checkpoint_every", "log_every", "sac", "env"});
       !s.ok())
