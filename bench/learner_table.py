@@ -2,7 +2,8 @@
 """The table of a learner study, from exported experiments (socnav-report --export DIR).
 
   bench/learner_table.py DIR [DIR...] [--layouts WALLS-A,WALLS-B,WALLS-F,WALLS-C] [--families FLAT-VAL]
-                         [--merge 'NAME=POLICY|POLICY...'] [--out FILE.md]
+                         [--merge 'NAME=POLICY|POLICY...'] [--skip EXPERIMENT:POLICY]
+                         [--skip-family EXPERIMENT:POLICY:FAMILY] [--out FILE.md]
 
 Every DIR holds spec.json and results.json of one experiment. For each policy (rows merged over the
 experiments, so seeds submitted as separate experiments join) and layout: S % as the mean over seeds, each
@@ -16,6 +17,9 @@ When the experiments ran under different profiles (pedestrians, env options), a 
 per profile and its name carries the profile. --merge shows the policies listed as one, NAME, each as a seed:
 exported models of one training's seeds (a model's runs take the seed its policy file records); a merged
 policy's family figures pool each layout's episodes over its members, as the daemon pools a policy's seeds.
+A seed's episodes on a layout come from one experiment: a cell or family layout given by two is refused, and
+--skip (a policy of one experiment) or --skip-family (a policy's family of one experiment, its other layouts
+kept) says which to leave out.
 """
 import argparse, copy, json, os, sys
 from collections import defaultdict
@@ -29,6 +33,9 @@ ap.add_argument('--families', default='')
 ap.add_argument('--merge', action='append', default=[])
 ap.add_argument('--skip', action='append', default=[],
                 help="EXPERIMENT:POLICY, a policy's rows of one experiment left out (the same policy run in two)")
+ap.add_argument('--skip-family', action='append', default=[],
+                help="EXPERIMENT:POLICY:FAMILY, a policy's rows of one layout family in one experiment left out (its "
+                     "other layouts kept: the family evaluated again elsewhere)")
 ap.add_argument('--out')
 a = ap.parse_args()
 layouts = a.layouts.split(',')
@@ -37,6 +44,12 @@ skipped = set(a.skip)
 for k in skipped:
     if ':' not in k:
         sys.exit(f"learner_table: --skip {k!r}: expected EXPERIMENT:POLICY")
+skipped_families = set()
+for k in a.skip_family:
+    parts = k.split(':')
+    if len(parts) != 3 or not all(parts):
+        sys.exit(f"learner_table: --skip-family {k!r}: expected EXPERIMENT:POLICY:FAMILY")
+    skipped_families.add(tuple(parts))
 merged = {}  # policy name -> the name it is shown under
 for m in a.merge:
     name, _, members = m.partition('=')
@@ -86,6 +99,7 @@ def label(policy, profile):
 cells = defaultdict(lambda: defaultdict(lambda: defaultdict(int)))
 profiles, names = set(), []
 source = {}  # (cell, seed) -> (the experiment, the folder) it came from
+family_source = {}  # ((label, family, peds), seed, layout) -> (the experiment, the folder) it came from
 family_stats = {}  # (policy label, family, pedestrians) -> S statistics over its layouts
 merged_layouts = defaultdict(lambda: defaultdict(lambda: [0, 0]))  # (label, family, peds) -> layout -> [S, n]
 family_counts = defaultdict(set)  # family -> the pedestrian counts it was evaluated with
@@ -94,7 +108,8 @@ seed_layouts = defaultdict(lambda: defaultdict(lambda: defaultdict(lambda: [0, 0
 OUTCOMES = ('success', 'episodes', 'pedestrian_collision', 'obstacle_collision', 'timeout')
 for d, res, spec in results:
     for f in res.get('families', []):
-        if f"{res['experiment']}:{f['policy']}" in skipped:
+        if (f"{res['experiment']}:{f['policy']}" in skipped
+                or (res['experiment'], f['policy'], f['family']) in skipped_families):
             continue
         if f['family'] in families:
             family_counts[f['family']].add(f['pedestrians'])
@@ -105,6 +120,8 @@ for d, res, spec in results:
         if f"{res['experiment']}:{r['policy']}" in skipped:
             continue
         family = family_of(r['layout'])
+        if (res['experiment'], r['policy'], family) in skipped_families:
+            family = None  # left out of the family figures; a cell of its own only if asked for by --layouts
         if r['policy'] in merged and family in families and r.get('episodes'):
             pooled = merged_layouts[(label(merged[r['policy']], profile_of(spec, r)), family, r['pedestrians'])][r['layout']]
             pooled[0] += sum(run['success'] for run in r['per_run'])
@@ -118,6 +135,12 @@ for d, res, spec in results:
                 if seed is None and model_seed is not None:
                     seed = model_seed
                 k = (label(merged.get(r['policy'], r['policy']), profile_of(spec, r)), family, r['pedestrians'])
+                # As for the cells below: one seed's episodes on a layout from one experiment only.
+                first = family_source.setdefault((k, seed, r['layout']), (res['experiment'], d))
+                if first[1] != d:
+                    sys.exit(f"learner_table: policy {k[0]!r} seed {seed} on {r['layout']} ({k[2]} pedestrians) is in "
+                             f"both {first[0]} ({first[1]}) and {res['experiment']} ({d}): give one of them "
+                             f"(--skip-family)")
                 per = seed_layouts[k][seed][r['layout']]
                 for i, name in enumerate(OUTCOMES):
                     per[i] += run[name]

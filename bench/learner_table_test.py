@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Checks bench/learner_table.py on exported experiments made up here, whose figures are worked out by hand:
 per-seed S on a layout, a family's median and worst decile over its layouts, the per-seed family rows with
-PC / OC / TO and the pooled row, policies merged over experiments, --skip, and the refusals."""
+PC / OC / TO and the pooled row, policies merged over experiments, --skip and --skip-family, and the refusals."""
 import json, os, subprocess, sys, tempfile, unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -136,6 +136,29 @@ class LearnerTable(unittest.TestCase):
         rc, _, err = table(self.a, '--merge', 'nothing')
         self.assertNotEqual(rc, 0)
         self.assertIn('NAME=POLICY', err)
+
+    def test_a_family_layout_from_two_experiments_is_refused_or_skipped(self):
+        # Policy A's seeds 1 and 2 on FLAT-VAL evaluated again in another experiment (as exported models are
+        # evaluated after their training): merged, seed 1's FLAT-500000 would count twice.
+        again = export(self.tmp.name, 'a-again', 'exp-000006', [{'name': 'A', 'train': {}}],
+                       [row('A', 'FLAT-500000', 3, [run(1, 100, 60, oc=40)]),
+                        row('A', 'FLAT-500001', 3, [run(1, 100, 40, oc=60)])])
+        rc, _, err = table(self.a, again, '--layouts', 'WALLS-C', '--families', 'FLAT-VAL')
+        self.assertNotEqual(rc, 0)
+        self.assertIn('FLAT-500000', err)
+        self.assertIn('exp-000001', err)
+        self.assertIn('exp-000006', err)
+        # The first experiment's FLAT-VAL left out: its WALLS-C stays, the family figures are the other's alone.
+        rc, out, err = table(self.a, again, '--layouts', 'WALLS-C', '--families', 'FLAT-VAL',
+                             '--skip-family', 'exp-000001:A:FLAT-VAL')
+        self.assertEqual(rc, 0, err)
+        self.assertEqual(cells(out, ['A'])[1], '85.0 (90 / 80)')
+        s1 = cells(out, ['A', 'FLAT-VAL', '1'])
+        self.assertEqual(s1[3:5], ['2', '50.0'])  # 60 and 40 from exp-000006 only
+        self.assertNotIn('| A | FLAT-VAL | 2 |', out)
+        rc, _, err = table(self.a, '--skip-family', 'exp-000001:A')
+        self.assertNotEqual(rc, 0)
+        self.assertIn('EXPERIMENT:POLICY:FAMILY', err)
 
 
 if __name__ == '__main__':
