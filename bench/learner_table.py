@@ -95,11 +95,20 @@ def label(policy, profile):
     return f'{policy} [{profile}]' if several else policy
 
 
+def one_source(sources, policy, seed, layout, pedestrians, experiment, folder, hint=''):
+    """Seeds of one policy may come from several experiments, but one seed's episodes on a layout from one
+    experiment only: a second folder giving them is refused, naming both."""
+    first = sources.setdefault((policy, seed, layout, pedestrians), (experiment, folder))
+    if first[1] != folder:
+        sys.exit(f"learner_table: policy {policy!r} seed {seed} on {layout} ({pedestrians} pedestrians) is in "
+                 f"both {first[0]} ({first[1]}) and {experiment} ({folder}): give one of them{hint}")
+
+
 # (policy, layout, pedestrians) -> seed -> counts
 cells = defaultdict(lambda: defaultdict(lambda: defaultdict(int)))
 profiles, names = set(), []
-source = {}  # (cell, seed) -> (the experiment, the folder) it came from
-family_source = {}  # ((label, family, peds), seed, layout) -> (the experiment, the folder) it came from
+source = {}  # (policy, seed, layout, peds) of a cell -> (the experiment, the folder) it came from
+family_source = {}  # the same for a family's layouts
 family_stats = {}  # (policy label, family, pedestrians) -> S statistics over its layouts
 merged_layouts = defaultdict(lambda: defaultdict(lambda: [0, 0]))  # (label, family, peds) -> layout -> [S, n]
 family_counts = defaultdict(set)  # family -> the pedestrian counts it was evaluated with
@@ -135,12 +144,7 @@ for d, res, spec in results:
                 if seed is None and model_seed is not None:
                     seed = model_seed
                 k = (label(merged.get(r['policy'], r['policy']), profile_of(spec, r)), family, r['pedestrians'])
-                # As for the cells below: one seed's episodes on a layout from one experiment only.
-                first = family_source.setdefault((k, seed, r['layout']), (res['experiment'], d))
-                if first[1] != d:
-                    sys.exit(f"learner_table: policy {k[0]!r} seed {seed} on {r['layout']} ({k[2]} pedestrians) is in "
-                             f"both {first[0]} ({first[1]}) and {res['experiment']} ({d}): give one of them "
-                             f"(--skip-family)")
+                one_source(family_source, k[0], seed, r['layout'], k[2], res['experiment'], d, ' (--skip-family)')
                 per = seed_layouts[k][seed][r['layout']]
                 for i, name in enumerate(OUTCOMES):
                     per[i] += run[name]
@@ -152,11 +156,7 @@ for d, res, spec in results:
             seed = run.get('seed', 0)
             if seed is None and model_seed is not None:
                 seed = model_seed
-            # Seeds of one policy may come from several experiments, but one seed from one experiment only.
-            first = source.setdefault((key, seed), (res['experiment'], d))
-            if first[1] != d:
-                sys.exit(f"learner_table: policy {key[0]!r} seed {seed} on {key[1]} ({key[2]} pedestrians) is in "
-                         f"both {first[0]} ({first[1]}) and {res['experiment']} ({d}): give one of them")
+            one_source(source, key[0], seed, key[1], key[2], res['experiment'], d)
             c = cells[key][seed]
             for k in OUTCOMES:
                 c[k] += run[k]

@@ -48,6 +48,7 @@ struct Action {
 
 enum class Outcome { kNone, kSuccess, kPedestrianCollision, kObstacleCollision, kTimeout };
 const char* OutcomeName(Outcome o);  // "success", "pedestrian_collision", "obstacle_collision", "timeout"
+inline bool IsCollision(Outcome o) { return o == Outcome::kPedestrianCollision || o == Outcome::kObstacleCollision; }
 
 // Draws of one episode before it counts as one that cannot be set up (its pedestrians do not fit beside the
 // robot's start, no start and goal with a path): training's VectorEnv and evaluation's

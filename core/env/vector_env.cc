@@ -82,7 +82,8 @@ struct VectorEnv::Impl {
   long restarts = 0;
 
   // Puts slot s back into its episode (same layout and seed) after its first `steps` actions, keeping the last
-  // restart_frames observations before that point. The same replay LoadState does: the state is (seed, actions).
+  // restart_frames observations before that point: the state is (seed, actions). For failure restarts and
+  // LoadState.
   Status Replay(Slot& s, size_t steps) {
     NavEnv& env = *s.envs[s.current];
     if (Status r = env.Reset(s.episode_seed); !r.ok()) return r.Context("replaying an episode");
@@ -100,9 +101,7 @@ struct VectorEnv::Impl {
 
   // After an episode of slot s ended: a failure restart, or a new episode.
   Status Next(Slot& s) {
-    const bool collision = s.finished.outcome == Outcome::kPedestrianCollision ||
-                           s.finished.outcome == Outcome::kObstacleCollision;
-    if (restart_p > 0.0 && collision && s.rng.Uniform() < restart_p) {
+    if (restart_p > 0.0 && IsCollision(s.finished.outcome) && s.rng.Uniform() < restart_p) {
       const size_t n = s.actions.size();
       const size_t back = static_cast<size_t>(restart_back);
       if (Status r = Replay(s, n > back ? n - back : 0); !r.ok()) return r;
@@ -249,15 +248,9 @@ Status VectorEnv::LoadState(const nlohmann::json& state) {
       s.current = j.at("scene").get<int>();
       if (s.current < 0 || s.current >= static_cast<int>(s.envs.size())) return Status::Error("vector env state: bad scene");
       s.episode_seed = j.at("episode_seed").get<uint64_t>();
-      NavEnv& env = *s.envs[s.current];
-      if (Status r = env.Reset(s.episode_seed); !r.ok()) return r;
       s.actions.clear();
-      for (const auto& a : j.at("actions")) {
-        Action act{a[0].get<double>(), a[1].get<double>()};
-        if (env.Done()) return Status::Error("vector env state: more actions than the episode had steps");
-        s.last = env.Step(act);
-        s.actions.push_back(act);
-      }
+      for (const auto& a : j.at("actions")) s.actions.push_back({a[0].get<double>(), a[1].get<double>()});
+      if (Status r = impl_->Replay(s, s.actions.size()); !r.ok()) return r.Context("vector env state");
       s.rng.SetState(st);
       s.has_finished = s.finished_restarted = false;
       s.restarted = j.value("restarted", false);

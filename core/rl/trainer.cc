@@ -422,7 +422,7 @@ nlohmann::json Trainer::Evaluate() {
     const env::EpisodeMetrics& em = e.Metrics();
     returns += em.episode_return;
     successes += em.outcome == env::Outcome::kSuccess;
-    collisions += em.outcome == env::Outcome::kPedestrianCollision || em.outcome == env::Outcome::kObstacleCollision;
+    collisions += env::IsCollision(em.outcome);
     timeouts += em.outcome == env::Outcome::kTimeout;
   }
   const double dn = std::max(n, 1);
