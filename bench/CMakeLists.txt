@@ -36,7 +36,9 @@ if(TARGET socnav_eval AND TARGET socnav_baselines)
 endif()
 
 # The table scripts (bench/*_table.py) write the published tables: their tests run them on exported
-# experiments and episode files made up with figures worked out by hand. scripts/setup.sh installs python3.
+# experiments, episode files and proc_bench outputs made up with figures worked out by hand. scripts/setup.sh
+# installs python3.
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME LearnerTable COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/learner_table_test.py)
 add_test(NAME OutcomesTable COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/outcomes_table_test.py)
+add_test(NAME ProcBenchTable COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/proc_bench_table_test.py)

@@ -24,7 +24,7 @@ kept) says which to leave out.
 import argparse, copy, json, os, sys
 from collections import defaultdict
 
-from layout_family import family_of
+from layout_family import distribution, family_of
 
 ap = argparse.ArgumentParser()
 ap.add_argument('dirs', nargs='+')
@@ -79,16 +79,6 @@ def profile_of(spec, row):
 
 
 several = len({profile_of(spec, r) for _, res, spec in results for r in res['rows'] if r['layout'] in layouts}) > 1
-
-
-def distribution(values):
-    """Median and worst-decile mean of S over layouts (core/eval/stats.cc LayoutDistribution)."""
-    v = sorted(values)
-    pos = 0.5 * (len(v) - 1)
-    i = int(pos)
-    median = v[i] + (pos - i) * (v[min(len(v) - 1, i + 1)] - v[i])
-    worst = max(1, len(v) // 10)
-    return {'median': median, 'worst_decile_mean': sum(v[:worst]) / worst}
 
 
 def label(policy, profile):
