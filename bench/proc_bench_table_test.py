@@ -3,15 +3,14 @@
 distribution of S over layouts and the outcome shares, one policy picked from a file and renamed, the
 by-feature table, and the refusals (another benchmark, a summary that disagrees with its layouts, two
 policies of one name, a policy the file lacks)."""
-import json, os, subprocess, sys, tempfile, unittest
+import json, os, statistics, subprocess, sys, tempfile, unittest
 
 TOOL = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'proc_bench_table.py')
 
 
 def policy(name, per_layout_s, outcomes, summary=None):
     """A proc_bench policy entry over len(per_layout_s) layouts (S as fractions)."""
-    v = sorted(per_layout_s)
-    stored = summary or {'layouts': len(v), 'median': v[len(v) // 2] if len(v) % 2 else (v[len(v) // 2 - 1] + v[len(v) // 2]) / 2}
+    stored = summary or {'layouts': len(per_layout_s), 'median': statistics.median(per_layout_s)}
     return {'policy': name, 'spec': name, 'S': stored, 'outcomes': outcomes, 'episodes_per_s': 1.0,
             'by_feature': {'door 0.70-0.90 m': {'layouts': 2, 'median': 0.5, 'worst_decile_mean': 0.25}},
             'per_layout': [{'layout': f'PROC-{1000000 + i}', 'S': s, 'features': {}} for i, s in enumerate(per_layout_s)]}
