@@ -549,8 +549,11 @@ TrainSizes SizesOf(const Json& train) {
   const double critic = env::CriticState::Dim(static_cast<int>(std::min(16.0, number(sac, "critic_pedestrians", 0))));
   const double obs = 128 + 16 + 128 * history + critic, act = 2;
   const double inputs = obs + 128 + act;  // with the near-field lidar features
-  const double params = inputs * hidden + (layers - 1) * hidden * hidden + hidden * 4;
-  return {(2 * obs + act + 2) * 4, number(sac, "buffer_size", 150000), 5 * params * 4 * 4,
+  auto params = [&](double width) { return inputs * width + (layers - 1) * width * width + width * 4; };
+  const double critic_width = number(sac, "critic_hidden", 0) > 0 ? number(sac, "critic_hidden", 0) : hidden;
+  // The actor and four critics (two and their targets).
+  return {(2 * obs + act + 2) * 4, number(sac, "buffer_size", 150000),
+          (params(hidden) + 4 * params(critic_width)) * 4 * 4,
           number(&train, "env_steps", 200000)};
 }
 

@@ -75,13 +75,13 @@ struct FeaturesImpl : nn::Module {
 };
 TORCH_MODULE(Features);
 
-// Linear -> [LayerNorm without scale or shift, when `norm`] -> ReLU, hidden_layers times. The norm has no
-// parameters, so the parameters (and the weights a seed draws) are those of the plain trunk.
-nn::Sequential Trunk(int in, const SacConfig& c, bool norm) {
+// Linear -> [LayerNorm without scale or shift, when `norm`] -> ReLU, hidden_layers times, `width` wide. The
+// norm has no parameters, so the parameters (and the weights a seed draws) are those of the plain trunk.
+nn::Sequential Trunk(int in, int width, const SacConfig& c, bool norm) {
   nn::Sequential seq;
   for (int l = 0; l < c.hidden_layers; ++l) {
-    seq->push_back(nn::Linear(l == 0 ? in : c.hidden, c.hidden));
-    if (norm) seq->push_back(nn::LayerNorm(nn::LayerNormOptions({c.hidden}).elementwise_affine(false).eps(1e-5)));
+    seq->push_back(nn::Linear(l == 0 ? in : width, width));
+    if (norm) seq->push_back(nn::LayerNorm(nn::LayerNormOptions({width}).elementwise_affine(false).eps(1e-5)));
     seq->push_back(nn::ReLU());
   }
   return seq;
@@ -90,7 +90,7 @@ nn::Sequential Trunk(int in, const SacConfig& c, bool norm) {
 struct ActorImpl : nn::Module {
   ActorImpl(const SacConfig& c, const NetSpec& s) {
     features = register_module("features", Features(c, s, false));
-    trunk = register_module("trunk", Trunk(features->out_dim, c, false));
+    trunk = register_module("trunk", Trunk(features->out_dim, c.hidden, c, false));
     mean = register_module("mean", nn::Linear(c.hidden, kActDim));
     log_std = register_module("log_std", nn::Linear(c.hidden, kActDim));
     log_std_min = c.log_std_min;
@@ -113,8 +113,8 @@ TORCH_MODULE(Actor);
 struct CriticImpl : nn::Module {
   CriticImpl(const SacConfig& c, const NetSpec& s) {
     features = register_module("features", Features(c, s, true));
-    trunk = register_module("trunk", Trunk(features->out_dim + kActDim, c, c.critic_norm == "layer"));
-    out = register_module("out", nn::Linear(c.hidden, 1));
+    trunk = register_module("trunk", Trunk(features->out_dim + kActDim, c.CriticWidth(), c, c.critic_norm == "layer"));
+    out = register_module("out", nn::Linear(c.CriticWidth(), 1));
   }
   torch::Tensor forward(const torch::Tensor& obs, const torch::Tensor& act) {
     return out(trunk->forward(torch::cat({features(obs), act}, 1))).squeeze(1);

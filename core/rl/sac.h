@@ -8,7 +8,8 @@
 //          unless sac.critic_pedestrians > 0);
 //   actor  pi(a|o): features(o) -> hidden x hidden_layers (ReLU) -> mean, log_std (2 each);
 //          log_std = min + (max - min) (tanh(raw) + 1) / 2; a = tanh(mean + std * eps), eps ~ N(0, I);
-//   critics Q1, Q2(o, a): [features(o), c, a] -> hidden x hidden_layers (ReLU) -> 1; target copies by Polyak;
+//   critics Q1, Q2(o, a): [features(o), c, a] -> critic width x hidden_layers (ReLU) -> 1 (the width is
+//          sac.critic_hidden, or hidden when that is 0); target copies by Polyak;
 //          with sac.critic_norm "layer" each hidden layer is Linear -> LayerNorm (no scale or shift) -> ReLU.
 // Actions live in the normalised box [-1, 1]^2 everywhere inside (buffer, critics, entropy); the env gets
 // low + (a + 1) / 2 (high - low) (ToEnvAction).

@@ -36,30 +36,30 @@ struct GemmShape {
   int m, n, k;
 };
 
-// The products of one update (sac.h's four steps) for batch b, width h, hidden layers l, features f.
-// full_first_dx: the torch engine's autograd computes the critics' whole first-layer input gradient in the
-// actor loss; the fused engine only its action columns.
-std::vector<GemmShape> UpdateGemms(int b, int h, int layers, int f, bool full_first_dx) {
+// The products of one update (sac.h's four steps) for batch b, actor width ha, critic width hc, hidden layers
+// l, features f. full_first_dx: the torch engine's autograd computes the critics' whole first-layer input
+// gradient in the actor loss; the fused engine only its action columns.
+std::vector<GemmShape> UpdateGemms(int b, int ha, int hc, int layers, int f, bool full_first_dx) {
   const int a = rl::kActDim;
   std::vector<GemmShape> g;
   auto fwd = [&](int in, int out) { g.push_back({false, true, b, out, in}); };
   auto dw = [&](int in, int out) { g.push_back({true, false, out, in, b}); };
   auto dx = [&](int in, int out) { g.push_back({false, false, b, in, out}); };
   auto actor_fwd = [&] {
-    fwd(f, h);
-    for (int i = 1; i < layers; ++i) fwd(h, h);
-    fwd(h, a);
-    fwd(h, a);
+    fwd(f, ha);
+    for (int i = 1; i < layers; ++i) fwd(ha, ha);
+    fwd(ha, a);
+    fwd(ha, a);
   };
   auto critic_fwd = [&] {
     if (full_first_dx) {
-      fwd(f + a, h);
+      fwd(f + a, hc);
     } else {
-      fwd(f, h);
-      fwd(a, h);
+      fwd(f, hc);
+      fwd(a, hc);
     }
-    for (int i = 1; i < layers; ++i) fwd(h, h);
-    fwd(h, 1);
+    for (int i = 1; i < layers; ++i) fwd(hc, hc);
+    fwd(hc, 1);
   };
   // Target: actor on o', both target critics.
   actor_fwd();
@@ -68,36 +68,36 @@ std::vector<GemmShape> UpdateGemms(int b, int h, int layers, int f, bool full_fi
   // Critic loss: both critics forward and backward (dW everywhere, dX above the first layer).
   for (int q = 0; q < 2; ++q) critic_fwd();
   for (int q = 0; q < 2; ++q) {
-    dw(h, 1);
-    dx(h, 1);
+    dw(hc, 1);
+    dx(hc, 1);
     for (int i = 1; i < layers; ++i) {
-      dw(h, h);
-      dx(h, h);
+      dw(hc, hc);
+      dx(hc, hc);
     }
     if (full_first_dx) {
-      dw(f + a, h);
+      dw(f + a, hc);
     } else {
-      dw(f, h);
-      dw(a, h);
+      dw(f, hc);
+      dw(a, hc);
     }
   }
   // Actor loss: actor and both critics forward; dX back through the critics; dW and dX through the actor.
   actor_fwd();
   for (int q = 0; q < 2; ++q) critic_fwd();
   for (int q = 0; q < 2; ++q) {
-    dx(h, 1);
-    for (int i = 1; i < layers; ++i) dx(h, h);
-    dx(full_first_dx ? f + a : a, h);
+    dx(hc, 1);
+    for (int i = 1; i < layers; ++i) dx(hc, hc);
+    dx(full_first_dx ? f + a : a, hc);
   }
   for (int head = 0; head < 2; ++head) {
-    dw(h, a);
-    dx(h, a);
+    dw(ha, a);
+    dx(ha, a);
   }
   for (int i = 1; i < layers; ++i) {
-    dw(h, h);
-    dx(h, h);
+    dw(ha, ha);
+    dx(ha, ha);
   }
-  dw(f, h);
+  dw(f, ha);
   return g;
 }
 
@@ -151,9 +151,16 @@ int main(int argc, char** argv) {
   spec.lidar_beams = 128;
   spec.action_low = {-0.2, -0.5};
   spec.action_high = {1.0, 0.5};
-  struct Case { const char* head; int hidden; int batch; double lidar_near; const char* critic_norm = "none"; };
-  // The T1 benchmark's configuration (the defaults) first, then the paper-sized networks (the last with
-  // layer-normalised critics, sac.critic_norm).
+  struct Case {
+    const char* head;
+    int hidden;
+    int batch;
+    double lidar_near;
+    const char* critic_norm = "none";
+    int critic_hidden = 0;
+  };
+  // The T1 benchmark's configuration (the defaults) first, then the paper-sized networks (the last two with
+  // layer-normalised critics, sac.critic_norm, and the last with critics twice as wide, sac.critic_hidden).
   std::vector<Case> cases = {{"mlp", 128, 128, 0.5}};
   if (all) {
     cases.push_back({"mlp", 128, 128, 0.0});
@@ -162,6 +169,7 @@ int main(int argc, char** argv) {
     cases.push_back({"conv", 256, 256, 0.0});
     cases.push_back({"conv", 256, 256, 0.5});
     cases.push_back({"mlp", 256, 256, 0.5, "layer"});
+    cases.push_back({"mlp", 256, 256, 0.5, "layer", 512});
   }
   rl::ReplayBuffer buf(4096, spec.obs_dim, 2);
   Rng data(1);
@@ -188,6 +196,8 @@ int main(int argc, char** argv) {
       config.batch_size = c.batch;
       config.lidar_near = c.lidar_near;
       config.critic_norm = c.critic_norm;
+      config.critic_hidden = c.critic_hidden;
+      const int critic_width = config.CriticWidth();
       config.engine = "torch";
       rl::SacAgent old_agent(config, spec, 1);
       config.engine = "fused";
@@ -206,15 +216,15 @@ int main(int argc, char** argv) {
           new_agent.Update(b, rng);
           ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
         }
-        std::printf("threads %d  %-4s h%-3d batch %-3d near %.1f norm %-5s | fused %6.2f ms\n", t, c.head, c.hidden,
-                    c.batch, c.lidar_near, c.critic_norm, Median(ms));
+        std::printf("threads %d  %-4s h%-3d q%-4d batch %-3d near %.1f norm %-5s | fused %6.2f ms\n", t, c.head,
+                    c.hidden, critic_width, c.batch, c.lidar_near, c.critic_norm, Median(ms));
         continue;
       }
       // The floor counts the trunks' GEMMs; with the conv head its convolutions are not in it.
       const int feat = conv ? spec.obs_dim - spec.lidar_beams + config.conv_features
                             : spec.obs_dim + (c.lidar_near > 0 ? spec.lidar_beams : 0);
-      const auto floor_gemms = UpdateGemms(c.batch, c.hidden, config.hidden_layers, feat, true);
-      const auto fused_gemms = UpdateGemms(c.batch, c.hidden, config.hidden_layers, feat, false);
+      const auto floor_gemms = UpdateGemms(c.batch, c.hidden, critic_width, config.hidden_layers, feat, true);
+      const auto fused_gemms = UpdateGemms(c.batch, c.hidden, critic_width, config.hidden_layers, feat, false);
       Rng rng_old(2), rng_new(2), rng_lanes(2);
       rl::Batch b;
       std::vector<double> old_ms, new_ms, lanes_ms, floor_ms, fused_floor_ms;
@@ -272,6 +282,7 @@ int main(int argc, char** argv) {
       nlohmann::json r = {{"threads", t},
                           {"lidar_head", c.head},
                           {"hidden", c.hidden},
+                          {"critic_hidden", critic_width},
                           {"batch_size", c.batch},
                           {"lidar_near", c.lidar_near},
                           {"critic_norm", c.critic_norm},
@@ -295,9 +306,9 @@ int main(int argc, char** argv) {
       }
       results.push_back(r);
       if (!json) {
-        std::printf("threads %d  %-4s h%-3d batch %-3d near %.1f norm %-5s | floor %6.2f ms (%2zu GEMMs, %5.1f GFLOP/s; "
-                    "fused's %6.2f) | torch %6.2f ms = %4.2fx floor",
-                    t, c.head, c.hidden, c.batch, c.lidar_near, c.critic_norm, floor, floor_gemms.size(),
+        std::printf("threads %d  %-4s h%-3d q%-4d batch %-3d near %.1f norm %-5s | floor %6.2f ms (%2zu GEMMs, %5.1f "
+                    "GFLOP/s; fused's %6.2f) | torch %6.2f ms = %4.2fx floor",
+                    t, c.head, c.hidden, critic_width, c.batch, c.lidar_near, c.critic_norm, floor, floor_gemms.size(),
                     Flops(floor_gemms) / floor * 1e-6, fused_floor, old_med, old_med / floor);
         std::printf(" | fused %6.2f ms = %4.2fx floor, %4.2fx torch", new_med, new_med / floor, new_med / old_med);
         if (two_lanes) {

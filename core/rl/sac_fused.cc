@@ -178,7 +178,7 @@ FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
     feat_actor_ = actor_in_ + (near_scale > 0.0 ? lidar_beams_ : 0);
   }
   feat_dim_ = feat_actor_ + (obs_dim_ - actor_in_);
-  auto layout = [&](Net& net, int in, const std::vector<int>& heads) {
+  auto layout = [&](Net& net, int in, int width, const std::vector<int>& heads) {
     size_t off = 0;
     auto add = [&](int i, int o) {
       Dense d{i, o, off, off + static_cast<size_t>(i) * o};
@@ -192,12 +192,13 @@ FusedSac::FusedSac(const SacConfig& c, const NetSpec& s)
       net.head.c2 = add(head.w2, head.ch);
       net.head.linear = add(head.flat, c.conv_features);
     }
-    for (int l = 0; l < c.hidden_layers; ++l) net.trunk.push_back(add(l == 0 ? in : c.hidden, c.hidden));
-    for (int h : heads) net.heads.push_back(add(c.hidden, h));
+    net.width = width;
+    for (int l = 0; l < c.hidden_layers; ++l) net.trunk.push_back(add(l == 0 ? in : width, width));
+    for (int h : heads) net.heads.push_back(add(width, h));
     return off;
   };
-  actor_size_ = layout(actor_net_, feat_actor_, {kActDim, kActDim});
-  critic_size_ = layout(critic_net_, feat_dim_ + kActDim, {1});
+  actor_size_ = layout(actor_net_, feat_actor_, c.hidden, {kActDim, kActDim});
+  critic_size_ = layout(critic_net_, feat_dim_ + kActDim, c.CriticWidth(), {1});
   critic_net_.norm = c.critic_norm == "layer";
   actor_grad_.assign(actor_size_, 0.0f);
   critic_grad_.assign(2 * critic_size_, 0.0f);
@@ -344,7 +345,7 @@ void FusedSac::ConvBackward(const Net& net, const float* p, float* g, const floa
 
 void FusedSac::TrunkForward(const Net& net, const float* p, const float* feat, const float* act, int n,
                             Acts& acts) const {
-  const int h = config_.hidden, f = feat_dim_;
+  const int h = net.width, f = feat_dim_;
   const size_t layers = net.trunk.size();
   // Without the norm the layers write their post-ReLU output straight into h; with it, z goes into u's
   // buffer first and is normalised from there into u and h.
@@ -377,7 +378,7 @@ void FusedSac::TrunkForward(const Net& net, const float* p, const float* feat, c
 }
 
 void FusedSac::TrunkLayerBackward(const Net& net, const Acts& acts, size_t l, int n, float* dh) const {
-  const int h = config_.hidden;
+  const int h = net.width;
   ReluMask(dh, acts.h[l].data(), static_cast<size_t>(n) * h);
   if (net.norm) LayerNormBackward(dh, acts.u[l].data(), acts.inv_std[l].data(), n, h);
 }
@@ -385,14 +386,15 @@ void FusedSac::TrunkLayerBackward(const Net& net, const Acts& acts, size_t l, in
 void FusedSac::CriticForward(const float* p, const float* feat, const float* act, int n, Acts& hs, float* q) const {
   TrunkForward(critic_net_, p, feat, act, n, hs);
   const Dense& out = critic_net_.heads[0];
-  Gemm(false, true, n, 1, config_.hidden, 1.0f, hs.h.back().data(), config_.hidden, p + out.w, config_.hidden, 0.0f, q, 1);
+  const int h = critic_net_.width;
+  Gemm(false, true, n, 1, h, 1.0f, hs.h.back().data(), h, p + out.w, h, 0.0f, q, 1);
   BiasAct(q, p + out.b, n, 1, false);
 }
 
 void FusedSac::CriticBackward(const float* p, float* g, const float* feat, const float* act, int n, const Acts& hs,
                               const float* dq, float* da, float* dfeat, std::vector<float>& dh,
                               std::vector<float>& dh2) const {
-  const int h = config_.hidden, f = feat_dim_;
+  const int h = critic_net_.width, f = feat_dim_;
   const Dense& out = critic_net_.heads[0];
   const size_t nh = static_cast<size_t>(n) * h;
   dh.resize(nh);
@@ -502,7 +504,7 @@ void FusedSac::Both(TaskRef a, TaskRef b) {
 
 UpdateStats FusedSac::Update(const Batch& b, const float* eps_next, const float* eps_pi) {
   assert(actor_ && critics_ && targets_ && log_alpha_);
-  const int n = b.size, h = config_.hidden;
+  const int n = b.size, h = actor_net_.width;  // the actor's width (the critics' is theirs: CriticForward)
   const size_t n2 = static_cast<size_t>(n) * kActDim;
   const bool conv = actor_net_.conv;
   const size_t nf = static_cast<size_t>(n) * feat_dim_;

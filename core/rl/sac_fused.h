@@ -22,7 +22,7 @@
 // batch for o and once for o'. A conv head is each network's own: every pass of a network computes its
 // features, as convolutions lowered to GEMMs (each output position's input window copied into a row, then one
 // sgemm per layer), and the critic loss and the actor loss continue their backward passes into it.
-// sac.critic_norm "layer" is torch's LayerNorm(hidden, elementwise_affine = false, eps = 1e-5) after every
+// sac.critic_norm "layer" is torch's LayerNorm(width, elementwise_affine = false, eps = 1e-5) after every
 // critic trunk Linear, written out here (forward and backward).
 #pragma once
 
@@ -129,6 +129,7 @@ class FusedSac {
     std::vector<Dense> trunk;
     std::vector<Dense> heads;  // actor: mean, log_std; critic: out
     bool norm = false;         // layer normalisation before every trunk ReLU (sac.critic_norm "layer")
+    int width = 0;             // of every trunk layer: sac.hidden (actor), SacConfig::CriticWidth (critics)
   };
   // A conv head's forward activations for one batch, what its backward needs, and that backward's scratch.
   // Row-major: col1 (n l1 x in_ch 5), h1 (n l1 x ch, post-ReLU), col2 (n l2 x ch 3), h2 (n l2 x ch),
@@ -158,11 +159,11 @@ class FusedSac {
   void CriticForward(const float* p, const float* feat, const float* act, int n, Acts& hs, float* q) const;
   // Back from dq (n) through a critic whose activations are hs; writes dW into g when g != nullptr, dq/da into
   // da (n x 2) when da != nullptr, and dq/dfeatures into dfeat (n x feat_dim_) when dfeat != nullptr.
-  // dh, dh2: that critic's own scratch (n x hidden).
+  // dh, dh2: that critic's own scratch (n x width).
   void CriticBackward(const float* p, float* g, const float* feat, const float* act, int n, const Acts& hs,
                       const float* dq, float* da, float* dfeat, std::vector<float>& dh,
                       std::vector<float>& dh2) const;
-  // dh (n x hidden), the gradient at layer l's output, becomes the gradient at its pre-activation: the
+  // dh (n x width), the gradient at layer l's output, becomes the gradient at its pre-activation: the
   // ReLU's mask, then with the norm its backward.
   void TrunkLayerBackward(const Net& net, const Acts& hs, size_t l, int n, float* dh) const;
   // a() and b(), side by side when lanes_ is 2.

@@ -262,11 +262,13 @@ struct EnginePair {
   std::unique_ptr<SacAgent> torch_agent, fused_agent;
   ReplayBuffer buf;
   // critic_state: floats at the end of every row that only the critics read; norm: sac.critic_norm; head:
-  // sac.lidar_head ("conv_near": the conv head with near features); history: previous lidar frames.
+  // sac.lidar_head ("conv_near": the conv head with near features); history: previous lidar frames;
+  // critic_hidden: sac.critic_hidden (the actor is 32 wide).
   explicit EnginePair(int layers, int critic_state = 0, const char* norm = "none", const std::string& head = "mlp",
-                      int history = 0)
+                      int history = 0, int critic_hidden = 0)
       : buf(256, 24 + 16 * history + critic_state, 2) {
     c.hidden = 32;
+    c.critic_hidden = critic_hidden;
     c.hidden_layers = layers;
     c.critic_norm = norm;
     c.lidar_head = head == "mlp" ? "mlp" : "conv";
@@ -313,16 +315,18 @@ TEST(SacAgent, FusedEngineMatchesTorchEngine) {
     const char* norm;
     const char* head;
     int history = 0;
+    int critic_hidden = 0;
   };
-  for (auto [layers, critic_state, norm, head, history] :
+  for (auto [layers, critic_state, norm, head, history, critic_hidden] :
        {Case{1, 0, "none", "mlp"}, Case{2, 0, "none", "mlp"}, Case{3, 0, "none", "mlp"}, Case{2, 7, "none", "mlp"},
         Case{1, 0, "layer", "mlp"}, Case{2, 0, "layer", "mlp"}, Case{3, 7, "layer", "mlp"},
         Case{2, 0, "none", "mlp", 2},
         Case{1, 0, "none", "conv"}, Case{2, 7, "none", "conv_near"}, Case{2, 0, "layer", "conv_near"},
-        Case{2, 7, "none", "conv", 1}, Case{2, 0, "layer", "conv_near", 2}}) {
+        Case{2, 7, "none", "conv", 1}, Case{2, 0, "layer", "conv_near", 2}, Case{2, 0, "layer", "mlp", 2, 48},
+        Case{3, 7, "none", "conv_near", 1, 20}}) {
     SCOPED_TRACE(std::string(head) + " head, " + norm + " norm, " + std::to_string(layers) + " layers, " +
-                 std::to_string(history) + " previous frames");
-    EnginePair p(layers, critic_state, norm, head, history);
+                 std::to_string(history) + " previous frames, critics " + std::to_string(critic_hidden) + " wide");
+    EnginePair p(layers, critic_state, norm, head, history, critic_hidden);
     EXPECT_EQ(p.MaxDiff(), 0.0);
     Rng rt(3), rf(3);
     Batch b;

@@ -23,7 +23,7 @@ Status ReadIntInto(const nlohmann::json& j, const char* key, const std::string& 
 
 Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   if (Status s = CheckKeys(j, path,
-                           {"batch_size", "hidden", "hidden_layers", "lidar_head", "conv_channels", "conv_features", "lidar_near",
+                           {"batch_size", "hidden", "critic_hidden", "hidden_layers", "lidar_head", "conv_channels", "conv_features", "lidar_near",
                             "lidar_history", "n_step", "critic_pedestrians", "critic_norm", "mirror",
                             "gamma", "tau", "actor_lr", "critic_lr", "alpha_lr", "init_alpha", "target_entropy",
                             "updates_per_step", "warmup_steps", "buffer_size", "threads", "log_std_min",
@@ -33,6 +33,7 @@ Status ReadSac(const nlohmann::json& j, const std::string& path, SacConfig* c) {
   Status s;
   if (!(s = ReadIntInto(j, "batch_size", path, 1, 65536, &c->batch_size)).ok()) return s;
   if (!(s = ReadIntInto(j, "hidden", path, 1, 4096, &c->hidden)).ok()) return s;
+  if (!(s = ReadIntInto(j, "critic_hidden", path, 0, 4096, &c->critic_hidden)).ok()) return s;
   if (!(s = ReadIntInto(j, "hidden_layers", path, 1, 8, &c->hidden_layers)).ok()) return s;
   if (!(s = ReadString(j, "lidar_head", path, &c->lidar_head, false)).ok()) return s;
   if (!(s = ReadIntInto(j, "conv_channels", path, 1, 256, &c->conv_channels)).ok()) return s;
@@ -175,6 +176,7 @@ Result<TrainConfig> TrainConfig::FromJson(const nlohmann::json& spec) {
 nlohmann::json TrainConfig::ToJson() const {
   nlohmann::json sac_json = {{"batch_size", sac.batch_size},
                              {"hidden", sac.hidden},
+                             {"critic_hidden", sac.critic_hidden},
                              {"hidden_layers", sac.hidden_layers},
                              {"lidar_head", sac.lidar_head},
                              {"conv_channels", sac.conv_channels},

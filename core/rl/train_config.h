@@ -16,7 +16,11 @@ namespace socnav::rl {
 // 2 cores (bench/results/t1_run8_*, courteous pedestrians).
 struct SacConfig {
   int batch_size = 128;             // transitions per gradient update, [1, 65536]
-  int hidden = 128;                 // width of every hidden layer of actor and critics, [1, 4096]
+  int hidden = 128;                 // width of every hidden layer of the actor (and of the critics), [1, 4096]
+  // Width of the critics' hidden layers, [0, 4096]; 0 = hidden (one width for all five networks, the paper's
+  // MLPs). The actor, and so the exported policy, is `hidden` wide either way; wider critics cost update time
+  // roughly in proportion to their parameters (core/rl/README.md).
+  int critic_hidden = 0;
   int hidden_layers = 2;            // hidden layers after the features, [1, 8]
   // Lidar featurising head (each network has its own): "mlp" (the 128 ranges go with goal and waypoints
   // straight into the MLP) or "conv" (two 1D convolutions over the ranges, then a linear layer to
@@ -78,6 +82,7 @@ struct SacConfig {
   std::string engine = "fused";
 
   Status Validate() const;
+  int CriticWidth() const { return critic_hidden > 0 ? critic_hidden : hidden; }
 };
 
 struct TrainConfig {

@@ -43,6 +43,8 @@ nlohmann::json Identity(const TrainConfig& c) {
   if (j["sac"].value("critic_pedestrians", 0) == 0) j["sac"].erase("critic_pedestrians");
   // Nor critic_norm: "none".
   if (j["sac"].value("critic_norm", "none") == "none") j["sac"].erase("critic_norm");
+  // Nor critic_hidden: 0, the critics as wide as the actor (so is a critic_hidden equal to hidden).
+  if (c.sac.critic_hidden == 0 || c.sac.critic_hidden == c.sac.hidden) j["sac"].erase("critic_hidden");
   // Nor mirror: 0.
   if (j["sac"].value("mirror", 0.0) == 0.0) j["sac"].erase("mirror");
   // Nor pedestrians_fit (ToJson writes it as "layout" only): "all" is what they ran with.

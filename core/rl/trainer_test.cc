@@ -74,6 +74,7 @@ void ExpectExactResume(const nlohmann::json& spec) {
                           (spec.contains("layout_sampling_average") ? "avg" : "") +
                           spec["sac"].value("critic_norm", "none") + spec.value("pedestrians_fit", "all") +
                           (spec["sac"].value("mirror", 0.0) > 0 ? "mirror" : "") +
+                          "w" + std::to_string(spec["sac"].value("critic_hidden", 0)) +
                           (spec.value("restart_failures", 0.0) > 0 ? "restart" : "");
 
   TestSink sink_a(TempDir("a" + tag));
@@ -113,8 +114,10 @@ void ExpectExactResume(const nlohmann::json& spec) {
   const int n_step = spec["sac"].value("n_step", 1);
   const bool norm = spec["sac"].value("critic_norm", "none") == "layer";
   const double mirror = spec["sac"].value("mirror", 0.0);
+  const int critic_hidden = spec["sac"].value("critic_hidden", 0);
   for (const auto& [key, value] : std::vector<std::pair<const char*, nlohmann::json>>{
-           {"hidden", 16}, {"lidar_history", history == 0 ? 1 : 0}, {"n_step", n_step == 1 ? 2 : 1},
+           {"hidden", 16}, {"critic_hidden", critic_hidden == 0 ? 48 : 0},
+           {"lidar_history", history == 0 ? 1 : 0}, {"n_step", n_step == 1 ? 2 : 1},
            {"critic_pedestrians", critic_pedestrians == 0 ? 2 : 0}, {"critic_norm", norm ? "none" : "layer"},
            {"mirror", mirror == 0.0 ? 0.5 : 0.0}}) {
     nlohmann::json other = spec;
@@ -287,6 +290,40 @@ TEST(Trainer, ResumeIsExactWithLayerNormalisedCritics) {
   EXPECT_EQ(doc["obs_dim"], 143);
   EXPECT_EQ(doc["info"]["sac"]["critic_norm"], "layer");
   ExpectSacRefused(spec, "critic_norm", "batch", "critic_norm: must be \"none\" or \"layer\", got \"batch\"");
+}
+
+// Critics wider than the actor: the run resumes exactly, a checkpoint of critics as wide as the actor is
+// refused (and the other way round: ExpectExactResume tries both), the exported actor keeps `hidden` (32), a
+// critic_hidden equal to hidden is the default's run and checkpoint, and a width out of range is named.
+TEST(Trainer, ResumeIsExactWithWiderCritics) {
+  nlohmann::json spec = SmallSpec();
+  spec["sac"]["critic_hidden"] = 48;
+  ExpectExactResume(spec);
+  const nlohmann::json doc = ExportAfter300Steps(spec, "wide-export");
+  EXPECT_EQ(doc["info"]["sac"]["critic_hidden"], 48);
+  ASSERT_EQ(doc["trunk"].size(), 2u);
+  EXPECT_EQ(doc["trunk"][0]["out"], 32);
+  EXPECT_EQ(doc["trunk"][1]["out"], 32);
+
+  nlohmann::json same = SmallSpec();
+  same["sac"]["critic_hidden"] = 32;
+  auto a = Trainer::Create(*TrainConfig::FromJson(SmallSpec()), nullptr);
+  auto b = Trainer::Create(*TrainConfig::FromJson(same), nullptr);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_TRUE((*a)->Run(300).ok());
+  ASSERT_TRUE((*b)->Run(300).ok());
+  EXPECT_TRUE((*a)->FlatParameters() == (*b)->FlatParameters());
+  auto wide = Trainer::Create(*TrainConfig::FromJson(spec), nullptr);
+  ASSERT_TRUE(wide.ok());
+  EXPECT_GT((*wide)->FlatParameters().size(), (*a)->FlatParameters().size());  // the critics' extra units
+  TestSink sink(TempDir("wide-same"));
+  sink.stop_after = 100;
+  ASSERT_FALSE(RunTrainJob(same, sink).ok());
+  auto c = Trainer::Create(*TrainConfig::FromJson(SmallSpec()), nullptr);
+  ASSERT_TRUE(c.ok());
+  Status loaded = (*c)->LoadCheckpoint(sink.WorkDir() + "/checkpoint");
+  EXPECT_TRUE(loaded.ok()) << loaded.message();
+  ExpectSacRefused(spec, "critic_hidden", 4097, "sac.critic_hidden: 4097 is out of range [0, 4096]");
 }
 
 // Mirrored transitions: the reflection draws come from the learner's generator, so the run resumes exactly; a
