@@ -10,13 +10,14 @@ apartment), a list feature taken at its smallest value (the narrowest hall). The
 into "< E1", "E1-E2", ..., ">= En". Each NAME groups the rows of POLICY in DIR/results.json (a folder that
 socnav-report --export wrote), several sources pooled (a policy's seeds stored apart); only the complete
 rows of FAMILY's layouts (bench/layout_family.py) count. For every NAME, pedestrian count and bin: the
-layouts, the median and mean over them of each layout's S, and PC / OC / TO % of all their episodes, all from
-the rows' per-run outcome counts. Refused, naming what: a source listed twice, a source with no complete row of
-the family, a layout without the feature, a row whose per-run counts do not sum to its episodes.
+pedestrian profile and evaluation env (as socnav-report names them), the layouts, the median and mean over them
+of each layout's S, and PC / OC / TO % of all their episodes, all from the rows' per-run outcome counts.
+Refused, naming what: a source listed twice, a source with no complete row of the family, sources of one NAME
+under different profiles, a layout without the feature, a row whose per-run counts do not sum to its episodes.
 """
 import argparse, json, os, statistics, sys
 
-from layout_family import family_of
+from layout_family import family_of, profile_of
 
 
 def fail(message):
@@ -50,11 +51,11 @@ def bin_of(value, edges):
 
 
 def load_group(spec, family):
-    """NAME=DIR:POLICY|... -> (NAME, {(layout, pedestrians): [success, pc, oc, to, episodes]})."""
+    """NAME=DIR:POLICY|... -> (NAME, profile, {(layout, pedestrians): [success, pc, oc, to, episodes]})."""
     name, sep, sources = spec.partition('=')
     if not sep or not name or not sources:
         fail(f'"{spec}": expected NAME=DIR:POLICY[|DIR:POLICY...]')
-    counts, seen = {}, set()
+    counts, seen, profile = {}, set(), None
     for source in sources.split('|'):
         d, sep, policy = source.partition(':')
         if not sep or not policy:
@@ -65,11 +66,17 @@ def load_group(spec, family):
         seen.add(key)
         with open(os.path.join(d, 'results.json')) as f:
             rows = json.load(f)['rows']
+        with open(os.path.join(d, 'spec.json')) as f:
+            spec_doc = json.load(f)
         used = 0
         for row in rows:
             if row['policy'] != policy or not row.get('complete') or family_of(row['layout']) != family:
                 continue
             used += 1
+            p = profile_of(spec_doc, row)
+            if profile not in (None, p):
+                fail(f'{name}: {d}:{policy} ran under {p}, an earlier source under {profile}')
+            profile = p
             c = counts.setdefault((row['layout'], row['pedestrians']), [0, 0, 0, 0, 0])
             for run in row['per_run']:
                 parts = [run['success'], run['pedestrian_collision'], run['obstacle_collision'], run['timeout']]
@@ -80,7 +87,7 @@ def load_group(spec, family):
                     c[i] += v
         if used == 0:
             fail(f'{d}: no complete row of {policy} on {family}')
-    return name, counts
+    return name, profile, counts
 
 
 def main():
@@ -98,10 +105,10 @@ def main():
         fail(f'--bins "{a.bins}": expected numbers separated by commas')
     features = load_features(a.features, a.feature)
     names = bin_names(edges)
-    lines = [f'| policy | pedestrians | {a.feature} (m) | layouts | S median | S mean | PC / OC / TO |',
-             '|---|---|---|---|---|---|---|']
+    lines = [f'| policy | profile | pedestrians | {a.feature} (m) | layouts | S median | S mean | PC / OC / TO |',
+             '|---|---|---|---|---|---|---|---|']
     for spec in a.groups:
-        name, counts = load_group(spec, a.family)
+        name, profile, counts = load_group(spec, a.family)
         for peds in sorted({p for _, p in counts}):
             by_bin = {}
             for (layout, p), c in sorted(counts.items()):
@@ -115,7 +122,7 @@ def main():
                 s = [100.0 * c[0] / c[4] for c in cs]
                 episodes = sum(c[4] for c in cs)
                 pc, oc, to = (100.0 * sum(c[i] for c in cs) / episodes for i in (1, 2, 3))
-                lines.append(f'| {name} | {peds} | {names[b]} | {len(cs)} | {statistics.median(s):.1f} | '
+                lines.append(f'| {name} | {profile} | {peds} | {names[b]} | {len(cs)} | {statistics.median(s):.1f} | '
                              f'{statistics.mean(s):.1f} | {pc:.1f} / {oc:.1f} / {to:.1f} |')
     text = '\n'.join(lines) + '\n'
     if a.out:

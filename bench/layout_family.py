@@ -1,6 +1,7 @@
 """What the bench/*_table.py scripts share: the family of a generated layout, as the daemon names it
-(server/results.cc LayoutFamily), and the distribution of S over layouts (core/eval/stats.cc
-LayoutDistribution)."""
+(server/results.cc LayoutFamily), the distribution of S over layouts (core/eval/stats.cc
+LayoutDistribution), and the pedestrian profile and evaluation env a stored result row ran under."""
+import copy, json
 
 
 def family_of(layout):
@@ -28,3 +29,13 @@ def distribution(values):
     return {'layouts': len(v), 'mean': sum(v) / len(v), 'median': quantile(v, 0.5), 'q25': quantile(v, 0.25),
             'q75': quantile(v, 0.75), 'p10': quantile(v, 0.1), 'worst_decile_mean': sum(v[:worst]) / worst,
             'min': v[0]}
+
+
+def profile_of(spec, row):
+    """The row's pedestrian profile, with the evaluation's other env settings (as socnav-report names them)."""
+    env = copy.deepcopy(spec.get('evaluate', {}).get('env', {}))
+    env.get('pedestrians', {}).pop('profile', None)
+    if not env.get('pedestrians', True):
+        env.pop('pedestrians')
+    extra = f" with env {json.dumps(env, separators=(',', ':'), sort_keys=True)}" if env else ''
+    return row.get('profile', '?') + extra

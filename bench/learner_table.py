@@ -21,10 +21,10 @@ A seed's episodes on a layout come from one experiment: a cell or family layout 
 --skip (a policy of one experiment) or --skip-family (a policy's family of one experiment, its other layouts
 kept) says which to leave out.
 """
-import argparse, copy, json, os, sys
+import argparse, json, os, sys
 from collections import defaultdict
 
-from layout_family import distribution, family_of
+from layout_family import distribution, family_of, profile_of
 
 ap = argparse.ArgumentParser()
 ap.add_argument('dirs', nargs='+')
@@ -66,16 +66,6 @@ for d in a.dirs:
     if os.path.realpath(d) in given:
         sys.exit(f"learner_table: {d} is given twice: its episodes would count twice")
     given.add(os.path.realpath(d))
-
-
-def profile_of(spec, row):
-    """The row's pedestrian profile, with the evaluation's other env settings (as socnav-report names them)."""
-    env = copy.deepcopy(spec.get('evaluate', {}).get('env', {}))
-    env.get('pedestrians', {}).pop('profile', None)
-    if not env.get('pedestrians', True):
-        env.pop('pedestrians')
-    extra = f" with env {json.dumps(env, separators=(',', ':'), sort_keys=True)}" if env else ''
-    return row.get('profile', '?') + extra
 
 
 several = len({profile_of(spec, r) for _, res, spec in results for r in res['rows'] if r['layout'] in layouts}) > 1

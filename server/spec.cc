@@ -550,7 +550,8 @@ TrainSizes SizesOf(const Json& train) {
   const double obs = 128 + 16 + 128 * history + critic, act = 2;
   const double inputs = obs + 128 + act;  // with the near-field lidar features
   auto params = [&](double width) { return inputs * width + (layers - 1) * width * width + width * 4; };
-  const double critic_width = number(sac, "critic_hidden", 0) > 0 ? number(sac, "critic_hidden", 0) : hidden;
+  const double critic_hidden = number(sac, "critic_hidden", 0);  // 0: the critics as wide as the actor
+  const double critic_width = critic_hidden > 0 ? critic_hidden : hidden;
   // The actor and four critics (two and their targets).
   return {(2 * obs + act + 2) * 4, number(sac, "buffer_size", 150000),
           (params(hidden) + 4 * params(critic_width)) * 4 * 4,
